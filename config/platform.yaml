@@ -1,0 +1,39 @@
+# Reference platform of stewart_lm (ROS 2 parameter file; the core loads the same file).
+# SI units throughout: m, kg, s, N, A, V, ohm, H. Sources of every value: docs/model.md, "Defaults".
+/**:
+  ros__parameters:
+    geometry:
+      r0: 0.5                 # [m] circumscribed radius of the fixed (rail) frame, Table I
+      r1: 0.5                 # [m] circumscribed radius of the moving frame, Table I
+      f0: 0.05                # [m] joint spacing at a corner of the fixed frame, Table I
+      f1: 0.05                # [m] joint spacing at a corner of the moving frame, Table I
+      arm_length: 0.7         # [m] L, fixed arm length (our choice; the paper leaves it open)
+      home_z: 0.45            # [m] home pose height, level platform
+      carriage_length: 0.1    # [m] carriage (motor primary) length along its rail
+      stroke_clearance: 0.01  # [m] kept free at both stroke ends
+    mass:
+      platform_mass: 150.0                          # [kg] m_load, Table I: platform + model
+      platform_inertia: [9.40625, 9.40625, 18.75]   # [kg m^2] Ixx Iyy Izz at the COM, platform frame
+      com_offset: [0.0, 0.0, 0.0]                   # [m] COM in the platform frame
+      carriage_mass: 5.0                            # [kg] each carriage (motor primary)
+      arm_mass: 0.0                                 # [kg] each arm (lumped half at each end)
+      viscous_friction: 0.0                         # [N s/m] B, per carriage, Table I
+      gravity: 9.81                                 # [m/s^2] along -z of the fixed frame
+    motor:
+      R_s: 5.7                # [ohm] phase resistance, Table I
+      L_s: 0.040              # [H] phase inductance, Table I
+      K_F: 145.5              # [N/A] force constant, F = K_F i_q, i_q in amplitude-invariant dq (A peak)
+      pole_pitch: 0.024       # [m] tau
+      dc_bus_voltage: 600.0   # [V] U_dc (400 V AC mains, rectified)
+      i_peak: 15.0            # [A] peak phase-current amplitude (about 1 s)
+      i_continuous: 5.0       # [A] continuous phase-current amplitude (thermal)
+      v_max: 2.0              # [m/s] speed limit of the drive
+    control:
+      current_rate: 16000.0   # [Hz] current loop (and PWM) rate of the drive
+      servo_rate: 4000.0      # [Hz] speed and position loop rate (one servo cycle)
+      encoder_resolution: 1.0e-7   # [m] linear encoder resolution
+      speed_so_a: 2.0         # symmetrical-optimum parameter a of the speed loop
+      position_bandwidth_factor: 2.0   # K_v = 1 / (factor * T_speed_equivalent)
+      position_integral_ratio: 10.0    # position-loop T_n = ratio / K_v (0 disables the integral)
+      tuning_mass: 0.0        # [kg] mass for the speed-loop tuning; 0 = diagonal reduced mass at home
+      feedforward: full       # none | velocity | static | full

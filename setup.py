@@ -1,0 +1,36 @@
+"""ament_python package: `colcon build` on a ROS 2 install, `pip install -e .[ros,all,test]` in a venv."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "stewart_lm"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
+    ],
+    # Only what a ROS 2 install also provides as system packages: console scripts check these at start-up.
+    install_requires=["setuptools", "numpy", "scipy", "PyYAML"],
+    extras_require={
+        "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
+        "all": ["numba", "rosbags", "mcap", "matplotlib"],
+        "test": ["pytest", "ruff"],
+    },
+    python_requires=">=3.10",
+    zip_safe=True,
+    maintainer="stewart_lm developers",
+    maintainer_email="stewart_lm@example.org",
+    description="6-DOF motion platform with permanent-magnet linear motors: model, control, ROS 2 nodes",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "stewart-lm = stewart_lm.cli:main",
+        ],
+    },
+)

@@ -1,0 +1,140 @@
+"""Cascaded PI control of one actuator (Fig. 4): position -> speed -> current, discrete, with limits.
+
+Tuning by the standard rules for cascades (Froehr/Orttenburger, Schroeder "Elektrische Antriebe"):
+- current loop, technical (modulus) optimum: plant 1/(R_s (1 + s L_s/R_s)) with the small lag
+  T_sigma_i = 1.5 T_c (one period of computation delay plus half a period of PWM/ZOH): T_n = L_s/R_s,
+  K_p = L_s / (2 T_sigma_i); ~4.3 % step overshoot; closed loop ~ 1 / (1 + 2 T_sigma_i s).
+- speed loop, symmetrical optimum: plant 1 / (m s) behind the closed current loop, T_sigma_v =
+  2 T_sigma_i + T_s (half a servo period for the backward-difference speed, half for the ZOH of the
+  current reference): K_p = m / (a T_sigma_v), T_n = a^2 T_sigma_v.
+- position loop: K_v = 1 / (k T_ev), T_ev = a^2 T_sigma_v the speed loop's equivalent lag; a weak
+  integral T_n = ratio / K_v removes residual static error (the paper's loops are all PI).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._jit import njit
+from .params import ControlParams, MotorParams
+
+
+@njit
+def pi_step(error, integral, kp, ki_dt, feedforward, low, high):
+    """One discrete PI step u = ff + kp e + I, I += ki dt e, clamped to [low, high].
+
+    Anti-windup by conditional integration: the integral does not grow while the output is saturated in
+    the direction the error pushes. Returns (u, new integral).
+    """
+    new_integral = integral + ki_dt * error
+    u = feedforward + kp * error + new_integral
+    if u > high:
+        if error > 0.0:
+            new_integral = integral
+        u = min(high, feedforward + kp * error + new_integral)
+    elif u < low:
+        if error < 0.0:
+            new_integral = integral
+        u = max(low, feedforward + kp * error + new_integral)
+    return u, new_integral
+
+
+@dataclass(frozen=True)
+class CascadeGains:
+    """Gains and sampling of the cascade; ``servo_array`` / ``current_array`` feed the kernels."""
+
+    T_c: float  # current-loop period [s]
+    T_s: float  # servo (speed and position) period [s]
+    kp_i: float  # [V/A]
+    ki_i: float  # [V/(A s)]
+    kp_v: float  # [N s/m]
+    ki_v: float  # [N/m]
+    kp_x: float  # [1/s]
+    ki_x: float  # [1/s^2]
+    T_sigma_i: float
+    T_sigma_v: float
+    tuning_mass: float
+
+    def servo_array(self, motor: MotorParams, stroke: tuple[float, float], resolution: float) -> np.ndarray:
+        return np.array([self.kp_x, self.ki_x * self.T_s, self.kp_v, self.ki_v * self.T_s, self.T_s, motor.v_max,
+                         motor.K_F * motor.i_peak, motor.K_F, stroke[0], stroke[1], resolution])
+
+    def current_array(self, motor: MotorParams, emf_feedforward: bool) -> np.ndarray:
+        return np.array([self.kp_i, self.ki_i * self.T_c, self.T_c, motor.R_s, motor.L_s, motor.psi_M,
+                         motor.pole_pitch, motor.u_max, 1.0 if emf_feedforward else 0.0, motor.i_peak, motor.K_F])
+
+
+def tune_current_loop(motor: MotorParams, T_c: float) -> tuple[float, float, float]:
+    """Technical optimum: (kp [V/A], ki [V/(A s)], T_sigma_i [s])."""
+    T_sigma = 1.5 * T_c
+    kp = motor.L_s / (2.0 * T_sigma)
+    T_n = motor.L_s / motor.R_s
+    return kp, kp / T_n, T_sigma
+
+
+def tune_speed_loop(m: float, T_sigma_i: float, T_s: float, a: float) -> tuple[float, float, float]:
+    """Symmetrical optimum on F -> v = 1/(m s): (kp [N s/m], ki [N/m], T_sigma_v [s]); force is the output."""
+    T_sigma = 2.0 * T_sigma_i + T_s
+    kp = m / (a * T_sigma)
+    return kp, kp / (a * a * T_sigma), T_sigma
+
+
+def tune_position_loop(T_sigma_v: float, a: float, factor: float, ratio: float) -> tuple[float, float]:
+    """(K_v [1/s], ki [1/s^2]) on the speed loop's equivalent lag a^2 T_sigma_v."""
+    kv = 1.0 / (factor * a * a * T_sigma_v)
+    return kv, (kv * kv / ratio if ratio > 0.0 else 0.0)
+
+
+def tune_cascade(motor: MotorParams, control: ControlParams, tuning_mass: float) -> CascadeGains:
+    T_c, T_s = 1.0 / control.current_rate, 1.0 / control.servo_rate
+    kp_i, ki_i, T_sigma_i = tune_current_loop(motor, T_c)
+    kp_v, ki_v, T_sigma_v = tune_speed_loop(tuning_mass, T_sigma_i, T_s, control.speed_so_a)
+    kp_x, ki_x = tune_position_loop(T_sigma_v, control.speed_so_a, control.position_bandwidth_factor,
+                                    control.position_integral_ratio)
+    return CascadeGains(T_c, T_s, kp_i, ki_i, kp_v, ki_v, kp_x, ki_x, T_sigma_i, T_sigma_v, tuning_mass)
+
+
+@njit
+def quantize(x, resolution):
+    """Linear-encoder reading: position rounded to the encoder resolution (0 = ideal)."""
+    if resolution <= 0.0:
+        return x
+    return np.round(x / resolution) * resolution
+
+
+@njit
+def servo_step(x_meas, x_prev, x_ref, v_ref, F_ff, I_x, I_v, sg):
+    """Position and speed PI of all six actuators for one servo period.
+
+    x_meas, x_prev: encoder positions now and one period ago [m]; x_ref, v_ref: reference and its velocity
+    feed-forward; F_ff: force feed-forward [N]; I_x, I_v: integrals (updated in place).
+    sg = servo_array(): kp_x, ki_x dt, kp_v, ki_v dt, T_s, v_max, F_max, K_F, stroke_lo, stroke_hi, res.
+    Returns (i_q reference [A], speed command [m/s], measured speed [m/s]).
+    """
+    n = x_meas.shape[0]
+    iq_ref = np.empty(n)
+    v_cmd = np.empty(n)
+    v_meas = (x_meas - x_prev) / sg[4]
+    for j in range(n):
+        target = min(max(x_ref[j], sg[8]), sg[9])  # the controller enforces the stroke again
+        v_cmd[j], I_x[j] = pi_step(target - x_meas[j], I_x[j], sg[0], sg[1], v_ref[j], -sg[5], sg[5])
+        F, I_v[j] = pi_step(v_cmd[j] - v_meas[j], I_v[j], sg[2], sg[3], F_ff[j], -sg[6], sg[6])
+        iq_ref[j] = F / sg[7]
+    return iq_ref, v_cmd, v_meas
+
+
+@njit
+def current_step(i_d, i_q, iq_ref, v, I_d, I_q, cg):
+    """d and q current PI (i_d reference 0) with back-EMF / cross-coupling feed-forward and the inverter's
+    voltage circle |u_dq| <= u_max (d axis first). cg = current_array(). Returns (u_d, u_q, I_d, I_q)."""
+    kp, ki_dt, L_s, psi_M, tau, u_max = cg[0], cg[1], cg[4], cg[5], cg[6], cg[7]
+    w = math.pi / tau * v  # eq. 27
+    ff_d = -L_s * w * i_q * cg[8]
+    ff_q = (L_s * w * i_d + psi_M * w) * cg[8]
+    u_d, I_d = pi_step(0.0 - i_d, I_d, kp, ki_dt, ff_d, -u_max, u_max)
+    uq_lim = math.sqrt(max(u_max * u_max - u_d * u_d, 0.0))
+    u_q, I_q = pi_step(iq_ref - i_q, I_q, kp, ki_dt, ff_q, -uq_lim, uq_lim)
+    return u_d, u_q, I_d, I_q

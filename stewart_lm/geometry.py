@@ -1,0 +1,124 @@
+"""Platform geometry: the transformation T, joint points (eq. 1-2), rail directions (eq. 4), stroke limits.
+
+Conventions (docs/model.md): pose = [x, y, z, phi, theta, psi] in m and rad, the moving-frame origin in the
+fixed frame, T = Rz(psi) Ry(theta) Rx(phi). Actuator j's carriage sits at ``P0[j] + dV_j u[j]``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._jit import njit
+from .params import GeometryParams
+
+SQRT3 = math.sqrt(3.0)
+
+
+@njit
+def rotation(phi: float, theta: float, psi: float) -> np.ndarray:
+    """Rotation part of the paper's matrix T = Rz(psi) Ry(theta) Rx(phi) (Section II)."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    R = np.empty((3, 3))
+    R[0, 0] = cp * ct
+    R[0, 1] = cp * st * sf - sp * cf
+    R[0, 2] = cp * st * cf + sp * sf
+    R[1, 0] = sp * ct
+    R[1, 1] = sp * st * sf + cp * cf
+    R[1, 2] = sp * st * cf - cp * sf
+    R[2, 0] = -st
+    R[2, 1] = ct * sf
+    R[2, 2] = ct * cf
+    return R
+
+
+@njit
+def angular_velocity_map(phi: float, theta: float, psi: float) -> np.ndarray:
+    """E with omega = E [phi', theta', psi'] (fixed-frame angular velocity of the ZYX angles)."""
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    E = np.zeros((3, 3))
+    E[0, 0] = cp * ct
+    E[1, 0] = sp * ct
+    E[2, 0] = -st
+    E[0, 1] = -sp
+    E[1, 1] = cp
+    E[2, 2] = 1.0
+    return E
+
+
+def rotation_120(sign: int = 1) -> np.ndarray:
+    """R_{+120} of eq. 2 (sign=+1) or R_{-120} = R_{+120}^T (sign=-1).
+
+    The paper prints R[0,0] = +1/2; a rotation by 120 degrees has cos(120) = -1/2 there (the printed matrix
+    has determinant 1/2), so -1/2 it is.
+    """
+    R = np.array([[-0.5, -SQRT3 / 2.0, 0.0], [SQRT3 / 2.0, -0.5, 0.0], [0.0, 0.0, 1.0]])
+    return R if sign > 0 else R.T
+
+
+def corner_joints(r: float, f: float) -> np.ndarray:
+    """Eq. 1: the two joints at one corner of a frame, [[-r + sqrt(3)/2 f, f/2, 0], [.., -f/2, 0]]."""
+    x = -r + SQRT3 / 2.0 * f
+    return np.array([[x, f / 2.0, 0.0], [x, -f / 2.0, 0.0]])
+
+
+def frame_joints(r: float, f: float) -> np.ndarray:
+    """All six joints of a frame: pair (1,2) by eq. 1, (3,4) = R_{+120} (1,2), (5,6) = R_{-120} (1,2)."""
+    pair = corner_joints(r, f)
+    return np.vstack([pair, pair @ rotation_120(+1).T, pair @ rotation_120(-1).T])
+
+
+def rail_directions(P0: np.ndarray) -> np.ndarray:
+    """Eq. 4: u_1 = (P02 - P01)/|P02 - P01|, u_2 = -u_1, and likewise for the pairs (3,4), (5,6)."""
+    U = np.empty((6, 3))
+    for k in (0, 2, 4):
+        u = P0[k + 1] - P0[k]
+        U[k] = u / np.linalg.norm(u)
+        U[k + 1] = -U[k]
+    return U
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Numerical geometry of one platform: joints, rails, arm length, home pose, stroke limits."""
+
+    P1: np.ndarray  # (6,3) moving-frame joints in moving-frame coordinates [m]
+    P0: np.ndarray  # (6,3) rail origins (fixed-frame joints) in fixed-frame coordinates [m]
+    U: np.ndarray  # (6,3) unit rail directions u_j
+    L: float  # arm length [m]
+    home: np.ndarray  # (6,) home pose
+    stroke: tuple[float, float]  # (dV_min, dV_max) [m], the same for every actuator
+
+    @classmethod
+    def from_params(cls, p: GeometryParams) -> "Geometry":
+        P0 = frame_joints(p.r0, p.f0)
+        return cls(
+            P1=frame_joints(p.r1, p.f1),
+            P0=P0,
+            U=rail_directions(P0),
+            L=p.arm_length,
+            home=np.array([0.0, 0.0, p.home_z, 0.0, 0.0, 0.0]),
+            stroke=stroke_limits(p),
+        )
+
+
+def stroke_limits(p: GeometryParams) -> tuple[float, float]:
+    """Rail travel (dV_min, dV_max) of every carriage.
+
+    The three rail lines (eq. 4) lie at distance a = r0 - sqrt(3)/2 f0 from the centre and form a triangle
+    whose corners are sqrt(3) a from each rail's midpoint. Carriage j (length c) keeps to its half of its
+    rail, so it cannot hit its pair partner (dV <= (f0 - c - clearance)/2), and keeps c/2 + clearance from
+    the corner, so it cannot run onto the neighbouring rail (dV >= f0/2 - sqrt(3) a + c/2 + clearance).
+    """
+    a = p.r0 - SQRT3 / 2.0 * p.f0
+    c, clr = p.carriage_length, p.stroke_clearance
+    dv_max = (p.f0 - c - clr) / 2.0
+    dv_min = p.f0 / 2.0 - SQRT3 * a + c / 2.0 + clr
+    if dv_min >= dv_max:
+        raise ValueError(f"geometry leaves no stroke: dV_min {dv_min:.4f} m >= dV_max {dv_max:.4f} m")
+    return float(dv_min), float(dv_max)

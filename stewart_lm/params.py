@@ -1,0 +1,241 @@
+"""Parameter dataclasses and their one loader: the ROS 2 parameter files in ``config/``.
+
+A file holds ``{node_or_/**: {ros__parameters: {section: {name: value}}}}``; ROS sees the nested keys as
+``section.name`` parameters, the core reads the same dictionaries into these dataclasses.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+FEEDFORWARD_MODES = ("none", "velocity", "static", "full")
+
+
+class ParameterError(ValueError):
+    """A parameter is missing, of the wrong type, or out of its allowed range."""
+
+
+def _check(name: str, value: float, low: float, high: float, *, low_open: bool = False) -> None:
+    ok = math.isfinite(value) and (value > low if low_open else value >= low) and value <= high
+    if not ok:
+        bracket = "(" if low_open else "["
+        raise ParameterError(f"parameter '{name}' = {value!r} is out of range; allowed {bracket}{low}, {high}]")
+
+
+@dataclass(frozen=True)
+class GeometryParams:
+    """Kinematic parameters of Table I plus the arm length and rail layout [m]."""
+
+    r0: float = 0.5
+    r1: float = 0.5
+    f0: float = 0.05
+    f1: float = 0.05
+    arm_length: float = 0.7
+    home_z: float = 0.45
+    carriage_length: float = 0.1
+    stroke_clearance: float = 0.01
+
+    def validate(self) -> None:
+        for name in ("r0", "r1", "arm_length", "home_z"):
+            _check(f"geometry.{name}", getattr(self, name), 0.0, 100.0, low_open=True)
+        _check("geometry.f0", self.f0, 0.0, math.sqrt(3.0) * self.r0, low_open=True)
+        _check("geometry.f1", self.f1, 0.0, math.sqrt(3.0) * self.r1, low_open=True)
+        _check("geometry.carriage_length", self.carriage_length, 0.0, 10.0)
+        _check("geometry.stroke_clearance", self.stroke_clearance, 0.0, 10.0)
+
+
+@dataclass(frozen=True)
+class MassParams:
+    """Inertial parameters: platform with load, carriages, arms, friction, gravity (SI)."""
+
+    platform_mass: float = 150.0
+    platform_inertia: tuple[float, float, float] = (9.40625, 9.40625, 18.75)
+    com_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    carriage_mass: float = 5.0
+    arm_mass: float = 0.0
+    viscous_friction: float = 0.0
+    gravity: float = 9.81
+
+    def validate(self) -> None:
+        _check("mass.platform_mass", self.platform_mass, 0.0, 1e5, low_open=True)
+        if len(self.platform_inertia) != 3 or len(self.com_offset) != 3:
+            raise ParameterError("parameters 'mass.platform_inertia' and 'mass.com_offset' need 3 values each")
+        for k, value in enumerate(self.platform_inertia):
+            _check(f"mass.platform_inertia[{k}]", value, 0.0, 1e5, low_open=True)
+        for k, value in enumerate(self.com_offset):
+            _check(f"mass.com_offset[{k}]", value, -10.0, 10.0)
+        _check("mass.carriage_mass", self.carriage_mass, 0.0, 1e4, low_open=True)
+        _check("mass.arm_mass", self.arm_mass, 0.0, 1e4)
+        _check("mass.viscous_friction", self.viscous_friction, 0.0, 1e6)
+        _check("mass.gravity", self.gravity, 0.0, 100.0)
+
+
+@dataclass(frozen=True)
+class MotorParams:
+    """PM synchronous linear motor and its inverter (Table I plus catalogue-class values)."""
+
+    R_s: float = 5.7
+    L_s: float = 0.040
+    K_F: float = 145.5
+    pole_pitch: float = 0.024
+    dc_bus_voltage: float = 600.0
+    i_peak: float = 15.0
+    i_continuous: float = 5.0
+    v_max: float = 2.0
+
+    @property
+    def psi_M(self) -> float:
+        """PM flux linkage [Wb] from K_F = 3/2 (pi/tau) psi_M (eq. 31)."""
+        return 2.0 * self.K_F * self.pole_pitch / (3.0 * math.pi)
+
+    @property
+    def u_max(self) -> float:
+        """Largest phase-voltage amplitude |u_dq| of a space-vector-modulated inverter, U_dc / sqrt(3) [V]."""
+        return self.dc_bus_voltage / math.sqrt(3.0)
+
+    def validate(self) -> None:
+        _check("motor.R_s", self.R_s, 0.0, 1e3, low_open=True)
+        _check("motor.L_s", self.L_s, 0.0, 10.0, low_open=True)
+        _check("motor.K_F", self.K_F, 0.0, 1e5, low_open=True)
+        _check("motor.pole_pitch", self.pole_pitch, 0.0, 1.0, low_open=True)
+        _check("motor.dc_bus_voltage", self.dc_bus_voltage, 0.0, 1e4, low_open=True)
+        _check("motor.i_peak", self.i_peak, 0.0, 1e4, low_open=True)
+        _check("motor.i_continuous", self.i_continuous, 0.0, self.i_peak, low_open=True)
+        _check("motor.v_max", self.v_max, 0.0, 100.0, low_open=True)
+
+
+@dataclass(frozen=True)
+class ControlParams:
+    """Rates and tuning rules of the cascade (Fig. 4)."""
+
+    current_rate: float = 16000.0
+    servo_rate: float = 4000.0
+    encoder_resolution: float = 1e-7
+    speed_so_a: float = 2.0
+    position_bandwidth_factor: float = 2.0
+    position_integral_ratio: float = 10.0
+    tuning_mass: float = 0.0
+    feedforward: str = "full"
+
+    @property
+    def current_steps_per_servo(self) -> int:
+        return int(round(self.current_rate / self.servo_rate))
+
+    def validate(self) -> None:
+        _check("control.current_rate", self.current_rate, 100.0, 1e6)
+        _check("control.servo_rate", self.servo_rate, 10.0, self.current_rate)
+        ratio = self.current_rate / self.servo_rate
+        if abs(ratio - round(ratio)) > 1e-9:
+            raise ParameterError(
+                f"parameter 'control.current_rate' / 'control.servo_rate' = {ratio} must be a whole number"
+            )
+        _check("control.encoder_resolution", self.encoder_resolution, 0.0, 1e-3)
+        _check("control.speed_so_a", self.speed_so_a, 1.0, 10.0, low_open=True)
+        _check("control.position_bandwidth_factor", self.position_bandwidth_factor, 1.0, 100.0)
+        _check("control.position_integral_ratio", self.position_integral_ratio, 0.0, 1e4)
+        _check("control.tuning_mass", self.tuning_mass, 0.0, 1e5)
+        if self.feedforward not in FEEDFORWARD_MODES:
+            raise ParameterError(
+                f"parameter 'control.feedforward' = {self.feedforward!r}; allowed {', '.join(FEEDFORWARD_MODES)}"
+            )
+
+
+@dataclass(frozen=True)
+class PlatformParams:
+    geometry: GeometryParams = GeometryParams()
+    mass: MassParams = MassParams()
+    motor: MotorParams = MotorParams()
+    control: ControlParams = ControlParams()
+
+    def validate(self) -> "PlatformParams":
+        for section in (self.geometry, self.mass, self.motor, self.control):
+            section.validate()
+        return self
+
+    def as_ros_parameters(self) -> dict[str, Any]:
+        """Flat ``{'section.name': value}`` dictionary, as ROS declares them."""
+        flat: dict[str, Any] = {}
+        for f in fields(self):
+            for name, value in asdict(getattr(self, f.name)).items():
+                flat[f"{f.name}.{name}"] = list(value) if isinstance(value, tuple) else value
+        return flat
+
+
+_SECTIONS = {"geometry": GeometryParams, "mass": MassParams, "motor": MotorParams, "control": ControlParams}
+
+
+def _build_section(name: str, cls: type, values: dict[str, Any]) -> Any:
+    known = {f.name: f for f in fields(cls)}
+    kwargs: dict[str, Any] = {}
+    for key, value in values.items():
+        if key not in known:
+            raise ParameterError(f"unknown parameter '{name}.{key}'; allowed: {', '.join(sorted(known))}")
+        default = known[key].default
+        try:
+            if isinstance(default, tuple):
+                kwargs[key] = tuple(float(v) for v in value)
+            elif isinstance(default, str):
+                kwargs[key] = str(value)
+            else:
+                kwargs[key] = float(value)
+        except (TypeError, ValueError) as exc:
+            raise ParameterError(f"parameter '{name}.{key}' = {value!r} is not a {type(default).__name__}") from exc
+    return cls(**kwargs)
+
+
+def params_from_dict(values: dict[str, Any]) -> PlatformParams:
+    """Build and validate parameters from nested ``{section: {name: value}}`` or flat ``section.name`` keys."""
+    nested: dict[str, dict[str, Any]] = {}
+    for key, value in values.items():
+        if isinstance(value, dict):
+            nested.setdefault(key, {}).update(value)
+        elif "." in key:
+            section, name = key.split(".", 1)
+            nested.setdefault(section, {})[name] = value
+        else:
+            raise ParameterError(f"parameter '{key}' belongs to no section; allowed sections: {', '.join(_SECTIONS)}")
+    unknown = set(nested) - set(_SECTIONS)
+    if unknown:
+        raise ParameterError(f"unknown parameter section(s) {sorted(unknown)}; allowed: {', '.join(_SECTIONS)}")
+    built = {name: _build_section(name, cls, nested.get(name, {})) for name, cls in _SECTIONS.items()}
+    return PlatformParams(**built).validate()
+
+
+def ros_parameters(path: str | os.PathLike[str], node: str = "/**") -> dict[str, Any]:
+    """The ``ros__parameters`` block of ``node`` (default the wildcard ``/**``) in a ROS 2 parameter file."""
+    with open(path, encoding="utf-8") as stream:
+        document = yaml.safe_load(stream) or {}
+    if node not in document or "ros__parameters" not in (document[node] or {}):
+        raise ParameterError(f"{path}: no '{node}: ros__parameters:' block; sections found: {list(document)}")
+    return document[node]["ros__parameters"]
+
+
+def load_params(path: str | os.PathLike[str]) -> PlatformParams:
+    return params_from_dict(ros_parameters(path))
+
+
+def config_dir() -> Path:
+    """Where the shipped ``config/`` is: $STEWART_LM_CONFIG_DIR, the ament share folder, the install prefix,
+    or the source tree (``pip install -e .`` installs no data files)."""
+    candidates = []
+    if os.environ.get("STEWART_LM_CONFIG_DIR"):
+        candidates.append(Path(os.environ["STEWART_LM_CONFIG_DIR"]))
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        candidates.append(Path(get_package_share_directory("stewart_lm")) / "config")
+    except Exception:  # noqa: BLE001 - ament index absent or package not registered: try the next place
+        pass
+    candidates.append(Path(sys.prefix) / "share" / "stewart_lm" / "config")
+    candidates.append(Path(__file__).resolve().parent.parent / "config")
+    for candidate in candidates:
+        if (candidate / "platform.yaml").is_file():
+            return candidate
+    raise FileNotFoundError(f"config/platform.yaml not found; looked in {[str(c) for c in candidates]}")

@@ -1,0 +1,90 @@
+"""``Platform``: the public face of the core, built from one parameter file."""
+
+from __future__ import annotations
+
+import os
+from functools import cached_property
+from typing import Callable
+
+import numpy as np
+
+from . import kinematics
+from .control import CascadeGains, tune_cascade
+from .geometry import Geometry
+from .mechanism import MassModel, Mechanism
+from .params import PlatformParams, config_dir, load_params
+from .simulation import MechanismResult, SimulationResult, simulate_closed_loop, simulate_mechanism
+
+
+class Platform:
+    """The reference platform (or any other parameter set): kinematics, dynamics, control, simulation."""
+
+    def __init__(self, params: PlatformParams):
+        self.params = params.validate()
+        self.geometry = Geometry.from_params(params.geometry)
+        self.mechanism = Mechanism(self.geometry, MassModel.from_params(params.mass, self.geometry))
+
+    @classmethod
+    def default(cls) -> "Platform":
+        """The shipped ``config/platform.yaml``."""
+        return cls.from_yaml(config_dir() / "platform.yaml")
+
+    @classmethod
+    def from_yaml(cls, path: str | os.PathLike[str]) -> "Platform":
+        return cls(load_params(path))
+
+    @property
+    def home(self) -> np.ndarray:
+        return self.geometry.home.copy()
+
+    @property
+    def stroke(self) -> tuple[float, float]:
+        return self.geometry.stroke
+
+    # kinematics
+    def inverse_kinematics(self, pose, check_stroke: bool = True) -> np.ndarray:
+        return kinematics.inverse_kinematics(self.geometry, pose, check_stroke)
+
+    def forward_kinematics(self, dV, guess=None, tol: float = 1e-12, max_iter: int = 30) -> np.ndarray:
+        return kinematics.forward_kinematics(self.geometry, dV, guess, tol, max_iter)
+
+    def forward_kinematics_solve(self, dV, guess=None, tol: float = 1e-12, max_iter: int = 30):
+        return kinematics.forward_kinematics_solve(self.geometry, dV, guess, tol, max_iter)
+
+    def jacobian(self, pose) -> np.ndarray:
+        return kinematics.jacobian(self.geometry, pose)
+
+    def conditioning(self, pose) -> float:
+        return kinematics.conditioning(self.geometry, pose)
+
+    def workspace_violations(self, pose) -> list[str]:
+        return kinematics.workspace_violations(self.geometry, pose)
+
+    # dynamics
+    def static_forces(self, pose) -> np.ndarray:
+        return self.mechanism.static_forces(pose)
+
+    def reduced_mass(self, pose) -> np.ndarray:
+        return self.mechanism.reduced_mass(pose)
+
+    # control
+    @cached_property
+    def gains(self) -> CascadeGains:
+        m = self.params.control.tuning_mass or float(np.mean(np.diag(self.reduced_mass(self.home))))
+        return tune_cascade(self.params.motor, self.params.control, m)
+
+    @cached_property
+    def servo_array(self) -> np.ndarray:
+        return self.gains.servo_array(self.params.motor, self.stroke, self.params.control.encoder_resolution)
+
+    @cached_property
+    def current_array(self) -> np.ndarray:
+        return self.gains.current_array(self.params.motor, emf_feedforward=True)
+
+    # simulation
+    def simulate_mechanism(self, forces: Callable, t_end: float, pose0=None, dt: float = 1e-4,
+                           twist0=None) -> MechanismResult:
+        return simulate_mechanism(self, forces, t_end, self.home if pose0 is None else pose0, dt, twist0)
+
+    def simulate(self, reference, t_end: float, **options) -> SimulationResult:
+        return simulate_closed_loop(self, reference, t_end, **options)

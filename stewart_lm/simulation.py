@@ -1,0 +1,218 @@
+"""Closed-loop and open-loop simulation: continuous plant, discrete controller, fixed steps.
+
+One servo cycle T_s (the scheme the ROS graph runs in lockstep too):
+1. sample: encoder positions of the six carriages (quantised) at t_k;
+2. servo: position and speed PI with feed-forward -> six i_q references;
+3. drives: n_c = T_s / T_c current periods each (exact electrical solution, voltage delayed one period),
+   motor speed held at its t_k value -> mean force over the cycle;
+4. mechanism: closed-chain dynamics over T_s with that force (RK4, ``mechanism_substeps`` steps).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ._jit import njit
+from .drive import drive_cycle, initial_drive_state
+from .geometry import angular_velocity_map
+from .kinematics import OK, UnreachablePoseError, leg_geometry, twist_jacobian_kernel
+from .mechanism import inverse_dynamics_kernel, mechanism_step
+from .control import quantize, servo_step
+
+
+class SimulationError(RuntimeError):
+    """The simulated platform left the reachable workspace."""
+
+
+@dataclass
+class SimulationResult:
+    """Time series at the servo instants t_k; the electrical values are those at the end of cycle k."""
+
+    t: np.ndarray  # (N+1,) [s]
+    pose: np.ndarray  # (N+1, 6) true pose
+    pose_ref: np.ndarray  # (N+1, 6)
+    dV: np.ndarray  # (N+1, 6) carriage positions [m]
+    dV_dot: np.ndarray  # (N+1, 6) [m/s]
+    dV_ref: np.ndarray  # (N+1, 6)
+    v_ref: np.ndarray  # (N+1, 6) velocity feed-forward [m/s]
+    F_ff: np.ndarray  # (N+1, 6) force feed-forward [N]
+    F: np.ndarray  # (N, 6) mean motor force over each cycle [N]
+    i_q_ref: np.ndarray  # (N, 6) [A]
+    i_d: np.ndarray  # (N, 6) [A]
+    i_q: np.ndarray  # (N, 6) [A]
+    u_d: np.ndarray  # (N, 6) [V]
+    u_q: np.ndarray  # (N, 6) [V]
+    v_cmd: np.ndarray  # (N, 6) speed command [m/s]
+
+    @property
+    def pose_error(self) -> np.ndarray:
+        return self.pose - self.pose_ref
+
+    @property
+    def actuator_error(self) -> np.ndarray:
+        return self.dV - self.dV_ref
+
+
+@njit
+def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, n_mech, n_c, sg, cg,
+                 P1, P0, U, L, m, com, inertia, g, m_c, B):
+    N = x_ref.shape[0] - 1
+    out_pose = np.empty((N + 1, 6))
+    out_dV = np.empty((N + 1, 6))
+    out_dVd = np.empty((N + 1, 6))
+    el = np.empty((6, N, 6))  # F, iq_ref, i_d, i_q, u_d, u_q per cycle
+    out_vcmd = np.empty((N, 6))
+    F = np.empty(6)
+    dV, r, d, du, st = leg_geometry(pose, P1, P0, U, L)
+    x_prev = quantize(dV - sg[4] * (twist_jacobian_kernel(r, d, du) @ twist), sg[10])  # as if moving before t_0
+    for k in range(N + 1):
+        dV, r, d, du, st = leg_geometry(pose, P1, P0, U, L)
+        if np.any(st != OK):
+            return k, out_pose, out_dV, out_dVd, el, out_vcmd
+        dVd = twist_jacobian_kernel(r, d, du) @ twist
+        out_pose[k] = pose
+        out_dV[k] = dV
+        out_dVd[k] = dVd
+        if k == N:
+            break
+        x_meas = quantize(dV, sg[10])
+        iq_ref, v_cmd, _ = servo_step(x_meas, x_prev, x_ref[k], v_ref[k], F_ff[k], I_x, I_v, sg)
+        x_prev = x_meas
+        for j in range(6):
+            F[j] = drive_cycle(drives[j], iq_ref[j], dVd[j], n_c, cg)
+            el[0, k, j] = F[j]
+            el[1, k, j] = iq_ref[j]
+            el[2, k, j] = drives[j, 0]
+            el[3, k, j] = drives[j, 1]
+            el[4, k, j] = drives[j, 2]
+            el[5, k, j] = drives[j, 3]
+        out_vcmd[k] = v_cmd
+        pose, twist = mechanism_step(pose, twist, F, sg[4], n_mech, P1, P0, U, L, m, com, inertia, g, m_c, B)
+    return N + 1, out_pose, out_dV, out_dVd, el, out_vcmd
+
+
+@njit
+def _inverse_dynamics_batch(poses, twists, twist_dots, P1, P0, U, L, m, com, inertia, g, m_c, B):
+    F = np.empty((poses.shape[0], 6))
+    for i in range(poses.shape[0]):
+        F[i] = inverse_dynamics_kernel(poses[i], twists[i], twist_dots[i], P1, P0, U, L, m, com, inertia, g, m_c, B)
+    return F
+
+
+def evaluate_reference(reference: Callable[[np.ndarray], np.ndarray] | np.ndarray, t: np.ndarray) -> np.ndarray:
+    """(len(t), 6) poses from a callable t -> pose (vectorised if it can be) or an array already on t."""
+    if not callable(reference):
+        poses = np.asarray(reference, float)
+    else:
+        try:
+            poses = np.asarray(reference(t), float)
+            if poses.shape != (t.size, 6):
+                raise ValueError
+        except (ValueError, TypeError, IndexError):
+            poses = np.array([np.asarray(reference(float(tk)), float) for tk in t])
+    if poses.shape != (t.size, 6):
+        raise ValueError(f"reference must give poses of shape ({t.size}, 6), got {poses.shape}")
+    return poses
+
+
+@njit
+def _angle_rates_to_omega(poses, rates):
+    omega = np.empty((poses.shape[0], 3))
+    for i in range(poses.shape[0]):
+        omega[i] = angular_velocity_map(poses[i, 3], poses[i, 4], poses[i, 5]) @ rates[i, 3:].copy()
+    return omega
+
+
+def reference_motion(poses: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Twist [v; omega] and its derivative along sampled poses (second-order finite differences)."""
+    rates = np.gradient(poses, dt, axis=0, edge_order=2)
+    twist = rates.copy()
+    twist[:, 3:] = _angle_rates_to_omega(poses, rates)
+    return twist, np.gradient(twist, dt, axis=0, edge_order=2)
+
+
+def simulate_closed_loop(plat, reference, t_end: float, *, feedforward: str | None = None,
+                         mechanism_substeps: int = 1, start_on_reference: bool = True) -> SimulationResult:
+    """Pose reference -> IK -> cascade -> drives -> mechanism; see the module docstring for the scheme.
+
+    ``start_on_reference``: the mechanism starts at the reference pose and velocity with the drives in
+    steady state (no start-up transient); else at rest at the reference's first pose.
+    """
+    ctrl = plat.params.control
+    mode = ctrl.feedforward if feedforward is None else feedforward
+    if mode not in ("none", "velocity", "static", "full"):
+        raise ValueError(f"feedforward {mode!r}; allowed none, velocity, static, full")
+    T_s = 1.0 / ctrl.servo_rate
+    N = int(round(t_end / T_s))
+    if N < 1:
+        raise ValueError(f"t_end = {t_end} s is shorter than one servo period {T_s} s")
+    t = np.arange(N + 1) * T_s
+    pose_ref = evaluate_reference(reference, t)
+    try:
+        dV_ref = plat.inverse_kinematics(pose_ref)
+    except UnreachablePoseError as exc:
+        at = f" at t = {t[exc.index]:.4f} s" if exc.index is not None else ""
+        raise UnreachablePoseError(f"reference{at}: {exc}", exc.actuator, exc.index) from exc
+    twist_ref, twist_dot_ref = reference_motion(pose_ref, T_s)
+    margs = plat.mechanism.args
+    zeros = np.zeros_like(twist_ref)
+    if mode == "full":
+        F_ff = _inverse_dynamics_batch(pose_ref, twist_ref, twist_dot_ref, *margs)
+    elif mode == "static":
+        F_ff = _inverse_dynamics_batch(pose_ref, zeros, zeros, *margs)
+    else:
+        F_ff = zeros.copy()
+    v_ref = np.gradient(dV_ref, T_s, axis=0, edge_order=2) if mode != "none" else zeros.copy()
+    pose0 = pose_ref[0].copy()
+    twist0 = twist_ref[0].copy() if start_on_reference else np.zeros(6)
+    F0 = plat.mechanism.inverse_dynamics(pose0, twist0, twist_dot_ref[0] if start_on_reference else None)
+    sg, cg = plat.servo_array, plat.current_array
+    v0 = carriage_velocities(plat, pose0, twist0)
+    drives = np.array([initial_drive_state(F0[j] / plat.params.motor.K_F, v0[j], cg) for j in range(6)])
+    I_x = np.zeros(6)
+    I_v = F0 - F_ff[0]
+    n_c = ctrl.current_steps_per_servo
+    done, pose, dV, dVd, el, v_cmd = _closed_loop(dV_ref, v_ref, F_ff, pose0, twist0, drives, I_x, I_v,
+                                                 int(mechanism_substeps), n_c, sg, cg, *margs)
+    if done <= N:
+        raise SimulationError(f"the platform left the reachable workspace at t = {t[done]:.4f} s")
+    return SimulationResult(t, pose, pose_ref, dV, dVd, dV_ref, v_ref, F_ff, el[0], el[1], el[2], el[3], el[4],
+                            el[5], v_cmd)
+
+
+def carriage_velocities(plat, pose: np.ndarray, twist: np.ndarray) -> np.ndarray:
+    """Carriage velocities dV' = J_t twist at a pose."""
+    dV, r, d, du, _ = leg_geometry(pose, plat.geometry.P1, plat.geometry.P0, plat.geometry.U, plat.geometry.L)
+    return twist_jacobian_kernel(r, d, du) @ twist
+
+
+@dataclass
+class MechanismResult:
+    t: np.ndarray
+    pose: np.ndarray
+    twist: np.ndarray
+    dV: np.ndarray
+    dV_dot: np.ndarray
+
+
+def simulate_mechanism(plat, forces: Callable[[float, np.ndarray, np.ndarray], np.ndarray], t_end: float,
+                       pose0: np.ndarray, dt: float = 1e-4, twist0: np.ndarray | None = None) -> MechanismResult:
+    """Open-loop rigid-body motion: forces(t, dV, dV_dot) -> F (6,) [N], held over each step dt (RK4)."""
+    N = int(round(t_end / dt))
+    pose = np.asarray(pose0, float).copy()
+    twist = np.zeros(6) if twist0 is None else np.asarray(twist0, float).copy()
+    g = plat.geometry
+    out = {name: np.empty((N + 1, 6)) for name in ("pose", "twist", "dV", "dV_dot")}
+    for k in range(N + 1):
+        dV, r, d, du, st = leg_geometry(pose, g.P1, g.P0, g.U, g.L)
+        if np.any(st != OK):
+            raise SimulationError(f"the platform left the reachable workspace at t = {k * dt:.4f} s")
+        dVd = twist_jacobian_kernel(r, d, du) @ twist
+        out["pose"][k], out["twist"][k], out["dV"][k], out["dV_dot"][k] = pose, twist, dV, dVd
+        if k < N:
+            F = np.asarray(forces(k * dt, dV, dVd), float)
+            pose, twist = mechanism_step(pose, twist, F, dt, 1, *plat.mechanism.args)
+    return MechanismResult(np.arange(N + 1) * dt, **out)
