@@ -6,7 +6,8 @@ Set ``STEWART_LM_NO_JIT=1`` to force the pure-Python path (tests use it to check
 from __future__ import annotations
 
 import os
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 HAVE_NUMBA = False
 if os.environ.get("STEWART_LM_NO_JIT", "") not in ("1", "true", "yes"):

@@ -25,7 +25,8 @@ def fig6_summary(result, frequency: float, settle: float) -> dict:
     for k, name in enumerate(DOF_NAMES):
         ref, true = result.pose_ref[keep, k], result.pose[keep, k]
         err = true - ref
-        entry = {"unit": UNITS[k], "rms_error": float(np.sqrt(np.mean(err ** 2))), "max_error": float(np.max(np.abs(err)))}
+        entry = {"unit": UNITS[k], "rms_error": float(np.sqrt(np.mean(err**2))),
+                 "max_error": float(np.max(np.abs(err)))}
         if np.ptp(ref) > 0:
             gain, lag = gain_and_lag(t, ref, true, frequency)
             entry.update(gain=gain, phase_lag_deg=float(np.degrees(lag)))
@@ -101,8 +102,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     for name in DOF_NAMES:
         e = summary[name]
         scale, unit = (1e6, "um") if e["unit"] == "m" else (np.degrees(1.0) * 1e3, "mdeg")
-        print(f"    {name:>5}: rms error {e['rms_error'] * scale:8.3f} {unit}, max {e['max_error'] * scale:8.3f} {unit},"
-              f" gain {e['gain']:.5f}, lag {e['phase_lag_deg']:.3f} deg")
+        print(f"    {name:>5}: rms error {e['rms_error'] * scale:8.3f} {unit}, "
+              f"max {e['max_error'] * scale:8.3f} {unit}, gain {e['gain']:.5f}, lag {e['phase_lag_deg']:.3f} deg")
     print(f"    peak force {summary['peak_force_N']:.0f} N, peak i_q {summary['peak_current_A']:.2f} A, "
           f"peak |u_dq| {summary['peak_voltage_V']:.0f} V")
     print("  wrote " + ", ".join(str(p) for p in [*paths, out / "metrics.json"]))

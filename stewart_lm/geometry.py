@@ -95,7 +95,7 @@ class Geometry:
     stroke: tuple[float, float]  # (dV_min, dV_max) [m], the same for every actuator
 
     @classmethod
-    def from_params(cls, p: GeometryParams) -> "Geometry":
+    def from_params(cls, p: GeometryParams) -> Geometry:
         P0 = frame_joints(p.r0, p.f0)
         return cls(
             P1=frame_joints(p.r1, p.f1),

@@ -140,7 +140,8 @@ def _raise_unreachable(geom: Geometry, dV: np.ndarray, status: np.ndarray, check
         reason = f"stroke limit: dV = {dV2[i, j]:.4f} m outside [{lo:.4f}, {hi:.4f}] m"
     count = int((bad | out).sum())
     more = f" ({count} violations in all)" if count > 1 else ""
-    raise UnreachablePoseError(f"{where}actuator {j + 1}: {reason}{more}", actuator=int(j) + 1, index=int(i) if batch else None)
+    raise UnreachablePoseError(f"{where}actuator {j + 1}: {reason}{more}", actuator=int(j) + 1,
+                               index=int(i) if batch else None)
 
 
 def inverse_kinematics(geom: Geometry, pose: np.ndarray, check_stroke: bool = True) -> np.ndarray:

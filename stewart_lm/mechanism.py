@@ -34,13 +34,13 @@ class MassModel:
     g: np.ndarray  # (3,) gravity vector [m/s^2]
 
     @classmethod
-    def from_params(cls, p: MassParams, geom: Geometry) -> "MassModel":
+    def from_params(cls, p: MassParams, geom: Geometry) -> MassModel:
         masses = [p.platform_mass] + [p.arm_mass / 2.0] * 6
         points = [np.asarray(p.com_offset, float)] + list(geom.P1)
         m = float(sum(masses))
-        com = sum(mi * pi for mi, pi in zip(masses, points)) / m
+        com = sum(mi * pi for mi, pi in zip(masses, points, strict=True)) / m
         inertia = np.diag(np.asarray(p.platform_inertia, float))
-        for mi, pi in zip(masses, points):
+        for mi, pi in zip(masses, points, strict=True):
             s = pi - com
             inertia = inertia + mi * (s @ s * np.eye(3) - np.outer(s, s))
         return cls(m, com, inertia, p.carriage_mass + p.arm_mass / 2.0, p.viscous_friction,

@@ -154,7 +154,7 @@ class PlatformParams:
     motor: MotorParams = MotorParams()
     control: ControlParams = ControlParams()
 
-    def validate(self) -> "PlatformParams":
+    def validate(self) -> PlatformParams:
         for section in (self.geometry, self.mass, self.motor, self.control):
             section.validate()
         return self

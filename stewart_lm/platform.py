@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from functools import cached_property
-from typing import Callable
 
 import numpy as np
 
@@ -25,12 +25,12 @@ class Platform:
         self.mechanism = Mechanism(self.geometry, MassModel.from_params(params.mass, self.geometry))
 
     @classmethod
-    def default(cls) -> "Platform":
+    def default(cls) -> Platform:
         """The shipped ``config/platform.yaml``."""
         return cls.from_yaml(config_dir() / "platform.yaml")
 
     @classmethod
-    def from_yaml(cls, path: str | os.PathLike[str]) -> "Platform":
+    def from_yaml(cls, path: str | os.PathLike[str]) -> Platform:
         return cls(load_params(path))
 
     @property

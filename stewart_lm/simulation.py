@@ -10,17 +10,17 @@ One servo cycle T_s (the scheme the ROS graph runs in lockstep too):
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
 from ._jit import njit
+from .control import quantize, servo_step
 from .drive import drive_cycle, initial_drive_state
 from .geometry import angular_velocity_map
 from .kinematics import OK, UnreachablePoseError, leg_geometry, twist_jacobian_kernel
 from .mechanism import inverse_dynamics_kernel, mechanism_step
-from .control import quantize, servo_step
 
 
 class SimulationError(RuntimeError):
