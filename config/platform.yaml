@@ -37,3 +37,4 @@
       position_integral_ratio: 10.0    # position-loop T_n = ratio / K_v (0 disables the integral)
       tuning_mass: 0.0        # [kg] mass for the speed-loop tuning; 0 = diagonal reduced mass at home
       feedforward: full       # none | velocity | static | full
+      command_delay: 0        # servo cycles between sampling and applying a current command (0 or 1)

@@ -5,8 +5,8 @@ Tuning by the standard rules for cascades (Froehr/Orttenburger, Schroeder "Elekt
   T_sigma_i = 1.5 T_c (one period of computation delay plus half a period of PWM/ZOH): T_n = L_s/R_s,
   K_p = L_s / (2 T_sigma_i); ~4.3 % step overshoot; closed loop ~ 1 / (1 + 2 T_sigma_i s).
 - speed loop, symmetrical optimum: plant 1 / (m s) behind the closed current loop, T_sigma_v =
-  2 T_sigma_i + T_s (half a servo period for the backward-difference speed, half for the ZOH of the
-  current reference): K_p = m / (a T_sigma_v), T_n = a^2 T_sigma_v.
+  2 T_sigma_i + (1 + d) T_s (half a servo period for the backward-difference speed, half for the ZOH of
+  the current reference, d whole periods of command delay): K_p = m / (a T_sigma_v), T_n = a^2 T_sigma_v.
 - position loop: K_v = 1 / (k T_ev), T_ev = a^2 T_sigma_v the speed loop's equivalent lag; a weak
   integral T_n = ratio / K_v removes residual static error (the paper's loops are all PI).
 """
@@ -75,9 +75,9 @@ def tune_current_loop(motor: MotorParams, T_c: float) -> tuple[float, float, flo
     return kp, kp / T_n, T_sigma
 
 
-def tune_speed_loop(m: float, T_sigma_i: float, T_s: float, a: float) -> tuple[float, float, float]:
+def tune_speed_loop(m: float, T_sigma_i: float, T_s: float, a: float, delay: int = 0) -> tuple[float, float, float]:
     """Symmetrical optimum on F -> v = 1/(m s): (kp [N s/m], ki [N/m], T_sigma_v [s]); force is the output."""
-    T_sigma = 2.0 * T_sigma_i + T_s
+    T_sigma = 2.0 * T_sigma_i + (1.0 + delay) * T_s
     kp = m / (a * T_sigma)
     return kp, kp / (a * a * T_sigma), T_sigma
 
@@ -91,7 +91,7 @@ def tune_position_loop(T_sigma_v: float, a: float, factor: float, ratio: float) 
 def tune_cascade(motor: MotorParams, control: ControlParams, tuning_mass: float) -> CascadeGains:
     T_c, T_s = 1.0 / control.current_rate, 1.0 / control.servo_rate
     kp_i, ki_i, T_sigma_i = tune_current_loop(motor, T_c)
-    kp_v, ki_v, T_sigma_v = tune_speed_loop(tuning_mass, T_sigma_i, T_s, control.speed_so_a)
+    kp_v, ki_v, T_sigma_v = tune_speed_loop(tuning_mass, T_sigma_i, T_s, control.speed_so_a, control.command_delay)
     kp_x, ki_x = tune_position_loop(T_sigma_v, control.speed_so_a, control.position_bandwidth_factor,
                                     control.position_integral_ratio)
     return CascadeGains(T_c, T_s, kp_i, ki_i, kp_v, ki_v, kp_x, ki_x, T_sigma_i, T_sigma_v, tuning_mass)

@@ -123,6 +123,7 @@ class ControlParams:
     position_integral_ratio: float = 10.0
     tuning_mass: float = 0.0
     feedforward: str = "full"
+    command_delay: int = 0
 
     @property
     def current_steps_per_servo(self) -> int:
@@ -141,6 +142,8 @@ class ControlParams:
         _check("control.position_bandwidth_factor", self.position_bandwidth_factor, 1.0, 100.0)
         _check("control.position_integral_ratio", self.position_integral_ratio, 0.0, 1e4)
         _check("control.tuning_mass", self.tuning_mass, 0.0, 1e5)
+        if self.command_delay not in (0, 1):
+            raise ParameterError(f"parameter 'control.command_delay' = {self.command_delay!r}; allowed 0 or 1 (cycles)")
         if self.feedforward not in FEEDFORWARD_MODES:
             raise ParameterError(
                 f"parameter 'control.feedforward' = {self.feedforward!r}; allowed {', '.join(FEEDFORWARD_MODES)}"
@@ -183,6 +186,10 @@ def _build_section(name: str, cls: type, values: dict[str, Any]) -> Any:
                 kwargs[key] = tuple(float(v) for v in value)
             elif isinstance(default, str):
                 kwargs[key] = str(value)
+            elif isinstance(default, int):
+                if float(value) != int(value):
+                    raise ValueError
+                kwargs[key] = int(value)
             else:
                 kwargs[key] = float(value)
         except (TypeError, ValueError) as exc:

@@ -2,7 +2,8 @@
 
 One servo cycle T_s (the scheme the ROS graph runs in lockstep too):
 1. sample: encoder positions of the six carriages (quantised) at t_k;
-2. servo: position and speed PI with feed-forward -> six i_q references;
+2. servo: position and speed PI with feed-forward -> six i_q references, applied now or, with
+   ``control.command_delay`` = 1, one cycle later (the transport delay of a fieldbus master);
 3. drives: n_c = T_s / T_c current periods each (exact electrical solution, voltage delayed one period),
    motor speed held at its t_k value -> mean force over the cycle;
 4. mechanism: closed-chain dynamics over T_s with that force (RK4, ``mechanism_substeps`` steps).
@@ -57,7 +58,7 @@ class SimulationResult:
 
 
 @njit
-def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, n_mech, n_c, sg, cg,
+def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, iq_pending, n_mech, n_c, delay, sg, cg,
                  P1, P0, U, L, m, com, inertia, g, m_c, B):
     N = x_ref.shape[0] - 1
     out_pose = np.empty((N + 1, 6))
@@ -79,8 +80,13 @@ def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, n_mech, n_c,
         if k == N:
             break
         x_meas = quantize(dV, sg[10])
-        iq_ref, v_cmd, _ = servo_step(x_meas, x_prev, x_ref[k], v_ref[k], F_ff[k], I_x, I_v, sg)
+        iq_new, v_cmd, _ = servo_step(x_meas, x_prev, x_ref[k], v_ref[k], F_ff[k], I_x, I_v, sg)
         x_prev = x_meas
+        if delay == 0:
+            iq_ref = iq_new
+        else:  # the command sampled at t_k reaches the drives at t_k+1 (fieldbus transport delay)
+            iq_ref = iq_pending.copy()
+            iq_pending[:] = iq_new
         for j in range(6):
             F[j] = drive_cycle(drives[j], iq_ref[j], dVd[j], n_c, cg)
             el[0, k, j] = F[j]
@@ -176,7 +182,8 @@ def simulate_closed_loop(plat, reference, t_end: float, *, feedforward: str | No
     I_v = F0 - F_ff[0]
     n_c = ctrl.current_steps_per_servo
     done, pose, dV, dVd, el, v_cmd = _closed_loop(dV_ref, v_ref, F_ff, pose0, twist0, drives, I_x, I_v,
-                                                 int(mechanism_substeps), n_c, sg, cg, *margs)
+                                                 F0 / plat.params.motor.K_F, int(mechanism_substeps), n_c,
+                                                 ctrl.command_delay, sg, cg, *margs)
     if done <= N:
         raise SimulationError(f"the platform left the reachable workspace at t = {t[done]:.4f} s")
     return SimulationResult(t, pose, pose_ref, dV, dVd, dV_ref, v_ref, F_ff, el[0], el[1], el[2], el[3], el[4],
