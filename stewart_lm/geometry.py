@@ -122,3 +122,33 @@ def stroke_limits(p: GeometryParams) -> tuple[float, float]:
     if dv_min >= dv_max:
         raise ValueError(f"geometry leaves no stroke: dV_min {dv_min:.4f} m >= dV_max {dv_max:.4f} m")
     return float(dv_min), float(dv_max)
+
+
+def quaternion_to_angles(x: float, y: float, z: float, w: float) -> np.ndarray:
+    """Unit quaternion (x, y, z, w) -> paper angles [phi, theta, psi] with R = Rz(psi) Ry(theta) Rx(phi).
+
+    From R of the quaternion: phi = atan2(R21, R22), theta = -asin(R20), psi = atan2(R10, R00); unique for
+    |theta| < 90 deg (the whole workspace). The caller checks the norm; here it is normalised.
+    """
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / n, y / n, z / n, w / n
+    r20 = 2.0 * (x * z - w * y)
+    r21 = 2.0 * (y * z + w * x)
+    r22 = 1.0 - 2.0 * (x * x + y * y)
+    r10 = 2.0 * (x * y + w * z)
+    r00 = 1.0 - 2.0 * (y * y + z * z)
+    return np.array([math.atan2(r21, r22), -math.asin(max(-1.0, min(1.0, r20))), math.atan2(r10, r00)])
+
+
+def angles_to_quaternion(phi: float, theta: float, psi: float) -> np.ndarray:
+    """Paper angles -> unit quaternion (x, y, z, w) of Rz(psi) Ry(theta) Rx(phi), w >= 0."""
+    cf, sf = math.cos(phi / 2.0), math.sin(phi / 2.0)
+    ct, st = math.cos(theta / 2.0), math.sin(theta / 2.0)
+    cp, sp = math.cos(psi / 2.0), math.sin(psi / 2.0)
+    q = np.array([
+        sf * ct * cp - cf * st * sp,
+        cf * st * cp + sf * ct * sp,
+        cf * ct * sp - sf * st * cp,
+        cf * ct * cp + sf * st * sp,
+    ])
+    return q if q[3] >= 0.0 else -q

@@ -1,0 +1,84 @@
+"""Setpoint smoothing: a sparse or jumping stream of target poses -> a smooth, feasible pose reference.
+
+Each pose coordinate chases its latest target in two stages, at a fixed period dt:
+1. time-optimal double integrator: the velocity steps toward the fastest speed from which the coordinate can
+   still stop on the target with deceleration a_max (discrete braking curve
+   v_stop = a dt (sqrt(1/4 + 2 |e| / (a dt^2)) - 1/2)), capped at v_max, by at most a_max dt per period;
+2. a moving average over T_j = 2 a_max / j_max: a convex combination of stage-1 states, so velocity and
+   acceleration stay within their limits and nothing overshoots what stage 1 reached, while the jerk is
+   (a(t) - a(t - T_j)) / T_j <= j_max. It delays the reference by T_j / 2.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._jit import njit
+
+
+@dataclass(frozen=True)
+class MotionLimits:
+    """Per-coordinate limits of the pose reference: [x, y, z] in m/s^n, [phi, theta, psi] in rad/s^n."""
+
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    jerk: np.ndarray
+
+    def __post_init__(self):
+        for name in ("velocity", "acceleration", "jerk"):
+            value = np.broadcast_to(np.asarray(getattr(self, name), float), (6,)).copy()
+            if not np.all(np.isfinite(value)) or np.any(value <= 0):
+                raise ValueError(f"motion limit '{name}' must be 6 finite positive values, got {value}")
+            object.__setattr__(self, name, value)
+
+
+@njit
+def _chase(x, v, target, dt, vmax, amax):
+    """Stage 1 for all coordinates; returns the accelerations applied this period."""
+    acc = np.empty(x.shape[0])
+    for k in range(x.shape[0]):
+        e = target[k] - x[k]
+        adt = amax[k] * dt
+        v_stop = adt * (math.sqrt(0.25 + 2.0 * abs(e) / (adt * dt)) - 0.5)
+        v_des = math.copysign(min(vmax[k], v_stop), e)
+        if abs(e / dt - v[k]) <= adt and abs(e) <= adt * dt:  # can land on the target this period
+            v_new = e / dt
+        else:
+            v_new = v[k] + min(max(v_des - v[k], -adt), adt)
+        acc[k] = (v_new - v[k]) / dt
+        x[k] += v_new * dt
+        v[k] = v_new
+    return acc
+
+
+class SetpointSmoother:
+    """Pose reference generator at a fixed period dt; ``step`` returns (pose, rate, rate derivative)."""
+
+    def __init__(self, pose0: np.ndarray, limits: MotionLimits, dt: float):
+        self.limits = limits
+        self.dt = float(dt)
+        self.target = np.array(pose0, float)
+        self._x = self.target.copy()
+        self._v = np.zeros(6)
+        n = np.maximum(1, np.ceil(2.0 * limits.acceleration / limits.jerk / dt - 1e-9)).astype(int)
+        self._window = int(n.max())
+        self._n = n  # per-coordinate window length [periods]
+        self._hist = np.tile(np.concatenate([self._x, self._v, np.zeros(6)]), (self._window, 1))
+        self._k = 0
+
+    def set_target(self, pose: np.ndarray) -> None:
+        self.target = np.array(pose, float)
+
+    def step(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        acc = _chase(self._x, self._v, self.target, self.dt, self.limits.velocity, self.limits.acceleration)
+        self._hist[self._k % self._window] = np.concatenate([self._x, self._v, acc])
+        self._k += 1
+        out = np.empty((3, 6))
+        for c in range(6):
+            n = self._n[c]
+            rows = [(self._k - 1 - i) % self._window for i in range(n)]
+            out[:, c] = self._hist[rows][:, [c, 6 + c, 12 + c]].mean(axis=0)
+        return out[0], out[1], out[2]
