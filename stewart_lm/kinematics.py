@@ -89,7 +89,7 @@ def twist_jacobian_kernel(r, d, du):
     """J_t with dV' = J_t [v_o; omega]: row j = [d_j, r_j x d_j] / (d_j . u_j) (from |d_j| = L)."""
     J = np.empty((6, 6))
     for j in range(6):
-        s = 1.0 / du[j]
+        s = 1.0 / du[j] if du[j] != 0.0 else np.inf  # arm normal to its rail: singular
         J[j, 0] = d[j, 0] * s
         J[j, 1] = d[j, 1] * s
         J[j, 2] = d[j, 2] * s
@@ -178,8 +178,10 @@ def twist_jacobian(geom: Geometry, pose: np.ndarray) -> np.ndarray:
 
 
 def conditioning(geom: Geometry, pose: np.ndarray) -> float:
-    """Inverse condition number (0 = singular, 1 = isotropic) of J_t with rotations scaled by r1."""
+    """Inverse condition number (0 = singular, 1 = isotropic) of J_t, rotations scaled by the joint radius."""
     Jt = twist_jacobian(geom, pose).copy()
+    if not np.all(np.isfinite(Jt)):
+        return 0.0
     scale = float(np.max(np.linalg.norm(geom.P1[:, :2], axis=1)))
     Jt[:, 3:] /= scale
     s = np.linalg.svd(Jt, compute_uv=False)

@@ -49,6 +49,14 @@ class GeometryParams:
         _check("geometry.f1", self.f1, 0.0, math.sqrt(3.0) * self.r1, low_open=True)
         _check("geometry.carriage_length", self.carriage_length, 0.0, 10.0)
         _check("geometry.stroke_clearance", self.stroke_clearance, 0.0, 10.0)
+        _check("geometry.home_z", self.home_z, 0.0, self.arm_length, low_open=True)
+        a = self.r0 - math.sqrt(3.0) / 2.0 * self.f0
+        room = (self.f0 - self.carriage_length - self.stroke_clearance) / 2.0 - (
+            self.f0 / 2.0 - math.sqrt(3.0) * a + self.carriage_length / 2.0 + self.stroke_clearance)
+        if room <= 0.0:
+            raise ParameterError(
+                f"parameters 'geometry.carriage_length' = {self.carriage_length} and 'geometry.stroke_clearance' = "
+                f"{self.stroke_clearance} leave no stroke on rails of half-length {math.sqrt(3.0) * a:.4f} m")
 
 
 @dataclass(frozen=True)
@@ -182,6 +190,8 @@ def _build_section(name: str, cls: type, values: dict[str, Any]) -> Any:
             raise ParameterError(f"unknown parameter '{name}.{key}'; allowed: {', '.join(sorted(known))}")
         default = known[key].default
         try:
+            if isinstance(value, bool) or (isinstance(default, tuple) and isinstance(value, (str, bytes))):
+                raise TypeError
             if isinstance(default, tuple):
                 kwargs[key] = tuple(float(v) for v in value)
             elif isinstance(default, str):
@@ -192,7 +202,7 @@ def _build_section(name: str, cls: type, values: dict[str, Any]) -> Any:
                 kwargs[key] = int(value)
             else:
                 kwargs[key] = float(value)
-        except (TypeError, ValueError) as exc:
+        except (TypeError, ValueError, OverflowError) as exc:
             raise ParameterError(f"parameter '{name}.{key}' = {value!r} is not a {type(default).__name__}") from exc
     return cls(**kwargs)
 
