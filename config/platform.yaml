@@ -38,3 +38,8 @@
       tuning_mass: 0.0        # [kg] mass for the speed-loop tuning; 0 = diagonal reduced mass at home
       feedforward: full       # none | velocity | static | full
       command_delay: 0        # servo cycles between sampling and applying a current command (0 or 1)
+      current_loop: drive     # where the current loop runs in the ROS graph: drive | controller
+    motion:                   # limits of the smoothed pose reference (inverse_kinematics node)
+      velocity: [0.5, 0.5, 0.5, 1.0, 1.0, 1.0]               # [m/s, rad/s] x y z phi theta psi
+      acceleration: [10.0, 10.0, 10.0, 20.0, 20.0, 20.0]     # [m/s^2, rad/s^2]
+      jerk: [500.0, 500.0, 500.0, 1000.0, 1000.0, 1000.0]    # [m/s^3, rad/s^3]

@@ -132,6 +132,7 @@ class ControlParams:
     tuning_mass: float = 0.0
     feedforward: str = "full"
     command_delay: int = 0
+    current_loop: str = "drive"
 
     @property
     def current_steps_per_servo(self) -> int:
@@ -150,6 +151,8 @@ class ControlParams:
         _check("control.position_bandwidth_factor", self.position_bandwidth_factor, 1.0, 100.0)
         _check("control.position_integral_ratio", self.position_integral_ratio, 0.0, 1e4)
         _check("control.tuning_mass", self.tuning_mass, 0.0, 1e5)
+        if self.current_loop not in ("drive", "controller"):
+            raise ParameterError(f"parameter 'control.current_loop' = {self.current_loop!r}; allowed drive, controller")
         if self.command_delay not in (0, 1):
             raise ParameterError(f"parameter 'control.command_delay' = {self.command_delay!r}; allowed 0 or 1 (cycles)")
         if self.feedforward not in FEEDFORWARD_MODES:
@@ -159,14 +162,32 @@ class ControlParams:
 
 
 @dataclass(frozen=True)
+class MotionParams:
+    """Limits of the smoothed pose reference per coordinate [x, y, z (m/s^n), phi, theta, psi (rad/s^n)]."""
+
+    velocity: tuple[float, ...] = (0.5, 0.5, 0.5, 1.0, 1.0, 1.0)
+    acceleration: tuple[float, ...] = (10.0, 10.0, 10.0, 20.0, 20.0, 20.0)
+    jerk: tuple[float, ...] = (500.0, 500.0, 500.0, 1000.0, 1000.0, 1000.0)
+
+    def validate(self) -> None:
+        for name in ("velocity", "acceleration", "jerk"):
+            values = getattr(self, name)
+            if len(values) != 6:
+                raise ParameterError(f"parameter 'motion.{name}' needs 6 values (x, y, z, phi, theta, psi)")
+            for k, value in enumerate(values):
+                _check(f"motion.{name}[{k}]", value, 0.0, 1e6, low_open=True)
+
+
+@dataclass(frozen=True)
 class PlatformParams:
     geometry: GeometryParams = GeometryParams()
     mass: MassParams = MassParams()
     motor: MotorParams = MotorParams()
     control: ControlParams = ControlParams()
+    motion: MotionParams = MotionParams()
 
     def validate(self) -> PlatformParams:
-        for section in (self.geometry, self.mass, self.motor, self.control):
+        for section in (self.geometry, self.mass, self.motor, self.control, self.motion):
             section.validate()
         return self
 
@@ -179,7 +200,8 @@ class PlatformParams:
         return flat
 
 
-_SECTIONS = {"geometry": GeometryParams, "mass": MassParams, "motor": MotorParams, "control": ControlParams}
+_SECTIONS = {"geometry": GeometryParams, "mass": MassParams, "motor": MotorParams, "control": ControlParams,
+             "motion": MotionParams}
 
 
 def _build_section(name: str, cls: type, values: dict[str, Any]) -> Any:

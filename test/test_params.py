@@ -13,6 +13,7 @@ from stewart_lm.params import (
     ControlParams,
     GeometryParams,
     MassParams,
+    MotionParams,
     MotorParams,
     config_dir,
     load_params,
@@ -202,7 +203,7 @@ def test_as_ros_parameters_round_trip():
     assert flat["control.feedforward"] == "velocity"
     assert flat["control.command_delay"] == 1 and isinstance(flat["control.command_delay"], int)
     assert len(flat) == sum(len(dataclasses.fields(c)) for c in (GeometryParams, MassParams, MotorParams,
-                                                                  ControlParams))
+                                                                  ControlParams, MotionParams))
 
 
 def test_motor_derived_quantities():
