@@ -35,9 +35,9 @@
       speed_so_a: 2.0         # symmetrical-optimum parameter a of the speed loop
       position_bandwidth_factor: 2.0   # K_v = 1 / (factor * T_speed_equivalent)
       position_integral_ratio: 10.0    # position-loop T_n = ratio / K_v (0 disables the integral)
-      tuning_mass: 0.0        # [kg] mass for the speed-loop tuning; 0 = diagonal reduced mass at home
+      tuning_mass: 0.0        # [kg] mass for the speed-loop tuning; 0 = sqrt(min * max eigenvalue of M_a at home)
       feedforward: full       # none | velocity | static | full
-      command_delay: 0        # servo cycles between sampling and applying a current command (0 or 1)
+      command_delay: 1        # servo cycles between sampling and applying a current command (0 or 1)
       current_loop: drive     # where the current loop runs in the ROS graph: drive | controller
     motion:                   # limits of the smoothed pose reference (inverse_kinematics node)
       velocity: [0.5, 0.5, 0.5, 1.0, 1.0, 1.0]               # [m/s, rad/s] x y z phi theta psi

@@ -131,7 +131,7 @@ class ControlParams:
     position_integral_ratio: float = 10.0
     tuning_mass: float = 0.0
     feedforward: str = "full"
-    command_delay: int = 0
+    command_delay: int = 1
     current_loop: str = "drive"
 
     @property

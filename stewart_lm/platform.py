@@ -10,7 +10,7 @@ import numpy as np
 
 from . import kinematics
 from .control import CascadeGains, tune_cascade
-from .geometry import Geometry
+from .geometry import Geometry, twist_from_rates
 from .mechanism import MassModel, Mechanism
 from .params import PlatformParams, config_dir, load_params
 from .simulation import MechanismResult, SimulationResult, simulate_closed_loop, simulate_mechanism
@@ -67,10 +67,30 @@ class Platform:
     def reduced_mass(self, pose) -> np.ndarray:
         return self.mechanism.reduced_mass(pose)
 
+    def reference_model(self, pose, rates, rate_dots, feedforward: str | None = None):
+        """A pose reference sample (pose, coordinate rates and their derivatives) -> (dV [m], model force
+        [N]): the inverse-dynamics force for feed-forward 'full', the static force for 'static', else 0.
+        ``control.feedforward`` decides unless ``feedforward`` is given; control.servo_feedforward() finishes it."""
+        mode = self.params.control.feedforward if feedforward is None else feedforward
+        pose = np.asarray(pose, float)
+        dV = self.inverse_kinematics(pose)
+        if mode == "full":
+            twist, twist_dot = twist_from_rates(pose, np.asarray(rates, float), np.asarray(rate_dots, float))
+            return dV, self.mechanism.inverse_dynamics(pose, twist, twist_dot)
+        if mode == "static":
+            return dV, self.static_forces(pose)
+        return dV, np.zeros(6)
+
     # control
+    def nominal_tuning_mass(self) -> float:
+        """Geometric mean of the extreme eigenvalues of M_a at home [kg]: the speed loop then sees the same
+        loop-gain ratio in its lightest and its heaviest mode (20.0 and 55.3 kg -> 33.2 kg by default)."""
+        eig = np.linalg.eigvalsh(self.reduced_mass(self.home))
+        return float(np.sqrt(eig[0] * eig[-1]))
+
     @cached_property
     def gains(self) -> CascadeGains:
-        m = self.params.control.tuning_mass or float(np.mean(np.diag(self.reduced_mass(self.home))))
+        m = self.params.control.tuning_mass or self.nominal_tuning_mass()
         return tune_cascade(self.params.motor, self.params.control, m)
 
     @cached_property

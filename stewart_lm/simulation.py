@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._jit import njit
-from .control import quantize, servo_step
+from .control import quantize, servo_feedforward, servo_step
 from .drive import drive_cycle, initial_drive_state
 from .geometry import angular_velocity_map
 from .kinematics import OK, UnreachablePoseError, leg_geometry, twist_jacobian_kernel
@@ -34,7 +34,7 @@ class SimulationResult:
 
     t: np.ndarray  # (N+1,) [s]
     pose: np.ndarray  # (N+1, 6) true pose
-    pose_ref: np.ndarray  # (N+1, 6)
+    pose_ref: np.ndarray | None  # (N+1, 6); None when run on actuator references
     dV: np.ndarray  # (N+1, 6) carriage positions [m]
     dV_dot: np.ndarray  # (N+1, 6) [m/s]
     dV_ref: np.ndarray  # (N+1, 6)
@@ -46,6 +46,8 @@ class SimulationResult:
     i_q: np.ndarray  # (N, 6) [A]
     u_d: np.ndarray  # (N, 6) [V]
     u_q: np.ndarray  # (N, 6) [V]
+    i_q_peak: np.ndarray  # (N, 6) largest |i_q| within each cycle [A]
+    u_peak: np.ndarray  # (N, 6) largest applied |u_dq| within each cycle [V]
     v_cmd: np.ndarray  # (N, 6) speed command [m/s]
 
     @property
@@ -64,7 +66,7 @@ def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, iq_pending, 
     out_pose = np.empty((N + 1, 6))
     out_dV = np.empty((N + 1, 6))
     out_dVd = np.empty((N + 1, 6))
-    el = np.empty((6, N, 6))  # F, iq_ref, i_d, i_q, u_d, u_q per cycle
+    el = np.empty((8, N, 6))  # F, iq_ref, i_d, i_q, u_d, u_q, peak |i_q|, peak |u_dq| per cycle
     out_vcmd = np.empty((N, 6))
     F = np.empty(6)
     dV, r, d, du, st = leg_geometry(pose, P1, P0, U, L)
@@ -95,6 +97,8 @@ def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, iq_pending, 
             el[3, k, j] = drives[j, 1]
             el[4, k, j] = drives[j, 2]
             el[5, k, j] = drives[j, 3]
+            el[6, k, j] = drives[j, 6]
+            el[7, k, j] = drives[j, 7]
         out_vcmd[k] = v_cmd
         pose, twist = mechanism_step(pose, twist, F, sg[4], n_mech, P1, P0, U, L, m, com, inertia, g, m_c, B)
     return N + 1, out_pose, out_dV, out_dVd, el, out_vcmd
@@ -155,39 +159,58 @@ def simulate_closed_loop(plat, reference, t_end: float, *, feedforward: str | No
     N = int(round(t_end / T_s))
     if N < 1:
         raise ValueError(f"t_end = {t_end} s is shorter than one servo period {T_s} s")
-    t = np.arange(N + 1) * T_s
-    pose_ref = evaluate_reference(reference, t)
+    t = np.arange(-1, N + 1) * T_s  # one sample before t_0 for the backward differences of the feed-forward
+    pose_ext = evaluate_reference(reference, t)
     try:
-        dV_ref = plat.inverse_kinematics(pose_ref)
+        dV_ext = plat.inverse_kinematics(pose_ext)
     except UnreachablePoseError as exc:
         at = f" at t = {t[exc.index]:.4f} s" if exc.index is not None else ""
         raise UnreachablePoseError(f"reference{at}: {exc}", exc.actuator, exc.index) from exc
-    twist_ref, twist_dot_ref = reference_motion(pose_ref, T_s)
+    twist_ext, twist_dot_ext = reference_motion(pose_ext, T_s)
     margs = plat.mechanism.args
-    zeros = np.zeros_like(twist_ref)
     if mode == "full":
-        F_ff = _inverse_dynamics_batch(pose_ref, twist_ref, twist_dot_ref, *margs)
+        F_model = _inverse_dynamics_batch(pose_ext, twist_ext, twist_dot_ext, *margs)
     elif mode == "static":
-        F_ff = _inverse_dynamics_batch(pose_ref, zeros, zeros, *margs)
+        zeros = np.zeros_like(twist_ext)
+        F_model = _inverse_dynamics_batch(pose_ext, zeros, zeros, *margs)
     else:
-        F_ff = zeros.copy()
-    v_ref = np.gradient(dV_ref, T_s, axis=0, edge_order=2) if mode != "none" else zeros.copy()
+        F_model = np.zeros_like(twist_ext)
+    v_ref, F_ff = servo_feedforward(mode, dV_ext[1:], dV_ext[:-1], F_model[1:], F_model[:-1], T_s, ctrl.command_delay)
+    pose_ref, dV_ref, twist_ref, twist_dot_ref = pose_ext[1:], dV_ext[1:], twist_ext[1:], twist_dot_ext[1:]
     pose0 = pose_ref[0].copy()
     twist0 = twist_ref[0].copy() if start_on_reference else np.zeros(6)
     F0 = plat.mechanism.inverse_dynamics(pose0, twist0, twist_dot_ref[0] if start_on_reference else None)
+    try:
+        result = run_cascade(plat, dV_ref, v_ref, F_ff, pose0, twist0, F0, mechanism_substeps)
+    except SimulationError as exc:
+        raise SimulationError(f"the platform left the reachable workspace at t = {exc.args[1]:.4f} s") from exc
+    result.pose_ref = pose_ref
+    return result
+
+
+def run_cascade(plat, dV_ref: np.ndarray, v_ref: np.ndarray, F_ff: np.ndarray, pose0: np.ndarray,
+                twist0: np.ndarray, F0: np.ndarray, mechanism_substeps: int = 1) -> SimulationResult:
+    """The closed loop on given actuator references sampled at the servo instants (N+1, 6) each: position
+    [m], velocity feed-forward [m/s], force feed-forward [N]; the drives start in steady state at force F0
+    and the speed integrals so that feed-forward plus integral equals F0 (bumpless start)."""
+    ctrl = plat.params.control
+    T_s = 1.0 / ctrl.servo_rate
+    N = dV_ref.shape[0] - 1
     sg, cg = plat.servo_array, plat.current_array
     v0 = carriage_velocities(plat, pose0, twist0)
     drives = np.array([initial_drive_state(F0[j] / plat.params.motor.K_F, v0[j], cg) for j in range(6)])
     I_x = np.zeros(6)
-    I_v = F0 - F_ff[0]
-    n_c = ctrl.current_steps_per_servo
-    done, pose, dV, dVd, el, v_cmd = _closed_loop(dV_ref, v_ref, F_ff, pose0, twist0, drives, I_x, I_v,
-                                                 F0 / plat.params.motor.K_F, int(mechanism_substeps), n_c,
-                                                 ctrl.command_delay, sg, cg, *margs)
+    I_v = np.asarray(F0, float) - F_ff[0]
+    done, pose, dV, dVd, el, v_cmd = _closed_loop(
+        np.ascontiguousarray(dV_ref, float), np.ascontiguousarray(v_ref, float), np.ascontiguousarray(F_ff, float),
+        np.asarray(pose0, float).copy(), np.asarray(twist0, float).copy(), drives, I_x, I_v,
+        np.asarray(F0, float) / plat.params.motor.K_F, int(mechanism_substeps), ctrl.current_steps_per_servo,
+        ctrl.command_delay, sg, cg, *plat.mechanism.args)
+    t = np.arange(N + 1) * T_s
     if done <= N:
-        raise SimulationError(f"the platform left the reachable workspace at t = {t[done]:.4f} s")
-    return SimulationResult(t, pose, pose_ref, dV, dVd, dV_ref, v_ref, F_ff, el[0], el[1], el[2], el[3], el[4],
-                            el[5], v_cmd)
+        raise SimulationError("the platform left the reachable workspace", float(t[done]))
+    return SimulationResult(t, pose, None, dV, dVd, dV_ref, v_ref, F_ff, el[0], el[1], el[2], el[3], el[4],
+                            el[5], el[6], el[7], v_cmd)
 
 
 def carriage_velocities(plat, pose: np.ndarray, twist: np.ndarray) -> np.ndarray:

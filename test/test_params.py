@@ -40,7 +40,7 @@ def test_defaults_have_the_documented_values():
     assert p.mass.platform_mass == 150.0 and p.mass.platform_inertia == (9.40625, 9.40625, 18.75)
     assert (p.motor.R_s, p.motor.L_s, p.motor.K_F, p.motor.pole_pitch) == (5.7, 0.040, 145.5, 0.024)
     assert (p.control.current_rate, p.control.servo_rate, p.control.feedforward) == (16000.0, 4000.0, "full")
-    assert p.control.command_delay == 0
+    assert p.control.command_delay == 1
     assert p.control.current_steps_per_servo == 4
 
 
@@ -140,7 +140,7 @@ def test_feedforward_mode():
 
 
 def test_command_delay():
-    assert params_from_dict({"control": {"command_delay": 1}}).control.command_delay == 1
+    assert params_from_dict({"control": {"command_delay": 0}}).control.command_delay == 0
     whole = params_from_dict({"control.command_delay": 1.0}).control.command_delay
     assert whole == 1 and isinstance(whole, int)
     for value in (2, -1):
