@@ -42,4 +42,4 @@
     motion:                   # limits of the smoothed pose reference (inverse_kinematics node)
       velocity: [0.5, 0.5, 0.5, 1.0, 1.0, 1.0]               # [m/s, rad/s] x y z phi theta psi
       acceleration: [10.0, 10.0, 10.0, 20.0, 20.0, 20.0]     # [m/s^2, rad/s^2]
-      jerk: [500.0, 500.0, 500.0, 1000.0, 1000.0, 1000.0]    # [m/s^3, rad/s^3]
+      jerk: [5000.0, 5000.0, 5000.0, 10000.0, 10000.0, 10000.0]  # [m/s^3, rad/s^3]

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -110,6 +112,36 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sim(args: argparse.Namespace) -> int:
+    from .ros import graph
+
+    files = graph.param_files(args.params_file)
+    overrides = {"real_time_factor": args.real_time_factor, "duration": args.duration}
+    env = graph.ros_environment()
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    how = "composed in one process" if args.composed else "as ten processes"
+    print(f"stewart-lm sim: platform graph {how}, ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']} (localhost only), "
+          f"real-time factor {args.real_time_factor}, duration {args.duration or 'until Ctrl-C'} s")
+    print("  publish geometry_msgs/PoseStamped on /platform/pose_setpoint (frame 'world') to move it")
+    if args.composed:
+        return graph.run_composed(files, overrides)
+    procs = graph.ProcessGraph(files, overrides, env, Path(args.log_dir) if args.log_dir else None)
+    stop = {"now": False}
+    signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
+    try:
+        while not stop["now"] and procs.poll()["platform_sim"] is None:
+            dead = [n for n, rc in procs.poll().items() if rc is not None]
+            if dead:
+                print(f"  node(s) ended early: {dead}; see --log-dir", file=sys.stderr)
+                break
+            time.sleep(0.2)
+    except KeyboardInterrupt:
+        pass
+    codes = procs.stop()
+    print(f"  stopped: {codes}")
+    return 0 if codes.get("platform_sim") in (0, -signal.SIGINT, None) else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="stewart-lm", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -124,6 +156,19 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
     demo.add_argument("--config", help="platform parameter file (default: the shipped config/platform.yaml)")
     demo.set_defaults(func=cmd_demo)
+
+    sim = sub.add_parser("sim", help="start the simulated platform: ROS 2 nodes over DDS, simulated time",
+                         description="Starts platform_sim, inverse_kinematics, controller, forward_kinematics and "
+                                     "six linear_motor drives with the shipped parameters (config/platform.yaml, "
+                                     "config/graph.yaml) on a private ROS_DOMAIN_ID with localhost-only "
+                                     "discovery; stops them on Ctrl-C or SIGTERM.")
+    sim.add_argument("--composed", action="store_true", help="all nodes in one process (faster)")
+    sim.add_argument("--duration", type=float, default=0.0, help="simulated seconds to run; 0 = until stopped")
+    sim.add_argument("--real-time-factor", type=float, default=1.0,
+                     help="pace simulated time to X times wall time; 0 = as fast as possible (default 1)")
+    sim.add_argument("--params-file", action="append", help="extra ROS parameter file (repeatable)")
+    sim.add_argument("--log-dir", help="write each node's output to DIR/<node>.log")
+    sim.set_defaults(func=cmd_sim)
     return parser
 
 

@@ -167,7 +167,7 @@ class MotionParams:
 
     velocity: tuple[float, ...] = (0.5, 0.5, 0.5, 1.0, 1.0, 1.0)
     acceleration: tuple[float, ...] = (10.0, 10.0, 10.0, 20.0, 20.0, 20.0)
-    jerk: tuple[float, ...] = (500.0, 500.0, 500.0, 1000.0, 1000.0, 1000.0)
+    jerk: tuple[float, ...] = (5000.0, 5000.0, 5000.0, 10000.0, 10000.0, 10000.0)
 
     def validate(self) -> None:
         for name in ("velocity", "acceleration", "jerk"):

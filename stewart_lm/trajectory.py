@@ -1,9 +1,11 @@
 """Setpoint smoothing: a sparse or jumping stream of target poses -> a smooth, feasible pose reference.
 
 Each pose coordinate chases its latest target in two stages, at a fixed period dt:
-1. time-optimal double integrator: the velocity steps toward the fastest speed from which the coordinate can
-   still stop on the target with deceleration a_max (discrete braking curve
-   v_stop = a dt (sqrt(1/4 + 2 |e| / (a dt^2)) - 1/2)), capped at v_max, by at most a_max dt per period;
+1. time-optimal double integrator: the velocity steps toward the target's own velocity (zero for a single
+   setpoint, the stream's velocity for streamed setpoints, extrapolated between them) plus the fastest
+   relative speed from which the coordinate can still stop on the target with deceleration a_max (discrete
+   braking curve v_stop = a dt (sqrt(1/4 + 2 |e| / (a dt^2)) - 1/2)), capped at v_max, by at most a_max dt
+   per period;
 2. a moving average over T_j = 2 a_max / j_max: a convex combination of stage-1 states, so velocity and
    acceleration stay within their limits and nothing overshoots what stage 1 reached, while the jerk is
    (a(t) - a(t - T_j)) / T_j <= j_max. It delays the reference by T_j / 2.
@@ -36,16 +38,18 @@ class MotionLimits:
 
 
 @njit
-def _chase(x, v, target, dt, vmax, amax):
-    """Stage 1 for all coordinates; returns the accelerations applied this period."""
+def _chase(x, v, target, v_target, dt, vmax, amax):
+    """Stage 1 for all coordinates (the target moving at v_target); returns the accelerations applied."""
     acc = np.empty(x.shape[0])
     for k in range(x.shape[0]):
+        target[k] += v_target[k] * dt
         e = target[k] - x[k]
         adt = amax[k] * dt
         v_stop = adt * (math.sqrt(0.25 + 2.0 * abs(e) / (adt * dt)) - 0.5)
-        v_des = math.copysign(min(vmax[k], v_stop), e)
-        if abs(e / dt - v[k]) <= adt and abs(e) <= adt * dt:  # can land on the target this period
-            v_new = e / dt
+        v_des = min(max(v_target[k] + math.copysign(v_stop, e), -vmax[k]), vmax[k])
+        land = v_target[k] + e / dt
+        if abs(land - v[k]) <= adt and abs(e) <= adt * dt and abs(land) <= vmax[k]:  # lands this period
+            v_new = land
         else:
             v_new = v[k] + min(max(v_des - v[k], -adt), adt)
         acc[k] = (v_new - v[k]) / dt
@@ -61,6 +65,7 @@ class SetpointSmoother:
         self.limits = limits
         self.dt = float(dt)
         self.target = np.array(pose0, float)
+        self.target_velocity = np.zeros(6)
         self._x = self.target.copy()
         self._v = np.zeros(6)
         n = np.maximum(1, np.ceil(2.0 * limits.acceleration / limits.jerk / dt - 1e-9)).astype(int)
@@ -69,11 +74,14 @@ class SetpointSmoother:
         self._hist = np.tile(np.concatenate([self._x, self._v, np.zeros(6)]), (self._window, 1))
         self._k = 0
 
-    def set_target(self, pose: np.ndarray) -> None:
+    def set_target(self, pose: np.ndarray, velocity: np.ndarray | None = None) -> None:
+        """New target; ``velocity`` (of a streamed target) is extrapolated until the next one."""
         self.target = np.array(pose, float)
+        self.target_velocity = np.zeros(6) if velocity is None else np.array(velocity, float)
 
     def step(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        acc = _chase(self._x, self._v, self.target, self.dt, self.limits.velocity, self.limits.acceleration)
+        acc = _chase(self._x, self._v, self.target, self.target_velocity, self.dt, self.limits.velocity,
+                     self.limits.acceleration)
         self._hist[self._k % self._window] = np.concatenate([self._x, self._v, acc])
         self._k += 1
         out = np.empty((3, 6))

@@ -1,0 +1,182 @@
+"""``controller``: the cascaded PI controller of Fig. 4 for the six actuators.
+
+Default (``control.current_loop: drive``): position and speed loops here, one force command [N] per drive
+per servo cycle, as a motion controller commands servo drives over a fieldbus; each drive runs its own
+current loop. With ``control.current_loop: controller`` all three loops run here and the drives get
+[u_d, u_q] [V] every current period. Lockstep: the command computed from the states of cycle k is stamped
+for cycle k + ``control.command_delay``. Feedback missing for ``feedback_timeout`` s: no more commands, the
+drives then fall back to HOLD (their safe state) and /diagnostics says why.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from ..control import current_step, servo_step
+from ..params import ParameterError
+from ..platform import Platform
+from . import interface as ifc
+from .node_support import MODES, cycle_of, declare, declare_platform, exchange_period_ns, main_for, wall_timer
+
+
+class Controller(Node):
+    def __init__(self, **kwargs):
+        super().__init__("controller", **kwargs)
+        self.plat = Platform(declare_platform(self))
+        self.mode = declare(self, "mode", "lockstep", choices=MODES)
+        self.timeout = declare(self, "feedback_timeout", 0.5, 0.001, 3600.0)
+        initial_pose = np.array(declare(self, "initial_pose", list(self.plat.home)))
+        ctrl = self.plat.params.control
+        self.voltage_mode = ctrl.current_loop == "controller"
+        if self.voltage_mode and self.mode != "lockstep":
+            raise ParameterError("parameter 'control.current_loop' = 'controller' needs mode 'lockstep'")
+        self.period_ns = exchange_period_ns(self.plat.params)
+        self.servo_every = ctrl.current_steps_per_servo if self.voltage_mode else 1
+        self.delay = 1 if self.voltage_mode else ctrl.command_delay
+        self.sg, self.cg = self.plat.servo_array, self.plat.current_array
+        self.K_F = self.plat.params.motor.K_F
+        self.F0 = self.plat.static_forces(initial_pose)  # holding forces before the first cycle
+        self.I_x, self.I_v = np.zeros(6), None
+        self.x_prev = None
+        self.x_speed = None
+        self.iq_ref = self.F0 / self.K_F
+        self.I_dq = np.zeros((6, 2))
+        self.refs: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self.states: dict[int, np.ndarray] = {}
+        self.currents: dict[int, np.ndarray] = {}
+        self.ref_latest = None
+        self.done_cycle = -1
+        self.stopped = False
+        self.last_feedback = time.monotonic()
+        self.diag = ifc.Diagnostics(self, "controller")
+        self.pubs = [self.create_publisher(JointState, ifc.actuator_topic(j, "command"), ifc.LOCKSTEP_QOS)
+                     for j in range(1, 7)]
+        self.create_subscription(JointState, ifc.REFERENCE, self.on_reference, ifc.LOCKSTEP_QOS)
+        for j in range(1, 7):
+            self.create_subscription(JointState, ifc.actuator_topic(j, "state"),
+                                     lambda m, j=j: self.on_state(j, m), ifc.LOCKSTEP_QOS)
+            if self.voltage_mode:
+                self.create_subscription(JointState, ifc.actuator_topic(j, "motor"),
+                                         lambda m, j=j: self.on_motor(j, m), ifc.LOCKSTEP_QOS)
+        self.started = False
+        wall_timer(self, 0.02 if self.mode == "lockstep" else self.period_ns * 1e-9, self.on_timer)
+        self.diag.set(DiagnosticStatus.OK, "waiting for the drives")
+
+    def _cycle(self, stamp) -> int | None:
+        ns = ifc.time_ns(stamp)
+        return cycle_of(ns, self.period_ns) if self.mode == "lockstep" else 0
+
+    def on_reference(self, msg: JointState) -> None:
+        k = self._cycle(msg.header.stamp)
+        arrays = [np.asarray(a, float) for a in (msg.position, msg.velocity, msg.effort)]
+        if k is None or list(msg.name) != list(ifc.RAILS) or any(a.shape != (6,) for a in arrays) or \
+                not all(np.all(np.isfinite(a)) for a in arrays):
+            self.diag.reject("reference", "reference rejected: need rail_1..rail_6 with 6 finite positions, "
+                                          "velocities and efforts on the cycle grid")
+            return
+        self.refs[k] = tuple(arrays)
+        self.ref_latest = self.refs[k]
+        self.try_step(k)
+
+    def on_state(self, j: int, msg: JointState) -> None:
+        k = self._cycle(msg.header.stamp)
+        if k is None or len(msg.position) != 1 or not np.isfinite(msg.position[0]):
+            self.diag.reject("state", f"state of actuator {j} rejected: one finite position on the cycle grid")
+            return
+        if k <= self.done_cycle and self.mode == "lockstep":
+            self.diag.reject("state", f"state of actuator {j} for cycle {k} rejected: cycle already done")
+            return
+        self.states.setdefault(k, np.full(6, np.nan))[j - 1] = msg.position[0]
+        self.last_feedback = time.monotonic()
+        self.try_step(k)
+
+    def on_motor(self, j: int, msg: JointState) -> None:
+        k = self._cycle(msg.header.stamp)
+        if k is None or len(msg.effort) != len(ifc.MOTOR_FIELDS) or not np.all(np.isfinite(msg.effort)):
+            self.diag.reject("motor", f"motor values of actuator {j} rejected")
+            return
+        # motor values of cycle k are the currents at the end of cycle k = the start of cycle k + 1
+        self.currents.setdefault(k + 1, np.full((6, 2), np.nan))[j - 1] = msg.effort[:2]
+        self.try_step(k + 1)
+
+    def try_step(self, k: int) -> None:
+        if self.stopped or self.mode != "lockstep":
+            return
+        x = self.states.get(k)
+        servo_cycle = k % self.servo_every == 0
+        if x is None or np.isnan(x).any() or (servo_cycle and k not in self.refs):
+            return
+        if self.voltage_mode and k > 0 and (k not in self.currents or np.isnan(self.currents[k]).any()):
+            return
+        self.step(k, x)
+
+    def step(self, k: int, x: np.ndarray) -> None:
+        self.done_cycle = k
+        self.states.pop(k, None)
+        ref = self.refs.pop(k, None) if self.mode == "lockstep" else self.ref_latest
+        for old in [c for c in self.refs if c < k]:
+            del self.refs[old]
+        if ref is not None and k % self.servo_every == 0:
+            if self.I_v is None:  # bumpless start: feed-forward plus integral equals the holding force
+                self.I_v = self.F0 - ref[2]
+            x_prev = x if self.x_prev is None else self.x_prev
+            iq, _, _ = servo_step(x, x_prev, ref[0], ref[1], ref[2], self.I_x, self.I_v, self.sg)
+            self.iq_ref = iq
+            self.x_prev = x
+        ns = (k + self.delay) * self.period_ns if self.mode == "lockstep" else self.get_clock().now().nanoseconds
+        if self.voltage_mode:
+            i = self.currents.pop(k, None)
+            if i is None:
+                i = np.column_stack([np.zeros(6), self.F0 / self.K_F])
+            v = self.last_speed(x)
+            for j in range(6):
+                u_d, u_q, self.I_dq[j, 0], self.I_dq[j, 1] = current_step(
+                    i[j, 0], i[j, 1], min(max(self.iq_ref[j], -self.cg[9]), self.cg[9]), v[j],
+                    self.I_dq[j, 0], self.I_dq[j, 1], self.cg)
+                self.pubs[j].publish(ifc.joint_state(ns, [ifc.RAILS[j]], effort=[u_d, u_q]))
+        else:
+            for j in range(6):
+                self.pubs[j].publish(ifc.joint_state(ns, [ifc.RAILS[j]], effort=[self.iq_ref[j] * self.K_F]))
+
+    def last_speed(self, x: np.ndarray) -> np.ndarray:
+        """Backward-difference carriage speed at the current-loop rate (voltage mode)."""
+        v = np.zeros(6) if self.x_speed is None else (x - self.x_speed) / (self.period_ns * 1e-9)
+        self.x_speed = x
+        return v
+
+    def on_timer(self) -> None:
+        if self.stopped:
+            return
+        if not self.started:
+            if all(self.pubs[j].get_subscription_count() > 0 for j in range(6)):
+                self.started = True
+                self.last_feedback = time.monotonic()
+                for c in range(self.delay):  # commands for the cycles before the first feedback: hold
+                    ns = c * self.period_ns
+                    for j in range(6):
+                        effort = [0.0, self.cg[3] * self.F0[j] / self.K_F] if self.voltage_mode else [self.F0[j]]
+                        self.pubs[j].publish(ifc.joint_state(ns, [ifc.RAILS[j]], effort=effort))
+                self.diag.set(DiagnosticStatus.OK, "running")
+            return
+        if self.mode == "wall_clock":
+            x = self.states.pop(max(self.states), None) if self.states else None
+            if x is not None and not np.isnan(x).any():
+                self.step(0, x)
+        if self.done_cycle >= 0 and time.monotonic() - self.last_feedback > self.timeout:
+            self.stopped = True
+            msg = f"no feedback for {self.timeout} s: commands stopped, the drives hold position"
+            self.get_logger().error(msg)
+            self.diag.set(DiagnosticStatus.ERROR, msg)
+
+
+def main(argv=None) -> int:
+    return main_for(Controller, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

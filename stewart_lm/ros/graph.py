@@ -1,0 +1,142 @@
+"""Start the whole simulated platform: every node in its own process, or all composed in one process.
+
+No ``ros2 launch`` here, so this is the launcher (``stewart-lm sim``); on a full install
+``launch/stewart_lm.launch.py`` starts the same processes.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from ..params import config_dir
+
+NODE_MODULES = ("platform_sim", "inverse_kinematics", "controller", "forward_kinematics")
+
+
+def ros_environment(domain_id: int | None = None) -> dict[str, str]:
+    """This environment with a private ROS_DOMAIN_ID (kept if already set) and localhost-only discovery."""
+    env = dict(os.environ)
+    if domain_id is not None:
+        env["ROS_DOMAIN_ID"] = str(domain_id)
+    elif "ROS_DOMAIN_ID" not in env:
+        env["ROS_DOMAIN_ID"] = str(random.Random(os.getpid()).randint(1, 200))
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    return env
+
+
+def param_files(extra: list[str] | None = None) -> list[str]:
+    cfg = config_dir()
+    return [str(cfg / "platform.yaml"), str(cfg / "graph.yaml"), *(extra or [])]
+
+
+def ros_args(files: list[str], overrides: dict[str, object]) -> list[str]:
+    args = ["--ros-args"]
+    for f in files:
+        args += ["--params-file", f]
+    for name, value in overrides.items():
+        text = str(value).lower() if isinstance(value, bool) else str(value)
+        args += ["-p", f"{name}:={text}"]
+    return args
+
+
+def node_commands(files: list[str], overrides: dict[str, object], node_overrides=None) -> list[tuple[str, list]]:
+    """(name, argv) of the ten processes: platform_sim, inverse_kinematics, controller, forward_kinematics and
+    linear_motor 1..6 (namespace /actuator_j)."""
+    node_overrides = node_overrides or {}
+    commands = []
+    for module in NODE_MODULES:
+        o = {**overrides, **node_overrides.get(module, {})}
+        commands.append((module, [sys.executable, "-m", f"stewart_lm.ros.{module}", *ros_args(files, o)]))
+    for j in range(1, 7):
+        o = {**overrides, **node_overrides.get("linear_motor", {}), "actuator": j}
+        argv = [sys.executable, "-m", "stewart_lm.ros.linear_motor", *ros_args(files, o), "-r",
+                f"__ns:=/actuator_{j}"]
+        commands.append((f"linear_motor_{j}", argv))
+    return commands
+
+
+class ProcessGraph:
+    """The ten node processes; ``stop()`` ends them (SIGINT, then SIGTERM, then SIGKILL)."""
+
+    def __init__(self, files: list[str], overrides: dict[str, object], env: dict[str, str], log_dir: Path | None,
+                 node_overrides=None):
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.logs = []
+        for name, argv in node_commands(files, overrides, node_overrides):
+            out = subprocess.DEVNULL
+            if log_dir is not None:
+                log_dir.mkdir(parents=True, exist_ok=True)
+                out = open(log_dir / f"{name}.log", "w")  # noqa: SIM115 - closed in stop()
+                self.logs.append(out)
+            self.procs[name] = subprocess.Popen(argv, env=env, stdout=out, stderr=subprocess.STDOUT,
+                                                start_new_session=True)
+
+    def poll(self) -> dict[str, int | None]:
+        return {name: p.poll() for name, p in self.procs.items()}
+
+    def wait_sim(self, timeout: float | None = None) -> int | None:
+        return self.procs["platform_sim"].wait(timeout)
+
+    def stop(self, grace: float = 5.0) -> dict[str, int]:
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            alive = [p for p in self.procs.values() if p.poll() is None]
+            for p in alive:
+                try:
+                    p.send_signal(sig)
+                except ProcessLookupError:
+                    pass
+            deadline = time.monotonic() + grace
+            while time.monotonic() < deadline and any(p.poll() is None for p in alive):
+                time.sleep(0.05)
+        for log in self.logs:
+            log.close()
+        return {name: p.returncode for name, p in self.procs.items()}
+
+
+def composed_nodes(files: list[str], overrides: dict[str, object], node_overrides=None):
+    """All ten nodes in this process (rclpy must be initialised with the same parameter files)."""
+    from rclpy.parameter import Parameter
+
+    from .controller import Controller
+    from .forward_kinematics import ForwardKinematics
+    from .inverse_kinematics import InverseKinematics
+    from .linear_motor import LinearMotor
+    from .platform_sim import PlatformSim
+
+    node_overrides = node_overrides or {}
+
+    def params(name, **extra):
+        values = {**overrides, **node_overrides.get(name, {}), **extra}
+        return [Parameter(k, value=v) for k, v in values.items()]
+
+    nodes = [PlatformSim(parameter_overrides=params("platform_sim")),
+             InverseKinematics(parameter_overrides=params("inverse_kinematics")),
+             Controller(parameter_overrides=params("controller")),
+             ForwardKinematics(parameter_overrides=params("forward_kinematics"))]
+    nodes += [LinearMotor(namespace=f"/actuator_{j}", parameter_overrides=params("linear_motor", actuator=j))
+              for j in range(1, 7)]
+    return nodes
+
+
+def run_composed(files: list[str], overrides: dict[str, object], node_overrides=None, extra_nodes=()) -> int:
+    """Spin all nodes in one process with the EventsExecutor until platform_sim finishes or a signal."""
+    import rclpy
+
+    from .node_support import spin
+
+    rclpy.init(args=["stewart_lm_graph", *ros_args(files, {})])
+    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    nodes = composed_nodes(files, overrides, node_overrides)
+    try:
+        spin([*nodes, *extra_nodes], until=lambda: nodes[0].finished)
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -1,0 +1,128 @@
+"""The ROS 2 contract of stewart_lm: topic names, QoS, message conversions, diagnostics (docs/ros_interface.md)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from ..geometry import angles_to_quaternion, quaternion_to_angles
+from .node_support import wall_timer
+
+FIXED_FRAME = "world"
+RAILS = tuple(f"rail_{j}" for j in range(1, 7))
+MOTOR_FIELDS = ("i_d", "i_q", "u_d", "u_q", "i_q_peak", "u_peak")
+
+POSE_SETPOINT = "/platform/pose_setpoint"
+POSE = "/platform/pose"
+POSE_REFERENCE = "/platform/pose_reference"
+POSE_ESTIMATE = "/platform/pose_estimate"
+REFERENCE = "/actuators/reference"
+CARRIAGES = "/sim/carriages"
+CLOCK = "/clock"
+DIAGNOSTICS = "/diagnostics"
+
+
+def actuator_topic(j: int, leaf: str) -> str:
+    """``/actuator_<j>/<leaf>`` for state, command, motor; j = 1..6."""
+    return f"/actuator_{j}/{leaf}"
+
+
+def force_topic(j: int) -> str:
+    """Simulation-only coupling: the mean force drive j puts on the mechanism over a cycle."""
+    return f"/sim/actuator_{j}/force"
+
+
+# Lockstep traffic: reliable and deep enough that no cycle's message is ever dropped under load; transient
+# local, so that a node whose subscription matches late still receives the first cycles (start-up races).
+LOCKSTEP_QOS = QoSProfile(depth=200, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# User setpoints: reliable, a short queue (only the newest matters).
+SETPOINT_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+DIAGNOSTICS_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def time_msg(ns: int) -> Time:
+    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+
+
+def time_ns(stamp: Time) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def pose_msg(pose: np.ndarray, ns: int, frame: str = FIXED_FRAME) -> PoseStamped:
+    """Paper pose [x, y, z, phi, theta, psi] -> PoseStamped (orientation quaternion of Rz Ry Rx)."""
+    msg = PoseStamped()
+    msg.header.stamp = time_msg(ns)
+    msg.header.frame_id = frame
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) for v in pose[:3])
+    q = angles_to_quaternion(*pose[3:])
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = (float(v) for v in q)
+    return msg
+
+
+def quaternion_norm(msg: PoseStamped) -> float:
+    o = msg.pose.orientation
+    return math.sqrt(o.x * o.x + o.y * o.y + o.z * o.z + o.w * o.w)
+
+
+def pose_from_msg(msg: PoseStamped) -> np.ndarray:
+    """PoseStamped -> paper pose; the caller has checked finiteness and the quaternion norm."""
+    p, o = msg.pose.position, msg.pose.orientation
+    return np.concatenate([[p.x, p.y, p.z], quaternion_to_angles(o.x, o.y, o.z, o.w)])
+
+
+def joint_state(ns: int, names, position=(), velocity=(), effort=()) -> JointState:
+    msg = JointState()
+    msg.header.stamp = time_msg(ns)
+    msg.name = list(names)
+    msg.position = [float(v) for v in position]
+    msg.velocity = [float(v) for v in velocity]
+    msg.effort = [float(v) for v in effort]
+    return msg
+
+
+class Diagnostics:
+    """One node's /diagnostics status: published on every change of level or message and once a second."""
+
+    LEVELS = {DiagnosticStatus.OK: "OK", DiagnosticStatus.WARN: "WARN", DiagnosticStatus.ERROR: "ERROR",
+              DiagnosticStatus.STALE: "STALE"}
+
+    def __init__(self, node: Node, name: str, hardware_id: str = "stewart_lm"):
+        self.node = node
+        self.name = name
+        self.hardware_id = hardware_id
+        self.level = DiagnosticStatus.OK
+        self.message = "starting"
+        self.values: dict[str, str] = {}
+        self.counts: dict[str, int] = {}
+        self._pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+        wall_timer(node, 1.0, self.publish)
+
+    def set(self, level: int, message: str, **values) -> None:
+        changed = level != self.level or message != self.message
+        self.level, self.message = level, message
+        self.values.update({k: str(v) for k, v in values.items()})
+        if changed:
+            self.publish()
+
+    def reject(self, kind: str, message: str) -> None:
+        """Count and report a rejected input (WARN), log it; the node carries on."""
+        self.counts[kind] = self.counts.get(kind, 0) + 1
+        self.node.get_logger().warning(message)
+        self.set(DiagnosticStatus.WARN, message, **{f"rejected_{kind}": self.counts[kind]})
+
+    def publish(self) -> None:
+        status = DiagnosticStatus(level=self.level, name=self.name, message=self.message,
+                                  hardware_id=self.hardware_id)
+        status.values = [KeyValue(key=k, value=v) for k, v in sorted(self.values.items())]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        self._pub.publish(msg)

@@ -1,0 +1,135 @@
+"""``inverse_kinematics``: PoseStamped setpoints -> smooth, feasible actuator references at the servo rate.
+
+Each setpoint is checked (frame, finite values, unit quaternion, stamp age, workspace: reach, stroke,
+conditioning) and, if good, becomes the target of the jerk-limited smoother (``motion.*`` limits); at every
+cycle the smoothed pose goes through the inverse kinematics and the feed-forward of ``control.feedforward``
+to /actuators/reference (position [m], velocity [m/s], effort = force feed-forward [N]). A rejected setpoint
+changes nothing: the platform keeps going to (or stays at) the last good target. More than one setpoint per
+cycle: the newest wins and /diagnostics counts the flood. Stamped setpoints closer than ``stream_gap`` form
+a stream whose velocity the smoother follows (no lag on a feasible stream). Quaternion -> angles:
+docs/ros_interface.md.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from ..control import servo_feedforward
+from ..kinematics import UnreachablePoseError
+from ..platform import Platform
+from ..trajectory import MotionLimits, SetpointSmoother
+from . import interface as ifc
+from .node_support import MODES, cycle_of, declare, declare_platform, main_for, wall_timer
+
+
+class InverseKinematics(Node):
+    def __init__(self, **kwargs):
+        super().__init__("inverse_kinematics", **kwargs)
+        self.plat = Platform(declare_platform(self))
+        p = self.plat.params
+        self.mode = declare(self, "mode", "lockstep", choices=MODES)
+        self.frame = declare(self, "fixed_frame", ifc.FIXED_FRAME)
+        self.max_age = declare(self, "max_setpoint_age", 1.0, 0.0, 3600.0)
+        self.max_future = declare(self, "max_setpoint_future", 0.1, 0.0, 3600.0)
+        self.quat_tol = declare(self, "quaternion_tolerance", 1e-3, 0.0, 0.5)
+        self.min_cond = declare(self, "min_conditioning", 0.05, 0.0, 1.0)
+        self.pose_every = declare(self, "observation_decimation", 4, 1, 100000)
+        self.stream_gap = declare(self, "stream_gap", 0.05, 0.0, 10.0)
+        self.last_setpoint = None  # (pose, stamp ns) of the last accepted setpoint
+        self.ticks = 0
+        pose0 = np.array(declare(self, "initial_pose", list(self.plat.home)))
+        self.period_ns = int(round(1e9 / p.control.servo_rate))
+        limits = MotionLimits(p.motion.velocity, p.motion.acceleration, p.motion.jerk)
+        self.smoother = SetpointSmoother(pose0, limits, self.period_ns * 1e-9)
+        self.model = self.plat.reference_model(pose0, np.zeros(6), np.zeros(6))  # (dV, model force) of t_k-1
+        self.per_cycle = 0
+        self.diag = ifc.Diagnostics(self, "inverse_kinematics")
+        self.pub_ref = self.create_publisher(JointState, ifc.REFERENCE, ifc.LOCKSTEP_QOS)
+        self.pub_pose = self.create_publisher(PoseStamped, ifc.POSE_REFERENCE, ifc.LOCKSTEP_QOS)
+        self.create_subscription(PoseStamped, ifc.POSE_SETPOINT, self.on_setpoint, ifc.SETPOINT_QOS)
+        if self.mode == "lockstep":
+            self.create_subscription(Clock, ifc.CLOCK, self.on_clock, ifc.LOCKSTEP_QOS)
+        else:
+            wall_timer(self, self.period_ns * 1e-9, lambda: self.tick(self.get_clock().now().nanoseconds))
+        self.diag.set(DiagnosticStatus.OK, "holding the initial pose")
+
+    def check(self, msg: PoseStamped) -> str | None:
+        """Why a setpoint is rejected, or None."""
+        if msg.header.frame_id != self.frame:
+            return f"frame '{msg.header.frame_id}' is not the fixed frame '{self.frame}'"
+        p, o = msg.pose.position, msg.pose.orientation
+        if not all(math.isfinite(v) for v in (p.x, p.y, p.z, o.x, o.y, o.z, o.w)):
+            return "position or orientation is not finite"
+        n = ifc.quaternion_norm(msg)
+        if abs(n - 1.0) > self.quat_tol:
+            return f"quaternion norm {n:.6f} is not 1 (tolerance {self.quat_tol})"
+        stamp = ifc.time_ns(msg.header.stamp)
+        if stamp != 0:  # an unstamped setpoint (0) counts as 'now'
+            age = (self.get_clock().now().nanoseconds - stamp) * 1e-9
+            if age > self.max_age:
+                return f"stale: stamped {age:.3f} s ago (max_setpoint_age {self.max_age} s)"
+            if -age > self.max_future:
+                return f"stamped {-age:.3f} s in the future (max_setpoint_future {self.max_future} s)"
+        problems = self.plat.workspace_violations(ifc.pose_from_msg(msg))
+        if not problems and self.plat.conditioning(ifc.pose_from_msg(msg)) < self.min_cond:
+            problems = [f"conditioning below min_conditioning {self.min_cond}"]
+        if problems:
+            return "outside the workspace: " + "; ".join(problems)
+        return None
+
+    def on_setpoint(self, msg: PoseStamped) -> None:
+        reason = self.check(msg)
+        if reason is not None:
+            self.diag.reject("setpoint", f"setpoint rejected ({reason}); keeping the last good target")
+            return
+        self.per_cycle += 1
+        if self.per_cycle == 2:
+            self.diag.reject("flood", "more than one setpoint per control cycle: only the newest is used")
+        pose, stamp = ifc.pose_from_msg(msg), ifc.time_ns(msg.header.stamp)
+        velocity = None
+        if self.last_setpoint is not None and 0 < stamp - self.last_setpoint[1] <= self.stream_gap * 1e9:
+            velocity = (pose - self.last_setpoint[0]) / ((stamp - self.last_setpoint[1]) * 1e-9)
+        self.last_setpoint = (pose, stamp)
+        self.smoother.set_target(pose, velocity)
+        if self.per_cycle == 1:
+            self.diag.set(DiagnosticStatus.OK, "tracking setpoints")
+
+    def on_clock(self, msg: Clock) -> None:
+        ns = ifc.time_ns(msg.clock)
+        if cycle_of(ns, self.period_ns) is None:
+            self.diag.reject("clock", f"/clock {ns} ns is off the servo grid of {self.period_ns} ns")
+            return
+        self.tick(ns)
+
+    def tick(self, ns: int) -> None:
+        self.per_cycle = 0
+        if self.last_setpoint is not None and ns - self.last_setpoint[1] > self.stream_gap * 1e9:
+            self.smoother.target_velocity[:] = 0.0  # the stream stopped: stay at its last target
+        pose, rates, rate_dots = self.smoother.step()
+        previous = self.model
+        try:
+            self.model = self.plat.reference_model(pose, rates, rate_dots)
+        except UnreachablePoseError as exc:  # the smoothed path between two good targets left the workspace
+            self.diag.set(DiagnosticStatus.ERROR, f"smoothed reference unreachable ({exc}); holding")
+        ctrl = self.plat.params.control
+        v, F = servo_feedforward(ctrl.feedforward, self.model[0], previous[0], self.model[1], previous[1],
+                                 self.period_ns * 1e-9, ctrl.command_delay)
+        self.pub_ref.publish(ifc.joint_state(ns, ifc.RAILS, self.model[0], v, F))
+        if self.ticks % self.pose_every == 0:
+            self.pub_pose.publish(ifc.pose_msg(pose, ns))
+        self.ticks += 1
+
+
+def main(argv=None) -> int:
+    return main_for(InverseKinematics, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

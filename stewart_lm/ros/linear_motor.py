@@ -1,0 +1,186 @@
+"""``linear_motor``: one simulated servo drive (current loop, inverter, linear PMSM, encoder) for actuator j.
+
+It offers the topics a hardware drive node would (docs/ros_interface.md, "Drive contract"): it publishes
+``/actuator_j/state`` and ``/actuator_j/motor`` and takes ``/actuator_j/command`` (force [N] in effort, or
+[u_d, u_q] [V] when the controller runs the current loop); the simulation coupling is /sim/carriages in and
+/sim/actuator_j/force out. States: ENABLED (follows commands), HOLD (safe state: the drive's own position
+and speed loops hold the carriage where it was; entered when commands stop for ``command_timeout`` s or a
+command is invalid; left by the ``reset`` service), DISABLED (no current; ``enable`` service).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
+
+from ..control import quantize, servo_step
+from ..drive import drive_cycle, initial_drive_state, voltage_period
+from ..platform import Platform
+from . import interface as ifc
+from .node_support import MODES, cycle_of, declare, declare_platform, exchange_period_ns, main_for, wall_timer
+
+ENABLED, HOLD, DISABLED = "ENABLED", "HOLD", "DISABLED"
+
+
+class LinearMotor(Node):
+    def __init__(self, **kwargs):
+        super().__init__("linear_motor", **kwargs)
+        self.plat = Platform(declare_platform(self))
+        self.j = declare(self, "actuator", 1, 1, 6)
+        self.mode = declare(self, "mode", "lockstep", choices=MODES)
+        self.timeout = declare(self, "command_timeout", 0.5, 0.001, 3600.0)
+        self.motor_every = declare(self, "observation_decimation", 4, 1, 100000)
+        ctrl = self.plat.params.control
+        self.voltage_mode = ctrl.current_loop == "controller"
+        self.n_c = 1 if self.voltage_mode else ctrl.current_steps_per_servo
+        self.period_ns = exchange_period_ns(self.plat.params)
+        self.cg = self.plat.current_array
+        self.sg = self.plat.servo_array.copy()
+        self.sg[4] = self.period_ns * 1e-9  # the hold loops run at the exchange rate
+        self.K_F = self.plat.params.motor.K_F
+        self.el = None  # electrical state, set at the first command
+        self.state = ENABLED
+        self.commands: dict[int, tuple[float, ...]] = {}
+        self.pending: tuple[int, float, float] | None = None  # (cycle, encoder position, true speed)
+        self.last_run = -1
+        self.x_prev = None
+        self.force = 0.0
+        self.x_last = None  # encoder position of the last cycle run
+        self.hold = (0.0, np.zeros(1), np.zeros(1), 0.0)  # HOLD target, integrals, force feed-forward
+        self.last_command_wall = time.monotonic()
+        self.diag = ifc.Diagnostics(self, f"linear_motor {self.j}", hardware_id=f"actuator_{self.j}")
+        j = self.j
+        self.pub_state = self.create_publisher(JointState, ifc.actuator_topic(j, "state"), ifc.LOCKSTEP_QOS)
+        self.pub_motor = self.create_publisher(JointState, ifc.actuator_topic(j, "motor"), ifc.LOCKSTEP_QOS)
+        self.pub_force = self.create_publisher(JointState, ifc.force_topic(j), ifc.LOCKSTEP_QOS)
+        self.create_subscription(JointState, ifc.CARRIAGES, self.on_carriages, ifc.LOCKSTEP_QOS)
+        self.create_subscription(JointState, ifc.actuator_topic(j, "command"), self.on_command, ifc.LOCKSTEP_QOS)
+        self.create_service(SetBool, ifc.actuator_topic(j, "enable"), self.on_enable)
+        self.create_service(Trigger, ifc.actuator_topic(j, "reset"), self.on_reset)
+        wall_timer(self, 0.01 if self.mode == "lockstep" else self.period_ns * 1e-9, self.on_timer)
+        self.diag.set(DiagnosticStatus.OK, f"{ENABLED}: waiting for the first command")
+
+    # inputs
+    def on_carriages(self, msg: JointState) -> None:
+        ns = ifc.time_ns(msg.header.stamp)
+        k = cycle_of(ns, self.period_ns) if self.mode == "lockstep" else ns
+        if k is None or len(msg.position) != 6 or len(msg.velocity) != 6:
+            self.diag.reject("carriages", "carriage state rejected: stamp off the cycle grid or not 6 values")
+            return
+        x = float(quantize(np.array([msg.position[self.j - 1]]), self.sg[10])[0])
+        v_meas = 0.0 if self.x_prev is None else (x - self.x_prev) / (self.period_ns * 1e-9)
+        self.x_prev = x
+        self.pub_state.publish(ifc.joint_state(ns, [ifc.RAILS[self.j - 1]], [x], [v_meas], [self.force]))
+        self.pending = (k, x, float(msg.velocity[self.j - 1]))
+        if self.mode == "lockstep":
+            self.try_run()
+
+    def on_command(self, msg: JointState) -> None:
+        ns = ifc.time_ns(msg.header.stamp)
+        k = cycle_of(ns, self.period_ns) if self.mode == "lockstep" else ns
+        want = 2 if self.voltage_mode else 1
+        what = "[u_d, u_q] in V" if self.voltage_mode else "one force in N"
+        if len(msg.effort) != want or not np.all(np.isfinite(msg.effort)):
+            self.to_hold(f"command rejected: effort must be {what}, got {list(msg.effort)}")
+            return
+        if k is None or (self.mode == "lockstep" and k <= self.last_run):
+            self.diag.reject("command", f"command for cycle {k} rejected: cycle {self.last_run} already ran")
+            return
+        self.last_command_wall = time.monotonic()
+        if self.mode == "lockstep":
+            self.commands[k] = tuple(msg.effort)
+            self.try_run()
+        else:
+            self.commands = {0: tuple(msg.effort)}
+
+    # the cycle
+    def try_run(self) -> None:
+        if self.pending is None:
+            return
+        k = self.pending[0]
+        if self.state == ENABLED and k not in self.commands:
+            return
+        self.run(k)
+
+    def run(self, k: int) -> None:
+        _, x, v = self.pending
+        self.pending = None
+        self.last_run = k
+        command = self.commands.pop(k if self.mode == "lockstep" else 0, None)
+        for stale in [c for c in self.commands if c < k]:
+            del self.commands[stale]
+        if self.el is None:
+            i0 = 0.0 if (command is None or self.voltage_mode) else command[0] / self.K_F
+            self.el = initial_drive_state(i0, v, self.cg)
+        if self.state == ENABLED and command is not None:
+            if self.voltage_mode:
+                self.force = voltage_period(self.el, command[0], command[1], v, self.cg)
+            else:
+                self.force = drive_cycle(self.el, command[0] / self.K_F, v, self.n_c, self.cg)
+            self.x_last = x
+        elif self.state == DISABLED:
+            self.force = drive_cycle(self.el, 0.0, v, self.n_c, self.cg)
+        else:  # HOLD: the drive's own position and speed loops on its encoder
+            target, I_x, I_v, F_ff = self.hold
+            iq, _, _ = servo_step(np.array([x]), np.array([self.x_last]), np.array([target]), np.zeros(1),
+                                  np.array([F_ff]), I_x, I_v, self.sg)
+            self.x_last = x
+            self.force = drive_cycle(self.el, float(iq[0]), v, self.n_c, self.cg)
+        ns = k * self.period_ns if self.mode == "lockstep" else self.get_clock().now().nanoseconds
+        self.pub_force.publish(ifc.joint_state(ns, [ifc.RAILS[self.j - 1]], effort=[self.force]))
+        if self.voltage_mode or k % self.motor_every == 0:  # the controller's current loop needs every one
+            self.pub_motor.publish(ifc.joint_state(ns, ifc.MOTOR_FIELDS, effort=self.el[[0, 1, 2, 3, 6, 7]]))
+
+    def to_hold(self, reason: str) -> None:
+        if self.state != HOLD:
+            self.get_logger().error(f"{reason}; entering {HOLD} (holding position)")
+            x = self.x_last if self.x_last is not None else (self.x_prev or 0.0)
+            self.x_last = x
+            self.hold = (x, np.zeros(1), np.zeros(1), self.force)
+        self.state = HOLD
+        self.diag.set(DiagnosticStatus.ERROR, f"{HOLD}: {reason}")
+        self.try_run()
+
+    def on_timer(self) -> None:
+        if self.mode == "wall_clock":
+            if self.pending is not None:
+                if self.state == ENABLED and time.monotonic() - self.last_command_wall > self.timeout:
+                    self.to_hold(f"no command for {self.timeout} s")
+                self.run(self.pending[0])
+            return
+        if self.pending is not None and self.state == ENABLED and self.el is not None and \
+                time.monotonic() - self.last_command_wall > self.timeout:
+            self.to_hold(f"no command for cycle {self.pending[0]} within {self.timeout} s")
+        elif self.state == ENABLED and self.el is not None and self.diag.message.startswith(ENABLED + ": wait"):
+            self.diag.set(DiagnosticStatus.OK, f"{ENABLED}: running")
+
+    # services
+    def on_enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        self.state = ENABLED if request.data else DISABLED
+        self.last_command_wall = time.monotonic()
+        response.success, response.message = True, self.state
+        self.diag.set(DiagnosticStatus.OK if request.data else DiagnosticStatus.WARN, self.state)
+        self.try_run()
+        return response
+
+    def on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        was = self.state
+        if self.state == HOLD:
+            self.state = ENABLED
+            self.last_command_wall = time.monotonic()
+            self.diag.set(DiagnosticStatus.OK, f"{ENABLED}: reset from {HOLD}")
+        response.success, response.message = True, f"{was} -> {self.state}"
+        return response
+
+
+def main(argv=None) -> int:
+    return main_for(LinearMotor, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

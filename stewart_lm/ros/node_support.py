@@ -1,0 +1,104 @@
+"""What every stewart_lm node shares: parameters from the config files, lockstep cycle arithmetic, main()."""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from collections.abc import Callable, Sequence
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock as RclClock
+from rclpy.clock import ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+
+from ..params import ParameterError, PlatformParams, params_from_dict
+
+MODES = ("lockstep", "wall_clock")
+
+
+def declare_platform(node: Node) -> PlatformParams:
+    """Declare every platform parameter (``section.name``, defaults from the dataclasses, values from the
+    ``--params-file`` config) and validate them with the core's one loader."""
+    descriptor = ParameterDescriptor(dynamic_typing=True)
+    values = {}
+    for name, default in PlatformParams().as_ros_parameters().items():
+        values[name] = node.declare_parameter(name, default, descriptor).value
+    return params_from_dict(values)
+
+
+def declare(node: Node, name: str, default, low=None, high=None, choices: Sequence | None = None):
+    """Declare a node parameter and check it; raises ParameterError naming it and the allowed values."""
+    value = node.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True)).value
+    if choices is not None:
+        if value not in choices:
+            raise ParameterError(f"parameter '{name}' = {value!r}; allowed: {', '.join(map(str, choices))}")
+        return value
+    if isinstance(default, list):
+        if not isinstance(value, (list, tuple)) or len(value) != len(default):
+            raise ParameterError(f"parameter '{name}' = {value!r}; allowed: a list of {len(default)} numbers")
+        return [float(v) for v in value]
+    kind = type(default)
+    try:
+        if isinstance(value, bool) or (kind is int and float(value) != int(value)):
+            raise TypeError
+        value = kind(value)
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError(f"parameter '{name}' = {value!r} is not a {kind.__name__}") from None
+    if (low is not None and not value >= low) or (high is not None and not value <= high):
+        raise ParameterError(f"parameter '{name}' = {value!r} is out of range; allowed [{low}, {high}]")
+    return value
+
+
+def wall_timer(node: Node, period: float, callback: Callable[[], None]):
+    """A timer on the steady (wall) clock: supervision must tick while simulated time stands still."""
+    return node.create_timer(period, callback, clock=RclClock(clock_type=ClockType.STEADY_TIME))
+
+
+def cycle_of(ns: int, period_ns: int) -> int | None:
+    """The lockstep cycle a stamp names, or None when it is not on the cycle grid."""
+    k, rem = divmod(ns, period_ns)
+    return k if rem == 0 else None
+
+
+def exchange_period_ns(params: PlatformParams) -> int:
+    """Lockstep period: the servo cycle, or the current period when the controller runs the current loop."""
+    rate = params.control.servo_rate if params.control.current_loop == "drive" else params.control.current_rate
+    return int(round(1e9 / rate))
+
+
+def spin(nodes: Sequence[Node], until: Callable[[], bool] = lambda: False, linger: float = 1.0) -> None:
+    """Spin with the EventsExecutor (always with a finite timeout in this rclpy build) until shutdown or
+    ``until()``; then ``linger`` s more, so that subscribers still get the last messages."""
+    executor = EventsExecutor()
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        while rclpy.ok() and not until():
+            executor.spin_once(timeout_sec=0.05)
+        end = time.monotonic() + linger
+        while rclpy.ok() and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+
+
+def main_for(factory: Callable[[], Node], argv: list[str] | None = None) -> int:
+    """Console-script body: init, build the node (a parameter error ends it with a message), spin, clean up."""
+    rclpy.init(args=sys.argv if argv is None else argv)
+    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    try:
+        node = factory()
+    except ParameterError as exc:
+        print(f"{factory.__name__}: parameter error: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    spin([node], until=lambda: getattr(node, "finished", False))
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0

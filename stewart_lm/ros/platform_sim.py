@@ -1,0 +1,149 @@
+"""``platform_sim``: the mechanism the six drives push on (closed-chain dynamics of the core).
+
+Lockstep (simulated time, default): publishes cycle k (/clock, the true carriage states on /sim/carriages,
+the true pose), waits for the six drives' mean forces of cycle k, integrates one cycle, paces to the
+real-time factor, publishes cycle k+1. A drive silent for ``drive_timeout`` s (wall) counts as unpowered
+(zero force). Wall-clock mode: integrates on a timer with the latest forces (what hardware-in-the-loop
+needs); there is no /clock.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from ..kinematics import OK, leg_geometry, twist_jacobian_kernel
+from ..mechanism import mechanism_step
+from ..platform import Platform
+from . import interface as ifc
+from .node_support import MODES, cycle_of, declare, declare_platform, exchange_period_ns, main_for, wall_timer
+
+
+class PlatformSim(Node):
+    def __init__(self, **kwargs):
+        super().__init__("platform_sim", **kwargs)
+        self.plat = Platform(declare_platform(self))
+        self.mode = declare(self, "mode", "lockstep", choices=MODES)
+        self.rtf = declare(self, "real_time_factor", 1.0, 0.0, 1e6)
+        self.duration = declare(self, "duration", 0.0, 0.0, 1e9)
+        self.drive_timeout = declare(self, "drive_timeout", 2.0, 0.01, 3600.0)
+        self.pose_every = declare(self, "observation_decimation", 4, 1, 100000)
+        self.substeps = declare(self, "mechanism_substeps", 1, 1, 1000)
+        self.start_delay = declare(self, "start_delay", 0.5, 0.0, 3600.0)
+        self.ready_since = None
+        self.pose = np.array(declare(self, "initial_pose", list(self.plat.home)))
+        self.twist = np.zeros(6)
+        self.period_ns = exchange_period_ns(self.plat.params)
+        self.k = 0
+        self.F = np.zeros(6)
+        self.got = np.zeros(6, bool)
+        self.finished = False
+        self.diag = ifc.Diagnostics(self, "platform_sim")
+        self._legs()  # raises on an unreachable initial pose
+        self.pub_clock = self.create_publisher(Clock, ifc.CLOCK, ifc.LOCKSTEP_QOS)
+        self.pub_carriages = self.create_publisher(JointState, ifc.CARRIAGES, ifc.LOCKSTEP_QOS)
+        self.pub_pose = self.create_publisher(PoseStamped, ifc.POSE, ifc.LOCKSTEP_QOS)
+        for j in range(1, 7):
+            self.create_subscription(JointState, ifc.force_topic(j), lambda m, j=j: self.on_force(j, m),
+                                     ifc.LOCKSTEP_QOS)
+        self.started = False
+        self.wall0 = 0.0
+        self.cycle_wall = 0.0
+        period = self.period_ns * 1e-9
+        wall_timer(self, 0.02 if self.mode == "lockstep" else period, self.on_timer)
+        self.diag.set(DiagnosticStatus.OK, f"{self.mode}: waiting for the six drives")
+
+    def _legs(self):
+        g = self.plat.geometry
+        dV, r, d, du, status = leg_geometry(self.pose, g.P1, g.P0, g.U, g.L)
+        if np.any(status != OK):
+            raise ValueError(f"platform pose {self.pose.tolist()} left the reachable workspace")
+        return dV, twist_jacobian_kernel(r, d, du) @ self.twist
+
+    def publish_cycle(self) -> None:
+        lockstep = self.mode == "lockstep"
+        ns = self.k * self.period_ns if lockstep else self.get_clock().now().nanoseconds
+        dV, dV_dot = self._legs()
+        if lockstep:
+            self.pub_clock.publish(Clock(clock=ifc.time_msg(ns)))
+        self.pub_carriages.publish(ifc.joint_state(ns, ifc.RAILS, dV, dV_dot))
+        if self.k % self.pose_every == 0:
+            self.pub_pose.publish(ifc.pose_msg(self.pose, ns))
+        self.cycle_wall = time.monotonic()
+
+    def on_force(self, j: int, msg: JointState) -> None:
+        if self.finished:
+            return
+        k = cycle_of(ifc.time_ns(msg.header.stamp), self.period_ns)
+        if self.mode == "lockstep" and k != self.k:
+            self.diag.reject("force", f"force of drive {j} for cycle {k} rejected: expected cycle {self.k}")
+            return
+        if len(msg.effort) != 1 or not np.isfinite(msg.effort[0]):
+            self.diag.reject("force", f"force of drive {j} rejected: need one finite effort [N], got {msg.effort}")
+            return
+        self.F[j - 1] = msg.effort[0]
+        self.got[j - 1] = True
+        if self.mode == "lockstep" and self.got.all():
+            self.advance()
+
+    def advance(self) -> None:
+        self.pose, self.twist = mechanism_step(self.pose, self.twist, self.F, self.period_ns * 1e-9, self.substeps,
+                                               *self.plat.mechanism.args)
+        self.k += 1
+        self.got[:] = False
+        try:
+            self._legs()
+        except ValueError as exc:
+            self.diag.set(DiagnosticStatus.ERROR, str(exc))
+            self.get_logger().error(str(exc))
+            self.finished = True
+            return
+        if self.duration and self.k * self.period_ns >= self.duration * 1e9:
+            self.publish_cycle()
+            self.diag.set(DiagnosticStatus.OK, f"finished: {self.k} cycles")
+            self.finished = True
+            return
+        if self.rtf > 0.0 and self.mode == "lockstep":
+            delay = self.wall0 + self.k * self.period_ns * 1e-9 / self.rtf - time.monotonic()
+            if delay > 0.0:
+                time.sleep(delay)
+        self.publish_cycle()
+
+    def on_timer(self) -> None:
+        if self.finished:
+            return
+        if self.mode == "wall_clock":
+            self.advance()
+            return
+        if not self.started:
+            peers = [ifc.force_topic(j) for j in range(1, 7)] + [ifc.actuator_topic(j, "command") for j in
+                                                                  range(1, 7)] + [ifc.REFERENCE]
+            ready = self.pub_carriages.get_subscription_count() >= 6 and all(
+                self.count_publishers(t) > 0 for t in peers)
+            self.ready_since = (self.ready_since or time.monotonic()) if ready else None
+            if ready and time.monotonic() - self.ready_since >= self.start_delay:
+                self.started = True
+                self.wall0 = time.monotonic()
+                self.diag.set(DiagnosticStatus.OK, "running")
+                self.publish_cycle()
+            return
+        if time.monotonic() - self.cycle_wall > self.drive_timeout and not self.got.all():
+            silent = [j + 1 for j in range(6) if not self.got[j]]
+            self.diag.set(DiagnosticStatus.WARN, f"drives {silent} silent for {self.drive_timeout} s: unpowered")
+            self.get_logger().warning(f"cycle {self.k}: drives {silent} silent, treated as unpowered (zero force)")
+            self.F[~self.got] = 0.0
+            self.advance()
+
+
+def main(argv=None) -> int:
+    return main_for(PlatformSim, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,136 @@
+"""Test helpers for the ROS graph: a recorder node, a setpoint publisher, graph runs (processes or composed)."""
+
+from __future__ import annotations
+
+import os
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from stewart_lm.ros import graph
+from stewart_lm.ros import interface as ifc
+from stewart_lm.ros.node_support import spin
+
+PERIOD_NS = 250_000  # default servo cycle
+
+
+class Recorder(Node):
+    """Keeps every message of the lockstep topics, keyed by stamp [ns], and every diagnostic status."""
+
+    def __init__(self, setpoint_at=None, lockstep_topics: bool = True):
+        super().__init__("test_recorder")
+        self.joint = defaultdict(dict)  # topic -> {ns: JointState}
+        self.poses = defaultdict(dict)  # topic -> {ns: PoseStamped}
+        self.diagnostics: list[tuple[str, int, str]] = []
+        self.clock_ns = None
+        topics = [ifc.REFERENCE, ifc.CARRIAGES] + [ifc.actuator_topic(j, leaf) for j in range(1, 7)
+                                                   for leaf in ("state", "command", "motor")]
+        topics += [ifc.force_topic(j) for j in range(1, 7)]
+        for topic in topics if lockstep_topics else ():
+            self.create_subscription(JointState, topic, lambda m, t=topic: self._on_joint(t, m), ifc.LOCKSTEP_QOS)
+        for topic in (ifc.POSE, ifc.POSE_REFERENCE, ifc.POSE_ESTIMATE):
+            self.create_subscription(PoseStamped, topic, lambda m, t=topic: self._on_pose(t, m), ifc.LOCKSTEP_QOS)
+        self.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, self._on_diag, ifc.DIAGNOSTICS_QOS)
+        self.create_subscription(Clock, ifc.CLOCK, self._on_clock, ifc.LOCKSTEP_QOS)
+        self.setpoints = self.create_publisher(PoseStamped, ifc.POSE_SETPOINT, ifc.SETPOINT_QOS)
+        self.setpoint_at = setpoint_at  # callable(clock_ns) -> list of PoseStamped to publish, or None
+
+    def _on_joint(self, topic, msg):
+        self.joint[topic][ifc.time_ns(msg.header.stamp)] = msg
+
+    def _on_pose(self, topic, msg):
+        self.poses[topic][ifc.time_ns(msg.header.stamp)] = msg
+
+    def _on_diag(self, msg):
+        for s in msg.status:
+            self.diagnostics.append((s.name, s.level[0] if isinstance(s.level, bytes) else int(s.level), s.message))
+
+    def _on_clock(self, msg):
+        self.clock_ns = ifc.time_ns(msg.clock)
+        if self.setpoint_at is not None:
+            for sp in self.setpoint_at(self.clock_ns):
+                self.setpoints.publish(sp)
+
+    def series(self, topic: str, field: str) -> tuple[np.ndarray, np.ndarray]:
+        """(stamps [ns], values (n, k)) of a JointState topic, sorted by stamp."""
+        items = sorted(self.joint[topic].items())
+        return np.array([k for k, _ in items]), np.array([list(getattr(m, field)) for _, m in items])
+
+    def pose_series(self, topic: str) -> tuple[np.ndarray, np.ndarray]:
+        items = sorted(self.poses[topic].items())
+        return np.array([k for k, _ in items]), np.array([ifc.pose_from_msg(m) for _, m in items])
+
+    def messages(self, name_part: str) -> list[str]:
+        return [m for n, _, m in self.diagnostics if name_part in n]
+
+
+def setpoint(pose, ns: int = 0, frame: str = ifc.FIXED_FRAME) -> PoseStamped:
+    return ifc.pose_msg(np.asarray(pose, float), ns, frame)
+
+
+def run_processes(duration: float, initial_setpoint=None, setpoint_at=None, node_overrides=None, log_dir=None,
+                  during=None, timeout: float = 240.0, start_delay: float = 1.5, lockstep_topics: bool = True):
+    """Ten node processes plus an in-test recorder; the initial setpoint is published before cycle 0.
+    ``during(recorder, procs)`` is called repeatedly while the graph runs. Returns (recorder, return codes)."""
+    overrides = {"real_time_factor": 0.0}
+    node_overrides = {"platform_sim": {"duration": duration, "start_delay": start_delay}, **(node_overrides or {})}
+    env = graph.ros_environment(int(os.environ["ROS_DOMAIN_ID"]))
+    procs = graph.ProcessGraph(graph.param_files(), overrides, env, Path(log_dir) if log_dir else None,
+                               node_overrides)
+    rclpy.init()
+    rec = Recorder(setpoint_at, lockstep_topics)
+    try:
+        t0 = time.monotonic()
+        sent = initial_setpoint is None
+        while procs.poll()["platform_sim"] is None and time.monotonic() - t0 < timeout:
+            rclpy.spin_once(rec, timeout_sec=0.01)
+            if not sent and rec.setpoints.get_subscription_count() > 0:
+                rec.setpoints.publish(initial_setpoint)
+                sent = True
+            if during is not None:
+                during(rec, procs)
+        for _ in range(50):  # drain what is still in flight
+            rclpy.spin_once(rec, timeout_sec=0.01)
+    finally:
+        codes = procs.stop()
+        rec.destroy_node()
+        rclpy.try_shutdown()
+    return rec, codes
+
+
+def run_composed(duration: float, initial_setpoint=None, setpoint_at=None, node_overrides=None,
+                 extra_params=None, timeout: float = 240.0, start_delay: float = 0.5, during=None):
+    """All ten nodes and the recorder in this process (EventsExecutor)."""
+    files = graph.param_files(extra_params)
+    rclpy.init(args=["test", *graph.ros_args(files, {})])
+    node_overrides = {"platform_sim": {"duration": duration, "start_delay": start_delay}, **(node_overrides or {})}
+    nodes = graph.composed_nodes(files, {"real_time_factor": 0.0}, node_overrides)
+    rec = Recorder(setpoint_at)
+    t0 = time.monotonic()
+    state = {"sent": initial_setpoint is None}
+
+    def until():
+        if not state["sent"] and rec.setpoints.get_subscription_count() > 0:
+            rec.setpoints.publish(initial_setpoint)
+            state["sent"] = True
+        if during is not None:
+            during(rec, nodes)
+        return nodes[0].finished or time.monotonic() - t0 > timeout
+
+    try:
+        spin([*nodes, rec], until)
+        for _ in range(50):
+            rclpy.spin_once(rec, timeout_sec=0.005)
+    finally:
+        for node in [*nodes, rec]:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return rec, nodes
