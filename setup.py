@@ -14,6 +14,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
     ],
     # Only what a ROS 2 install also provides as system packages: console scripts check these at start-up.
     install_requires=["setuptools", "numpy", "scipy", "PyYAML"],
@@ -31,6 +32,11 @@ setup(
     entry_points={
         "console_scripts": [
             "stewart-lm = stewart_lm.cli:main",
+            "inverse_kinematics = stewart_lm.ros.inverse_kinematics:main",
+            "controller = stewart_lm.ros.controller:main",
+            "linear_motor = stewart_lm.ros.linear_motor:main",
+            "platform_sim = stewart_lm.ros.platform_sim:main",
+            "forward_kinematics = stewart_lm.ros.forward_kinematics:main",
         ],
     },
 )

@@ -1,0 +1,108 @@
+"""Setpoint smoother and quaternion conversion (ROS-free parts behind the inverse_kinematics node)."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from stewart_lm.geometry import angles_to_quaternion, quaternion_to_angles, rotation, twist_from_rates
+from stewart_lm.trajectory import MotionLimits, SetpointSmoother
+
+DT = 1 / 4000
+LIMITS = MotionLimits(velocity=[0.5] * 3 + [1.0] * 3, acceleration=[10.0] * 3 + [20.0] * 3,
+                      jerk=[5000.0] * 3 + [10000.0] * 3)
+
+
+def run(smoother, targets, steps):
+    """targets: {step: (pose, velocity or None)}; returns (pose, rate, rate_dot) arrays."""
+    out = []
+    for k in range(steps):
+        if k in targets:
+            smoother.set_target(*targets[k])
+        out.append(smoother.step())
+    return [np.array(a) for a in zip(*out, strict=True)]
+
+
+def test_jumping_setpoints_stay_within_limits_and_do_not_overshoot():
+    rng = np.random.default_rng(3)
+    s = SetpointSmoother(np.zeros(6), LIMITS, DT)
+    targets = {k: (rng.uniform(-0.05, 0.05, 6), None) for k in range(0, 16000, 1600)}
+    x, v, a = run(s, targets, 16000)
+    jerk = np.diff(a, axis=0) / DT
+    assert np.all(np.abs(v) <= LIMITS.velocity * (1 + 1e-9))
+    assert np.all(np.abs(a) <= LIMITS.acceleration * (1 + 1e-9))
+    assert np.all(np.abs(jerk) <= LIMITS.jerk * (1 + 1e-6))
+    # each target comes after the last was reached (0.4 s apart): the move stays between the two; the discrete
+    # braking curve's rounding leaves at most ~10 nm of overshoot, a tenth of an encoder count
+    tol = 2e-8
+    previous = np.zeros(6)
+    for k0 in sorted(targets):
+        target = targets[k0][0]
+        np.testing.assert_allclose(x[k0 + 1599], target, atol=1e-12)  # reached before the next one
+        lo, hi = np.minimum(previous, target) - tol, np.maximum(previous, target) + tol
+        assert np.all((x[k0:k0 + 1600] >= lo) & (x[k0:k0 + 1600] <= hi))
+        previous = target
+
+
+def test_reaches_a_step_target_exactly_and_is_consistent():
+    s = SetpointSmoother(np.zeros(6), LIMITS, DT)
+    goal = np.array([0.1, -0.02, 0.03, 0.2, -0.1, 0.05])
+    x, v, a = run(s, {0: (goal, None)}, 4000)
+    np.testing.assert_allclose(x[-1], goal, atol=1e-12)
+    np.testing.assert_allclose(v[-1], 0.0, atol=1e-12)
+    # rates are those of the positions: x_k - x_k-1 = v_k dt, v_k - v_k-1 = mean of a over the period
+    np.testing.assert_allclose(np.diff(x, axis=0), v[1:] * DT, atol=1e-15)
+    # the 0.1 m move is velocity limited: it takes about d / v_max + v_max / a_max
+    t_reach = np.argmax(np.abs(x[:, 0] - goal[0]) < 1e-9) * DT
+    assert 0.2 + 0.05 <= t_reach <= 0.2 + 0.05 + 0.01
+
+
+def test_a_feasible_stream_is_followed_with_its_velocity():
+    s = SetpointSmoother(np.zeros(6), LIMITS, DT)
+    f, amp = 4.0, 0.005
+    targets = {}
+    for k in range(0, 8000, 4):  # 1 kHz stream of a 4 Hz sine, velocity from successive setpoints
+        t = k * DT
+        p = np.array([0, 0, amp * np.sin(2 * np.pi * f * t), 0, 0, 0])
+        p_prev = np.array([0, 0, amp * np.sin(2 * np.pi * f * (t - 4 * DT)), 0, 0, 0])
+        targets[k] = (p, (p - p_prev) / (4 * DT) if k else None)
+    x, _, _ = run(s, targets, 8000)
+    t = np.arange(8000) * DT
+    err = x[4000:, 2] - amp * np.sin(2 * np.pi * f * t[4000:])
+    # the moving average (T_j/2 = a/j = 2 ms) and the 1 kHz sample-and-hold delay it slightly: |err| ~ A w tau
+    assert np.abs(err).max() < amp * 2 * np.pi * f * 4e-3
+    without = SetpointSmoother(np.zeros(6), LIMITS, DT)
+    x0, _, _ = run(without, {k: (p, None) for k, (p, _) in targets.items()}, 8000)
+    assert np.abs(x0[4000:, 2] - amp * np.sin(2 * np.pi * f * t[4000:])).max() > 2 * np.abs(err).max()
+
+
+def test_limits_are_validated():
+    with pytest.raises(ValueError, match="jerk"):
+        MotionLimits(velocity=1.0, acceleration=1.0, jerk=[1.0, 1.0, 1.0, 1.0, 0.0, 1.0])
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_quaternion_round_trip_against_scipy(seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(200):
+        angles = rng.uniform([-np.pi, -1.5, -np.pi], [np.pi, 1.5, np.pi])
+        q = angles_to_quaternion(*angles)
+        ref = Rotation.from_euler("ZYX", angles[::-1]).as_quat()  # scipy: (x, y, z, w)
+        assert min(np.abs(q - ref).max(), np.abs(q + ref).max()) < 1e-12
+        np.testing.assert_allclose(Rotation.from_quat(q).as_matrix(), rotation(*angles), atol=1e-12)
+        np.testing.assert_allclose(quaternion_to_angles(*q), angles, atol=1e-9)
+        np.testing.assert_allclose(quaternion_to_angles(*(3.0 * q)), angles, atol=1e-9)  # normalised
+
+
+def test_twist_from_rates_matches_finite_differences():
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        q = np.concatenate([rng.uniform(-0.05, 0.05, 3), rng.uniform(-0.5, 0.5, 3)])
+        r, rd = rng.normal(size=6), rng.normal(size=6)
+        twist, twist_dot = twist_from_rates(q, r, rd)
+
+        def omega(h, q=q, r=r, rd=rd):
+            return twist_from_rates(q + r * h + 0.5 * rd * h * h, r + rd * h, rd)[0][3:]
+
+        h = 1e-6
+        np.testing.assert_allclose(twist_dot[3:], (omega(h) - omega(-h)) / (2 * h), atol=1e-7)
+        np.testing.assert_allclose(twist[:3], r[:3])
