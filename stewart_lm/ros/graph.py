@@ -6,6 +6,7 @@ No ``ros2 launch`` here, so this is the launcher (``stewart-lm sim``); on a full
 
 from __future__ import annotations
 
+import ctypes
 import os
 import random
 import signal
@@ -17,6 +18,14 @@ from pathlib import Path
 from ..params import config_dir
 
 NODE_MODULES = ("platform_sim", "inverse_kinematics", "controller", "forward_kinematics")
+
+
+def _die_with_parent() -> None:
+    """Child processes get SIGTERM when the launcher dies, however it dies (Linux prctl PR_SET_PDEATHSIG)."""
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)
+    except OSError:
+        pass
 
 
 def ros_environment(domain_id: int | None = None) -> dict[str, str]:
@@ -75,7 +84,7 @@ class ProcessGraph:
                 out = open(log_dir / f"{name}.log", "w")  # noqa: SIM115 - closed in stop()
                 self.logs.append(out)
             self.procs[name] = subprocess.Popen(argv, env=env, stdout=out, stderr=subprocess.STDOUT,
-                                                start_new_session=True)
+                                                start_new_session=True, preexec_fn=_die_with_parent)
 
     def poll(self) -> dict[str, int | None]:
         return {name: p.poll() for name, p in self.procs.items()}

@@ -44,6 +44,7 @@ class PlatformSim(Node):
         self.F = np.zeros(6)
         self.got = np.zeros(6, bool)
         self.finished = False
+        self.powered = False  # wall-clock mode: all six drives have reported a force
         self.diag = ifc.Diagnostics(self, "platform_sim")
         self._legs()  # raises on an unreachable initial pose
         self.pub_clock = self.create_publisher(Clock, ifc.CLOCK, ifc.LOCKSTEP_QOS)
@@ -119,7 +120,11 @@ class PlatformSim(Node):
         if self.finished:
             return
         if self.mode == "wall_clock":
-            self.advance()
+            self.powered = self.powered or bool(self.got.all())
+            if self.powered:
+                self.advance()  # with the newest forces
+            else:
+                self.publish_cycle()  # the drives see the carriages; integrate once all six push
             return
         if not self.started:
             peers = [ifc.force_topic(j) for j in range(1, 7)] + [ifc.actuator_topic(j, "command") for j in
