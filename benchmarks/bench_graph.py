@@ -15,7 +15,6 @@ import subprocess
 import sys
 import tempfile
 import textwrap
-import time
 
 import numpy as np
 
@@ -145,7 +144,8 @@ def main() -> int:
     figures = {
         "nproc": os.cpu_count(), "bare_round_trip_us": rtt * 1e6,
         "multiprocess_cycle_us": multi_med * 1e6, "multiprocess_cycles_per_s": 1.0 / multi_mean,
-        "multiprocess_ratio_to_round_trip": multi_med / rtt, "multiprocess_real_time_factor": 1.0 / (multi_mean * servo),
+        "multiprocess_ratio_to_round_trip": multi_med / rtt,
+        "multiprocess_real_time_factor": 1.0 / (multi_mean * servo),
         "composed_cycle_us": comp_med * 1e6, "composed_cycles_per_s": 1.0 / comp_mean,
         "composed_ratio_to_round_trip": comp_med / rtt, "composed_real_time_factor": 1.0 / (comp_mean * servo),
         "wall_clock_1kHz_rate_hz": rate_1k, "wall_clock_1kHz_jitter_std_us": jitter_1k * 1e6,

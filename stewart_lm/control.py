@@ -97,13 +97,14 @@ def tune_cascade(motor: MotorParams, control: ControlParams, tuning_mass: float)
     return CascadeGains(T_c, T_s, kp_i, ki_i, kp_v, ki_v, kp_x, ki_x, T_sigma_i, T_sigma_v, tuning_mass)
 
 
-def servo_feedforward(mode: str, x_ref, x_ref_prev, F_model, F_model_prev, T_s: float, delay: int):
+def servo_feedforward(mode: str, x_ref, x_ref_prev, F_model, F_model_prev, T_s: float, lead: float):
     """Feed-forward of one servo step at t_k from the reference samples at t_k and t_k-1.
 
     Velocity: the backward difference of the position reference, the same operator that measures the speed
-    from the encoder (both then refer to t_k - T_s/2). Force: the model force extrapolated to the middle of
-    the cycle in which the command acts, t_k + (delay + 1/2) T_s. ``F_model`` is the static or the inverse-
-    dynamics force (mode 'static' or 'full'); 'velocity' uses no force, 'none' nothing.
+    from the encoder (both then refer to t_k - T_s/2). Force: the model force extrapolated ``lead`` cycles
+    ahead, to when the command takes effect (``Platform.feedforward_lead``: command delay + half a cycle of
+    hold + the current loop's lag 2 T_sigma_i). ``F_model`` is the static or the inverse-dynamics force
+    (mode 'static' or 'full'); 'velocity' uses no force, 'none' nothing.
     """
     zeros = np.zeros_like(np.asarray(x_ref, float))
     if mode == "none":
@@ -111,7 +112,7 @@ def servo_feedforward(mode: str, x_ref, x_ref_prev, F_model, F_model_prev, T_s: 
     v = (np.asarray(x_ref, float) - x_ref_prev) / T_s
     if mode == "velocity":
         return v, zeros
-    return v, F_model + (delay + 0.5) * (F_model - np.asarray(F_model_prev, float))
+    return v, F_model + lead * (F_model - np.asarray(F_model_prev, float))
 
 
 @njit

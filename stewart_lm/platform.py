@@ -94,6 +94,13 @@ class Platform:
         return tune_cascade(self.params.motor, self.params.control, m)
 
     @cached_property
+    def feedforward_lead(self) -> float:
+        """Servo cycles from a servo sample to the middle of the force it causes: command delay, half a cycle
+        of hold, and the closed current loop's lag 2 T_sigma_i."""
+        g = self.gains
+        return self.params.control.command_delay + 0.5 + 2.0 * g.T_sigma_i / g.T_s
+
+    @cached_property
     def servo_array(self) -> np.ndarray:
         return self.gains.servo_array(self.params.motor, self.stroke, self.params.control.encoder_resolution)
 

@@ -113,7 +113,9 @@ def _inverse_dynamics_batch(poses, twists, twist_dots, P1, P0, U, L, m, com, ine
 
 
 def evaluate_reference(reference: Callable[[np.ndarray], np.ndarray] | np.ndarray, t: np.ndarray) -> np.ndarray:
-    """(len(t), 6) poses from a callable t -> pose (vectorised if it can be) or an array already on t."""
+    """(len(t), 6) poses from a callable t -> pose (vectorised if it can be) or an array already on t.
+
+    A callable is only asked for t >= 0 (the servo instants)."""
     if not callable(reference):
         poses = np.asarray(reference, float)
     else:
@@ -148,8 +150,9 @@ def simulate_closed_loop(plat, reference, t_end: float, *, feedforward: str | No
                          mechanism_substeps: int = 1, start_on_reference: bool = True) -> SimulationResult:
     """Pose reference -> IK -> cascade -> drives -> mechanism; see the module docstring for the scheme.
 
+    ``reference``: callable t -> pose, or an (N+1, 6) array on the servo instants t_k = k T_s, k = 0..N.
     ``start_on_reference``: the mechanism starts at the reference pose and velocity with the drives in
-    steady state (no start-up transient); else at rest at the reference's first pose.
+    steady state and the speed integrals at the model error (zero); else at rest at the first pose.
     """
     ctrl = plat.params.control
     mode = ctrl.feedforward if feedforward is None else feedforward
@@ -159,29 +162,32 @@ def simulate_closed_loop(plat, reference, t_end: float, *, feedforward: str | No
     N = int(round(t_end / T_s))
     if N < 1:
         raise ValueError(f"t_end = {t_end} s is shorter than one servo period {T_s} s")
-    t = np.arange(-1, N + 1) * T_s  # one sample before t_0 for the backward differences of the feed-forward
-    pose_ext = evaluate_reference(reference, t)
+    t = np.arange(N + 1) * T_s
+    pose_ref = evaluate_reference(reference, t)
     try:
-        dV_ext = plat.inverse_kinematics(pose_ext)
+        dV_ref = plat.inverse_kinematics(pose_ref)
     except UnreachablePoseError as exc:
         at = f" at t = {t[exc.index]:.4f} s" if exc.index is not None else ""
         raise UnreachablePoseError(f"reference{at}: {exc}", exc.actuator, exc.index) from exc
-    twist_ext, twist_dot_ext = reference_motion(pose_ext, T_s)
+    twist_ref, twist_dot_ref = reference_motion(pose_ref, T_s)
     margs = plat.mechanism.args
     if mode == "full":
-        F_model = _inverse_dynamics_batch(pose_ext, twist_ext, twist_dot_ext, *margs)
+        F_model = _inverse_dynamics_batch(pose_ref, twist_ref, twist_dot_ref, *margs)
     elif mode == "static":
-        zeros = np.zeros_like(twist_ext)
-        F_model = _inverse_dynamics_batch(pose_ext, zeros, zeros, *margs)
+        zeros = np.zeros_like(twist_ref)
+        F_model = _inverse_dynamics_batch(pose_ref, zeros, zeros, *margs)
     else:
-        F_model = np.zeros_like(twist_ext)
-    v_ref, F_ff = servo_feedforward(mode, dV_ext[1:], dV_ext[:-1], F_model[1:], F_model[:-1], T_s, ctrl.command_delay)
-    pose_ref, dV_ref, twist_ref, twist_dot_ref = pose_ext[1:], dV_ext[1:], twist_ext[1:], twist_dot_ext[1:]
+        F_model = np.zeros_like(twist_ref)
+    # the samples before t_0 that the backward differences need: extrapolated linearly
+    dV_prev = np.vstack([2.0 * dV_ref[0] - dV_ref[1], dV_ref[:-1]])
+    F_prev = np.vstack([2.0 * F_model[0] - F_model[1], F_model[:-1]])
+    v_ref, F_ff = servo_feedforward(mode, dV_ref, dV_prev, F_model, F_prev, T_s, plat.feedforward_lead)
     pose0 = pose_ref[0].copy()
     twist0 = twist_ref[0].copy() if start_on_reference else np.zeros(6)
     F0 = plat.mechanism.inverse_dynamics(pose0, twist0, twist_dot_ref[0] if start_on_reference else None)
     try:
-        result = run_cascade(plat, dV_ref, v_ref, F_ff, pose0, twist0, F0, mechanism_substeps)
+        result = run_cascade(plat, dV_ref, v_ref, F_ff, pose0, twist0, F0, mechanism_substeps,
+                             I_v0=F0 - F_model[0])
     except SimulationError as exc:
         raise SimulationError(f"the platform left the reachable workspace at t = {exc.args[1]:.4f} s") from exc
     result.pose_ref = pose_ref
@@ -189,10 +195,12 @@ def simulate_closed_loop(plat, reference, t_end: float, *, feedforward: str | No
 
 
 def run_cascade(plat, dV_ref: np.ndarray, v_ref: np.ndarray, F_ff: np.ndarray, pose0: np.ndarray,
-                twist0: np.ndarray, F0: np.ndarray, mechanism_substeps: int = 1) -> SimulationResult:
+                twist0: np.ndarray, F0: np.ndarray, mechanism_substeps: int = 1,
+                I_v0: np.ndarray | None = None) -> SimulationResult:
     """The closed loop on given actuator references sampled at the servo instants (N+1, 6) each: position
-    [m], velocity feed-forward [m/s], force feed-forward [N]; the drives start in steady state at force F0
-    and the speed integrals so that feed-forward plus integral equals F0 (bumpless start)."""
+    [m], velocity feed-forward [m/s], force feed-forward [N]; the drives start in steady state at force F0,
+    the speed integrals at I_v0 (default F0 - F_ff[0]: feed-forward plus integral equals F0, as the
+    controller node starts)."""
     ctrl = plat.params.control
     T_s = 1.0 / ctrl.servo_rate
     N = dV_ref.shape[0] - 1
@@ -200,7 +208,7 @@ def run_cascade(plat, dV_ref: np.ndarray, v_ref: np.ndarray, F_ff: np.ndarray, p
     v0 = carriage_velocities(plat, pose0, twist0)
     drives = np.array([initial_drive_state(F0[j] / plat.params.motor.K_F, v0[j], cg) for j in range(6)])
     I_x = np.zeros(6)
-    I_v = np.asarray(F0, float) - F_ff[0]
+    I_v = np.asarray(F0, float) - F_ff[0] if I_v0 is None else np.array(I_v0, float)
     done, pose, dV, dVd, el, v_cmd = _closed_loop(
         np.ascontiguousarray(dV_ref, float), np.ascontiguousarray(v_ref, float), np.ascontiguousarray(F_ff, float),
         np.asarray(pose0, float).copy(), np.asarray(twist0, float).copy(), drives, I_x, I_v,

@@ -120,7 +120,7 @@ class InverseKinematics(Node):
             self.diag.set(DiagnosticStatus.ERROR, f"smoothed reference unreachable ({exc}); holding")
         ctrl = self.plat.params.control
         v, F = servo_feedforward(ctrl.feedforward, self.model[0], previous[0], self.model[1], previous[1],
-                                 self.period_ns * 1e-9, ctrl.command_delay)
+                                 self.period_ns * 1e-9, self.plat.feedforward_lead)
         self.pub_ref.publish(ifc.joint_state(ns, ifc.RAILS, self.model[0], v, F))
         if self.ticks % self.pose_every == 0:
             self.pub_pose.publish(ifc.pose_msg(pose, ns))

@@ -148,9 +148,10 @@ class LinearMotor(Node):
 
     def on_timer(self) -> None:
         if self.mode == "wall_clock":
+            if self.pending is not None and self.state == ENABLED and \
+                    time.monotonic() - self.last_command_wall > self.timeout:
+                self.to_hold(f"no command for {self.timeout} s")  # runs the pending cycle in HOLD
             if self.pending is not None:
-                if self.state == ENABLED and time.monotonic() - self.last_command_wall > self.timeout:
-                    self.to_hold(f"no command for {self.timeout} s")
                 self.run(self.pending[0])
             return
         if self.pending is not None and self.state == ENABLED and self.el is not None and \

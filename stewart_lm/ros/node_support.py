@@ -5,6 +5,7 @@ from __future__ import annotations
 import signal
 import sys
 import time
+import traceback
 from collections.abc import Callable, Sequence
 
 import rclpy
@@ -76,12 +77,20 @@ def spin(nodes: Sequence[Node], until: Callable[[], bool] = lambda: False, linge
     executor = EventsExecutor()
     for node in nodes:
         executor.add_node(node)
+    def once() -> None:
+        try:
+            executor.spin_once(timeout_sec=0.05)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            raise
+        except Exception:  # noqa: BLE001 - a node must not die on one bad callback: log it and go on
+            nodes[0].get_logger().error("callback failed, node carries on:\n" + traceback.format_exc())
+
     try:
         while rclpy.ok() and not until():
-            executor.spin_once(timeout_sec=0.05)
+            once()
         end = time.monotonic() + linger
         while rclpy.ok() and time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.05)
+            once()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -1,0 +1,837 @@
+"""Closed-loop behaviour of the full model: pose reference -> IK -> six cascades -> six drives -> mechanism.
+
+Default platform (config/platform.yaml): 16 kHz current / 4 kHz servo, 0.1 um encoder, command_delay 1 (the command
+computed at t_k acts from t_k+1), speed loop tuned for Platform.nominal_tuning_mass() = 33.2 kg (kp_v 24167 N s/m),
+feed-forward on the measurement's time base (control.servo_feedforward), start_on_reference=True, one RK4 step per
+servo period. Figures after the first period; gain and lag from a least-squares sine fit (analysis.gain_and_lag,
+lag > 0 = response behind). Regenerate all numbers below with ``python test/test_closed_loop.py`` (~1 min).
+
+Fig. 6 sinusoids (1 and 5 Hz: the Fig. 6 amplitudes 20 mm / 3 deg; 20 Hz: a tenth of them, 2 mm / 0.3 deg,
+since 20 mm at 20 Hz needs 316 m/s^2, far past i_peak):
+
+    case          feed-fwd  DOF    RMS error      max error      1 - gain    lag [deg]   cross-coupling max
+    heave 1 Hz    full      z        0.018 um       0.058 um    -3.2e-08    -0.000002   4.4e-08 m, 1.3e-07 rad
+    heave 1 Hz    velocity  z        0.058 um       0.131 um    +3.6e-06    -0.000076   3.3e-08 m, 1.5e-07 rad
+    heave 5 Hz    full      z        0.058 um       0.141 um    +3.5e-06    +0.000075   3e-15 (m, rad)
+    heave 5 Hz    velocity  z       10.65 um       16.03 um     +2.3e-04    -0.0409     3e-15
+    heave 20 Hz   full      z        1.19 um        1.78 um     +6.5e-04    -0.0305     1e-15
+    heave 20 Hz   velocity  z       60.0 um        85.4 um      -2.9e-02    -1.737      6e-16
+    pitch 1 Hz    full      theta    0.047 urad     0.183 urad  +1.6e-08    -0.000002   0.043 um (x, z)
+    pitch 1 Hz    velocity  theta    0.125 urad     0.273 urad  +3.0e-06    -0.000061   0.045 um
+    pitch 5 Hz    full      theta    0.105 urad     0.252 urad  +2.4e-06    +0.000047   0.047 um
+    pitch 5 Hz    velocity  theta   18.45 urad     26.87 urad   +1.5e-04    -0.0272     0.64 um
+    pitch 20 Hz   full      theta    2.02 urad      3.13 urad   +4.2e-04    -0.0200     0.078 um
+    pitch 20 Hz   velocity  theta  101.3 urad     144.6 urad    -1.9e-02    -1.120      2.7 um
+    all 1 Hz      full      x,y,z   0.008-0.009 um  0.031-0.035 um  |1-g| <= 3.9e-08  |lag| <= 2.5e-06
+                            angles  0.025-0.032 urad 0.097-0.117 urad
+    all 1 Hz      velocity  x,y,z   0.049-0.057 um  0.092-0.123 um  1.0e-06..3.6e-06  -0.000021..-0.000075
+                            angles  0.047-0.132 urad 0.125-0.322 urad
+
+'full' beats 'velocity' by 50-185x in RMS at 5 and 20 Hz, 1.9-7x at 1 Hz. At 1 Hz the error is the encoder's (max
+0.06 um against a 0.1 um count). At 5 and 20 Hz it is mostly the command delay: with command_delay 0 heave 5 Hz is
+0.083 um max, 20 Hz 0.53 um; an ideal encoder changes 20 Hz by < 1 %. An experiment through simulation.run_cascade
+(not asserted): leading the force feed-forward by another 2 T_sigma_i = 0.75 cycle (the closed current loop's lag)
+cuts the 20 Hz RMS error from 1.19 to 0.31 um (pitch 2.0 to 0.52 urad); a quadratic instead of the linear
+extrapolation changes nothing. 'velocity' alone pays for the slower delay-1 speed loop: at 20 Hz 2.9 % gain
+overshoot and 1.7 deg lead (the position loop's resonance). The first period is left out because the start is not
+transient-free: the speed integral starts at F0 - F_ff[0], i.e. minus 1.5 cycles' force change on a moving
+reference, and the first-period max error is 2.5-5x the later one (heave 20 Hz 4.7 um, 5 Hz 0.70 um). The
+cross-coupling of single-DOF cases is the encoder's: a 1e-16 asymmetry between the legs decides one leg's rounding
+and a flipped count moves the platform by ~0.05 um / 0.15 urad; with an ideal encoder heave moves nothing else, and
+pitch nothing out of its plane (y, phi, psi), to <= 3e-16 (its x, z coupling is physical: <= 0.05 um full FF). The
+Fig. 6 combination of all six DOFs at 5 Hz reaches i_peak (not in the table).
+
+Motor limits (single-DOF sines, four periods; peaks over every 62.5 us current period from SimulationResult.i_q_peak
+and u_peak, which match a period-by-period drive replay exactly for i_q and the force, to 6e-14 V for |u_dq|):
+
+    sine          i_q ref reaches i_peak   |u_dq| reaches u_max   v_cmd reaches v_max
+    heave 5 Hz    47.39 mm   (47.36-47.42)     51.07 mm           53.72 mm
+    heave 20 Hz   3.472 mm   (3.467-3.476)     4.07 mm            4.43 mm
+    pitch 5 Hz    8.597 deg  (8.591-8.604)     9.20 deg           9.170 deg
+    pitch 20 Hz   0.6659 deg (0.6653-0.6666)   0.763 deg          0.847 deg
+
+The current limit always binds first; at pitch 5 Hz the speed clamp (v_max 2 m/s) comes before the voltage. The
+thresholds are fuzzy (bracketed ranges above for the current, about +-0.4 % for the voltage and speed): near them the
+peak of the quantised, sampled loop is not monotonic in the amplitude. At 0.95x the current threshold nothing is
+touched and the error is 6.2e-6 / 4.0e-6 of the amplitude at 5 Hz (heave / pitch), 8.9e-4 / 5.8e-4 at 20 Hz; at
+1.01x it already grows 42-47x at 5 Hz (1.1-1.2x at 20 Hz); at 1.1x 33-8200x (the voltage at u_max at 5 Hz), at
+1.5x 6000-9e5x (0.26 m heave error at 5 Hz, 0.48 rad pitch; the platform swings but stays in the workspace). The
+measured current overshoots the clamped reference by the current loop's overshoot: up to 15.0067 A (+0.044 %),
+cycle-mean force up to +0.010 % of K_F i_peak = 2182.5 N.
+
+Convergence of the fixed-step scheme (mechanism_substeps 1, 2, 4 against 8 as the fine reference):
+- ideal encoder (resolution 0): max pose difference <= 6.7e-16 m / 4.9e-16 rad, force difference <= 3.8e-8 N, in
+  heave 5 Hz, pitch 20 Hz and all 1 Hz; the RK4 step is not a visible error source at T_s = 250 us;
+- 0.1 um encoder: a 1e-15 difference can flip one encoder count (and one cycle's force by ~10 N; 14 N measured), so
+  single trajectories differ by about a count (<= 4.7e-8 m, 1.6e-7 rad in all 1 Hz; <= 2e-13 in the others); the
+  RMS errors change by <= 4.5 % (of 0.01 um, i.e. 1e-9 m), the lag by <= 1.3e-6 deg;
+- an independent integrator (scipy DOP853, rtol 1e-12) replaying the recorded forces gives the closed loop's
+  pose to <= 1.5e-13 m / rad over 1000 servo periods.
+
+Start from rest (start_on_reference=False): holding home or an offset pose (10, -10, 20 mm, 1, -1, 2 deg) the
+error stays <= 0.045 um / 0.15 urad (actuators <= 0.082 um), the mean force equals the static forces to 0.004 N of
+~280 N. On a moving reference (1 Hz heave, 126 mm/s at t = 0) the current is at i_peak for the first 3 ms, the error
+peaks at 0.28 mm at 3.5 ms, is 6.5 um from 0.1 s, 0.32 um from 0.25 s and 0.071 um (the on-reference 0.070 um)
+from 0.5 s.
+
+Robustness (all six DOFs at 1 Hz unless said; second-period maxima):
+- stability window of the speed-loop tuning (bare feedback: ideal encoder, no feed-forward, ~1 um step): stable for
+  tuning_mass 0.404x..1.594x nominal (13.4..53.0 kg; the eigenvalues of M_a at home span 20.0..55.3 kg); outside it
+  the error grows into a limit cycle at i_peak. The geometric-mean nominal is not the window's centre: the margin
+  is 2.5x downwards, 1.6x upwards. Inside, the step error decays by 3600-5100x from 0.1-0.2 s to 0.5-0.6 s;
+- speed loop tuned for 0.5x / 1.5x nominal: full FF <= 0.041 um, 0.25 urad; velocity FF <= 0.22 um, 0.48 urad;
+- plant 120 / 180 / 225 kg with the 150 kg tuning and velocity feed-forward only: <= 0.16 um, 0.40 urad;
+- plant 120 / 180 kg with the 'full' feed-forward of the 150 kg model (simulation.run_cascade): heave 5 Hz 2.9 um,
+  heave 20 Hz 15 um (21x and 8.5x the matched model), all 1 Hz <= 0.050 um / 0.15 urad: with the time base right
+  the model's accuracy now matters;
+- no feed-forward at all: i_peak during the first 11 ms, 0.77 mm / 1.9 mrad in the first period, then 0.23 mm /
+  0.60 mrad;
+- command_delay = 0 (retuned, kp_v 37977 N s/m = 1.57x): heave 5 Hz 0.083 um, 20 Hz 0.53 um max; all 1 Hz <= 0.046
+  um / 0.14 urad.
+
+An array reference sampled at the N + 1 servo instants is accepted, and UnreachablePoseError.index is the servo
+sample k of the first unreachable pose (both were broken for a while and are kept as tests).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from stewart_lm import simulation
+from stewart_lm.analysis import gain_and_lag
+from stewart_lm.control import servo_feedforward
+from stewart_lm.drive import drive_cycle, initial_drive_state
+from stewart_lm.kinematics import UnreachablePoseError, twist_jacobian
+from stewart_lm.platform import Platform
+from stewart_lm.reference import DOF_NAMES, FIG6_AMPLITUDES, sine_reference, single_dof
+from stewart_lm.simulation import reference_motion
+
+# ---------------------------------------------------------------------------------------------------------------
+# shared helpers (also used by ``__main__`` to regenerate the numbers of the module docstring)
+
+PITCH = DOF_NAMES.index("theta")
+HEAVE = DOF_NAMES.index("z")
+
+# Tracking cases: (amplitude vector, frequency [Hz], duration [s]). At 1 and 5 Hz the Fig. 6 amplitudes; at 20 Hz a
+# tenth of them (20 mm at 20 Hz would need 316 m/s^2, far beyond i_peak; see the limit thresholds).
+CASES = {
+    "heave 1 Hz": (single_dof("z", 0.02), 1.0, 2.0),
+    "heave 5 Hz": (single_dof("z", 0.02), 5.0, 0.6),
+    "heave 20 Hz": (single_dof("z", 0.002), 20.0, 0.25),
+    "pitch 1 Hz": (single_dof("theta", math.radians(3.0)), 1.0, 2.0),
+    "pitch 5 Hz": (single_dof("theta", math.radians(3.0)), 5.0, 0.6),
+    "pitch 20 Hz": (single_dof("theta", math.radians(0.3)), 20.0, 0.25),
+    "all 1 Hz": (FIG6_AMPLITUDES.copy(), 1.0, 2.0),
+}
+
+
+@functools.lru_cache(maxsize=1)
+def default_platform() -> Platform:
+    return Platform.default()
+
+
+def variant(plat: Platform, **sections) -> Platform:
+    """A platform with some fields of some parameter sections replaced: variant(p, control={'tuning_mass': 40})."""
+    params = plat.params
+    for name, changes in sections.items():
+        params = dataclasses.replace(params, **{name: dataclasses.replace(getattr(params, name), **changes)})
+    return Platform(params)
+
+
+def constant_reference(pose: np.ndarray):
+    """A constant pose as a (vectorised) callable reference."""
+    pose = np.asarray(pose, float)
+    return lambda t: np.tile(pose, (np.size(t), 1))
+
+
+def tracking_summary(result, frequency: float, excited: np.ndarray) -> dict:
+    """Per DOF after the first period: RMS and max |error|, and for excited DOFs gain and lag [deg]."""
+    keep = result.t >= 1.0 / frequency - 1e-12
+    t, err = result.t[keep], result.pose_error[keep]
+    out = {}
+    for k, name in enumerate(DOF_NAMES):
+        entry = {"rms": float(np.sqrt(np.mean(err[:, k] ** 2))), "max": float(np.max(np.abs(err[:, k])))}
+        if excited[k] != 0.0:
+            gain, lag = gain_and_lag(t, result.pose_ref[keep, k], result.pose[keep, k], frequency)
+            entry.update(gain=gain, lag_deg=math.degrees(lag))
+        out[name] = entry
+    return out
+
+
+@functools.cache
+def tracking(case: str, feedforward: str, encoder_resolution: float | None = None):
+    amp, f, t_end = CASES[case]
+    plat = default_platform()
+    if encoder_resolution is not None:
+        plat = variant(plat, control={"encoder_resolution": encoder_resolution})
+    result = plat.simulate(sine_reference(plat.home, amp, f), t_end, feedforward=feedforward)
+    return result, tracking_summary(result, f, amp)
+
+
+def drive_replay(plat: Platform, result):
+    """Re-run the six drives one current period at a time from the recorded i_q references and carriage speeds.
+
+    ``drive_cycle(state, ref, v, n_c)`` is n_c calls of the one-period update, so n_c calls with n_c = 1 are the
+    same arithmetic; this exposes the current and voltage *inside* each servo cycle, an independent check of the
+    result's per-cycle peaks (i_q_peak, u_peak). The drives start in steady state at the initial force; with the
+    default command_delay = 1 the first applied i_q reference *is* that initial current (the pending command), and
+    the carriage speeds at t_0 are result.dV_dot[0]. Returns i_q after each period (N, n_c, 6), the |u_dq| applied
+    in each period (N, n_c, 6) and the mean force of each cycle (N, 6).
+    """
+    assert plat.params.control.command_delay == 1, "the replay takes the initial current from the pending command"
+    cg = plat.current_array
+    n_c = plat.params.control.current_steps_per_servo
+    N = result.F.shape[0]
+    iq, u, F = np.empty((N, n_c, 6)), np.empty((N, n_c, 6)), np.empty((N, 6))
+    for j in range(6):
+        state = initial_drive_state(result.i_q_ref[0, j], result.dV_dot[0, j], cg)
+        for k in range(N):
+            total = 0.0
+            for m in range(n_c):
+                u[k, m, j] = math.hypot(state[2], state[3])  # applied in this period (computed in the previous)
+                total += drive_cycle(state, result.i_q_ref[k, j], result.dV_dot[k, j], 1, cg)
+                iq[k, m, j] = state[1]
+            F[k, j] = total / n_c
+    return iq, u, F
+
+
+def sine_run(dof: str, amplitude: float, frequency: float, periods: float = 4.0):
+    plat = default_platform()
+    return plat.simulate(sine_reference(plat.home, single_dof(dof, amplitude), frequency), periods / frequency)
+
+
+def limit_peaks(result) -> dict:
+    """Peaks of a four-period single-DOF run; i_q and |u_dq| from the result's per-cycle maxima, i.e. over every
+    62.5 us current period (test_peaks_match_drive_replay checks those against a period-by-period replay)."""
+    k = HEAVE if np.ptp(result.pose_ref[:, HEAVE]) > 0 else PITCH
+    f_err = result.pose_error[result.t >= (result.t[-1] / 4.0) - 1e-12, k]  # after the first of four periods
+    return {
+        "iq_ref": float(np.max(np.abs(result.i_q_ref))),
+        "iq": float(np.max(result.i_q_peak)),
+        "u": float(np.max(result.u_peak)),
+        "v_cmd": float(np.max(np.abs(result.v_cmd))),
+        "F": float(np.max(np.abs(result.F))),
+        "err": float(np.max(np.abs(f_err))),
+    }
+
+
+def step_probe(plat: Platform, t_end: float = 0.6) -> list[float]:
+    """Stability probe of the bare feedback: ideal encoder, no feed-forward, a small step (~1 um / 1 urad, all six
+    DOFs) at 5 ms. Returns max |error| / step in the windows [0, 0.1), [0.1, 0.2), ... s: they decay if stable."""
+    step = np.array([1.0, -0.7, 0.5, 0.8, -0.6, 0.9]) * 1e-6
+    home = plat.home
+
+    def ref(t):
+        return home + (np.asarray(t, float)[..., None] >= 0.005) * step
+
+    result = variant(plat, control={"encoder_resolution": 0.0}).simulate(ref, t_end, feedforward="none")
+    e = np.max(np.abs(result.pose_error / step), axis=1)
+    starts = np.arange(0.0, t_end - 1e-9, 0.1)
+    return [float(np.max(e[(result.t >= a - 1e-12) & (result.t < a + 0.1 - 1e-12)])) for a in starts]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 1. Fig. 6 sinusoids: tracking error, gain and phase lag
+
+# Bounds per (case, feedforward), each about 1.5-2x the measured value (docstring table): RMS and max |error| of the
+# excited DOF(s) as (translation [m], rotation [rad]), |1 - gain|, |lag| [deg] (floors 1e-7 / 1e-5 deg where the
+# fit returns round-off), and max |error| of the DOFs not excited (cross-coupling). With the 0.1 um encoder the
+# cross-coupling floor is a count, not round-off: a 1e-16 asymmetry between legs decides one leg's rounding and the
+# flipped count moves the platform by up to 0.05 um / 0.15 urad (measured); hence the floor CROSS = (1e-7, 3e-7).
+# The symmetry itself is tested with an ideal encoder (test_symmetry_with_ideal_encoder).
+CROSS = (1e-7, 3e-7)
+_L, _A = 0, 1  # index into the (translation [m], rotation [rad]) pairs
+BOUNDS: dict[tuple[str, str], dict] = {
+    ("heave 1 Hz", "full"): dict(rms=(3e-8, 0), max=(1e-7, 0), gain=1e-7, lag=1e-5, cross=CROSS),
+    ("heave 1 Hz", "velocity"): dict(rms=(1e-7, 0), max=(2.2e-7, 0), gain=6e-6, lag=1.3e-4, cross=CROSS),
+    ("heave 5 Hz", "full"): dict(rms=(1e-7, 0), max=(2.4e-7, 0), gain=6e-6, lag=1.3e-4, cross=CROSS),
+    ("heave 5 Hz", "velocity"): dict(rms=(1.6e-5, 0), max=(2.4e-5, 0), gain=3.5e-4, lag=0.06, cross=CROSS),
+    ("heave 20 Hz", "full"): dict(rms=(1.8e-6, 0), max=(2.7e-6, 0), gain=1e-3, lag=0.045, cross=CROSS),
+    ("heave 20 Hz", "velocity"): dict(rms=(9e-5, 0), max=(1.3e-4, 0), gain=0.044, lag=2.6, cross=CROSS),
+    ("pitch 1 Hz", "full"): dict(rms=(0, 8e-8), max=(0, 3e-7), gain=1e-7, lag=1e-5, cross=CROSS),
+    ("pitch 1 Hz", "velocity"): dict(rms=(0, 2e-7), max=(0, 4.5e-7), gain=5e-6, lag=1e-4, cross=CROSS),
+    ("pitch 5 Hz", "full"): dict(rms=(0, 1.7e-7), max=(0, 4e-7), gain=4e-6, lag=8e-5, cross=CROSS),
+    ("pitch 5 Hz", "velocity"): dict(rms=(0, 2.8e-5), max=(0, 4e-5), gain=2.3e-4, lag=0.041, cross=(1.1e-6, 3e-7)),
+    ("pitch 20 Hz", "full"): dict(rms=(0, 3e-6), max=(0, 4.7e-6), gain=6.3e-4, lag=0.03, cross=(1.5e-7, 3e-7)),
+    ("pitch 20 Hz", "velocity"): dict(rms=(0, 1.5e-4), max=(0, 2.2e-4), gain=0.029, lag=1.7, cross=(4e-6, 3e-7)),
+    ("all 1 Hz", "full"): dict(rms=(1.6e-8, 5.5e-8), max=(6e-8, 2e-7), gain=1e-7, lag=1e-5, cross=(0, 0)),
+    ("all 1 Hz", "velocity"): dict(rms=(1e-7, 2.2e-7), max=(2e-7, 5.5e-7), gain=6e-6, lag=1.3e-4, cross=(0, 0)),
+}
+
+
+@pytest.mark.parametrize("feedforward", ["full", "velocity"])
+@pytest.mark.parametrize("case", list(CASES))
+def test_sine_tracking(case, feedforward):
+    amp, f, _ = CASES[case]
+    result, summary = tracking(case, feedforward)
+    plat = default_platform()
+    assert np.max(np.abs(result.i_q_ref)) < plat.params.motor.i_peak, "the Fig. 6 cases must stay inside the limits"
+    b = BOUNDS[(case, feedforward)]
+    for k, name in enumerate(DOF_NAMES):
+        s, kind = summary[name], _L if k < 3 else _A
+        if amp[k] != 0.0:
+            assert s["max"] < b["max"][kind], (name, s)
+            assert s["rms"] < b["rms"][kind], (name, s)
+            assert abs(1.0 - s["gain"]) < b["gain"], (name, s)
+            assert abs(s["lag_deg"]) < b["lag"], (name, s)
+        else:
+            assert s["max"] < b["cross"][kind], (name, s)
+
+
+@pytest.mark.parametrize("case", ["heave 5 Hz", "heave 20 Hz", "pitch 5 Hz", "pitch 20 Hz"])
+def test_symmetry_with_ideal_encoder(case):
+    """With an ideal encoder heave moves nothing else and pitch nothing out of its plane (y, phi, psi), to round-off
+    (measured <= 3e-16 m / rad); pitch's own x and z coupling is physical (measured <= 5e-8 m with full FF)."""
+    amp = CASES[case][0]
+    summary = tracking(case, "full", 0.0)[1]
+    heave = case.startswith("heave")
+    quiet = [n for k, n in enumerate(DOF_NAMES) if amp[k] == 0.0 and (heave or n in ("y", "phi", "psi"))]
+    assert len(quiet) == (5 if heave else 3)
+    for name in quiet:
+        assert summary[name]["max"] < 1e-14, (name, summary[name])
+
+
+def test_full_feedforward_beats_velocity():
+    """The force feed-forward is what the measurement's time base made worth having: RMS error 'full' vs 'velocity'
+    50-190x smaller at 5 and 20 Hz (measured), 1.9-5x at 1 Hz where the encoder's count dominates both."""
+    for case in CASES:
+        amp, f = CASES[case][0], CASES[case][1]
+        full, vel = tracking(case, "full")[1], tracking(case, "velocity")[1]
+        for k, name in enumerate(DOF_NAMES):
+            if amp[k] != 0.0:
+                ratio = vel[name]["rms"] / full[name]["rms"]
+                assert ratio > (25.0 if f > 1.0 else 1.3), (case, name, ratio)
+
+
+def test_no_feedforward_is_much_worse():
+    """Without any feed-forward the same cascade lags by degrees (measured heave 5 Hz: RMS 39000x 'full', lag 7.9 deg,
+    gain 1.07): the feed-forward is what the table measures."""
+    plat = default_platform()
+    amp, f, t_end = CASES["heave 5 Hz"]
+    summary = tracking_summary(plat.simulate(sine_reference(plat.home, amp, f), t_end, feedforward="none"), f, amp)
+    full = tracking("heave 5 Hz", "full")[1]
+    assert summary["z"]["rms"] > 2e4 * full["z"]["rms"]
+    assert summary["z"]["lag_deg"] > 5.0
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 2. motor limits
+
+# First limit to bind (sampled at every current period): the current reference reaches i_peak at these amplitudes,
+# the inverter voltage circle u_max and the speed-command clamp v_max higher (docstring table). Below: nothing
+# touched; above: clamped.
+CURRENT_THRESHOLD = {("z", 5.0): 0.04739, ("z", 20.0): 0.003472,
+                     ("theta", 5.0): math.radians(8.597), ("theta", 20.0): math.radians(0.6659)}
+# max |error| / amplitude at 0.95x the threshold (after the first period), measured 6.2e-6, 8.9e-4, 4.0e-6, 5.8e-4
+BELOW_ERROR = {("z", 5.0): 1.2e-5, ("z", 20.0): 1.5e-3, ("theta", 5.0): 8e-6, ("theta", 20.0): 1e-3}
+
+
+@pytest.mark.parametrize("dof,frequency", list(CURRENT_THRESHOLD))
+def test_limits_untouched_below_threshold(dof, frequency):
+    m = default_platform().params.motor
+    amp = 0.95 * CURRENT_THRESHOLD[(dof, frequency)]
+    pk = limit_peaks(sine_run(dof, amp, frequency))
+    assert 0.93 * m.i_peak < pk["iq_ref"] < m.i_peak  # close to, but below, the clamp (measured 0.948-0.955)
+    assert pk["iq"] < m.i_peak
+    assert pk["u"] < 0.75 * m.u_max  # measured <= 0.65 u_max
+    assert pk["v_cmd"] < 0.95 * m.v_max  # measured <= 0.88 v_max (pitch 5 Hz)
+    assert pk["err"] < BELOW_ERROR[(dof, frequency)] * amp  # still tracking
+
+
+@pytest.mark.parametrize("dof,frequency", list(CURRENT_THRESHOLD))
+def test_current_clamped_above_threshold(dof, frequency):
+    m = default_platform().params.motor
+    amp = CURRENT_THRESHOLD[(dof, frequency)]
+    below = limit_peaks(sine_run(dof, 0.95 * amp, frequency))
+    for scale, worse in ((1.1, 16.0), (1.5, 3000.0)):  # measured error ratios 33-8200 at 1.1x, 6000-9e5 at 1.5x
+        pk = limit_peaks(sine_run(dof, scale * amp, frequency))
+        assert pk["iq_ref"] == pytest.approx(m.i_peak, abs=1e-12)  # the clamp is reached and never exceeded
+        # the measured current overshoots the clamped reference by the current loop's overshoot (measured <= 0.044 %)
+        assert pk["iq"] < 1.0008 * m.i_peak
+        assert pk["F"] < 1.0002 * m.K_F * m.i_peak  # cycle-mean force, measured <= +0.010 %
+        assert pk["u"] <= m.u_max * (1.0 + 1e-12)  # the voltage circle is never left
+        assert pk["v_cmd"] <= m.v_max * (1.0 + 1e-12)
+        assert pk["err"] > worse * below["err"]  # tracking degrades
+
+
+@pytest.mark.parametrize("dof,frequency", [("z", 5.0), ("theta", 20.0)])
+def test_peaks_match_drive_replay(dof, frequency):
+    """result.i_q_peak / u_peak / F against the drives replayed one current period at a time, on a run at 1.1x the
+    current threshold (clamped, u_max reached at 5 Hz): i_q and F identical, |u_dq| to round-off (hypot vs sqrt)."""
+    plat = default_platform()
+    result = sine_run(dof, 1.1 * CURRENT_THRESHOLD[(dof, frequency)], frequency)
+    iq, u, F = drive_replay(plat, result)
+    assert np.array_equal(np.max(np.abs(iq), axis=1), result.i_q_peak)
+    assert np.array_equal(iq[:, -1], result.i_q)
+    assert np.array_equal(F, result.F)
+    np.testing.assert_allclose(np.max(u, axis=1), result.u_peak, rtol=1e-15, atol=1e-12)  # measured <= 6e-14 V
+
+
+def test_threshold_brackets():
+    """The current clamp binds within +-1 % of the recorded thresholds (a regression moves it), and binds first: at
+    1.02x neither the voltage circle nor the speed clamp is reached (measured <= 0.69 u_max, 0.95 v_max). The
+    threshold is itself fuzzy by up to 0.25 % (heave 20 Hz hits i_peak at 3.467 mm but not at 3.476 mm): near it the
+    peak of the quantised, sampled loop is not monotonic in the amplitude."""
+    m = default_platform().params.motor
+    for (dof, frequency), amp in CURRENT_THRESHOLD.items():
+        for scale in (0.98, 0.99):
+            assert limit_peaks(sine_run(dof, scale * amp, frequency))["iq_ref"] < m.i_peak, (dof, frequency, scale)
+        for scale in (1.01, 1.02):
+            pk = limit_peaks(sine_run(dof, scale * amp, frequency))
+            assert pk["iq_ref"] == pytest.approx(m.i_peak, abs=1e-12), (dof, frequency, scale)
+            assert pk["u"] < 0.9 * m.u_max and pk["v_cmd"] < 0.97 * m.v_max, (dof, frequency, scale, pk)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 3. convergence of the fixed-step scheme
+
+CONVERGENCE_CASES = ["heave 5 Hz", "pitch 20 Hz", "all 1 Hz"]
+
+
+@functools.cache
+def substep_runs(case: str, encoder_resolution: float | None):
+    amp, f, t_end = CASES[case]
+    plat = default_platform()
+    if encoder_resolution is not None:
+        plat = variant(plat, control={"encoder_resolution": encoder_resolution})
+    ref = sine_reference(plat.home, amp, f)
+    return {n: plat.simulate(ref, t_end, mechanism_substeps=n) for n in (1, 2, 4, 8)}
+
+
+@pytest.mark.parametrize("case", CONVERGENCE_CASES)
+def test_mechanism_substeps_ideal_encoder(case):
+    """With an ideal encoder the closed loop is a smooth map: 1, 2, 4 RK4 steps per servo period all agree with
+    8 steps (the fine reference) to round-off: max pose difference < 1e-14 m / rad (measured <= 7e-16)."""
+    runs = substep_runs(case, 0.0)
+    for n in (1, 2, 4):
+        assert np.max(np.abs(runs[n].pose - runs[8].pose)) < 1e-14, n
+        assert np.max(np.abs(runs[n].F - runs[8].F)) < 1e-7, n  # [N]; measured <= 3.8e-8 N
+
+
+@pytest.mark.parametrize("case", CONVERGENCE_CASES)
+def test_mechanism_substeps_default_encoder(case):
+    """With the 0.1 um encoder a 1e-15 difference can flip one count and so one servo cycle's current (by ~10 N), so
+    single trajectories may differ by about a count (measured <= 4.7e-8 m, 1.6e-7 rad in 'all 1 Hz', <= 2e-13 in the
+    others); the RMS errors (0.01 um, far below a count, in 'all 1 Hz') change by <= 4.5 % (1e-9 m), the lag by
+    <= 1.3e-6 deg."""
+    amp, f, _ = CASES[case]
+    runs = substep_runs(case, None)
+    ref = tracking_summary(runs[8], f, amp)
+    for n in (1, 2, 4):
+        assert np.max(np.abs(runs[n].pose[:, :3] - runs[8].pose[:, :3])) < 1e-7, n
+        assert np.max(np.abs(runs[n].pose[:, 3:] - runs[8].pose[:, 3:])) < 3e-7, n
+        s = tracking_summary(runs[n], f, amp)
+        for k, name in enumerate(DOF_NAMES):
+            if amp[k] != 0.0:
+                assert s[name]["rms"] == pytest.approx(ref[name]["rms"], rel=0.08), (n, name)
+                assert s[name]["lag_deg"] == pytest.approx(ref[name]["lag_deg"], abs=2.5e-6), (n, name)
+
+
+@pytest.mark.parametrize("case", ["heave 5 Hz", "pitch 20 Hz"])
+def test_mechanism_matches_independent_integrator(case):
+    """The mechanism part of the scheme against an independent integrator: the recorded motor forces, held over
+    each servo period, replayed open-loop through scipy's DOP853 (rtol 1e-12) from the same initial state (the
+    twist from the recorded carriage speeds) give the same trajectory as the closed loop's single RK4 step per
+    period (max pose difference over 1000 periods < 4e-13, measured 1.1e-14 heave, 1.5e-13 pitch)."""
+    plat = default_platform()
+    result = tracking(case, "full")[0]
+    T_s = result.t[1] - result.t[0]
+    twist0 = np.linalg.solve(twist_jacobian(plat.geometry, result.pose[0]), result.dV_dot[0])
+    y = np.concatenate([result.pose[0], twist0])
+    worst = 0.0
+    for k in range(min(result.F.shape[0], 1000)):  # 0.25 s
+        F = result.F[k]
+
+        def rhs(_t, s, F=F):
+            dq, dt = plat.mechanism.derivative(s[:6], s[6:], F)
+            return np.concatenate([dq, dt])
+
+        y = solve_ivp(rhs, (0.0, T_s), y, method="DOP853", rtol=1e-12, atol=1e-14).y[:, -1]
+        worst = max(worst, float(np.max(np.abs(y[:6] - result.pose[k + 1]))))
+    assert worst < 4e-13
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 4. start from rest, hold a pose
+
+HOLD_POSES = {
+    "home": np.zeros(6),
+    "offset": np.array([0.01, -0.01, 0.02, math.radians(1.0), math.radians(-1.0), math.radians(2.0)]),
+}
+
+
+@pytest.mark.parametrize("name", list(HOLD_POSES))
+def test_hold_pose_from_rest(name):
+    """Started at rest on a constant reference (start_on_reference=False): gravity compensated, the platform stays
+    within the encoder's resolution (0.1 um): measured <= 0.045 um, <= 0.15 urad, actuators <= 0.082 um, mean force
+    = static force to 0.004 N."""
+    plat = default_platform()
+    pose = plat.home + HOLD_POSES[name]
+    result = plat.simulate(constant_reference(pose), 0.5, start_on_reference=False)
+    err = np.abs(result.pose_error)
+    assert np.max(err[:, :3]) < 1e-7
+    assert np.max(err[:, 3:]) < 3e-7
+    assert np.max(np.abs(result.actuator_error)) < 1.5e-7
+    static = plat.static_forces(pose)
+    assert np.max(np.abs(np.mean(result.F, axis=0) - static)) < 0.008  # [N] of ~280 N: the weight is carried
+
+
+def test_start_from_rest_on_moving_reference():
+    """At rest on a moving reference (1 Hz heave, 126 mm/s at t = 0): a start-up transient (current at i_peak for
+    the first 3 ms) that decays; from 0.5 s the error is that of the start_on_reference run (measured: peak 0.28 mm at
+    3.5 ms, 6.5 um from 0.1 s, 0.32 um from 0.25 s, 0.071 um from 0.5 s against 0.070 um on the reference)."""
+    plat = default_platform()
+    ip = plat.params.motor.i_peak
+    amp, f, _ = CASES["heave 1 Hz"]
+    rest = plat.simulate(sine_reference(plat.home, amp, f), 1.0, start_on_reference=False)
+    err = np.abs(rest.pose_error[:, HEAVE])
+    assert 1.4e-4 < np.max(err) < 4.2e-4  # a transient of bounded size
+    saturated = np.any(np.abs(rest.i_q_ref) >= ip * (1.0 - 1e-12), axis=1)
+    assert np.any(saturated[rest.t[:-1] < 0.005]) and not np.any(saturated[rest.t[:-1] >= 0.006])
+    assert np.max(err[rest.t >= 0.1]) < 1e-5
+    assert np.max(err[rest.t >= 0.25]) < 5e-7
+    assert np.max(err[rest.t >= 0.5]) < 1.4e-7  # and it is gone
+    assert np.max(np.abs(np.delete(rest.pose_error, HEAVE, axis=1))) < CROSS[1]  # measured 4e-13 (no count flipped)
+    assert np.max(np.abs(rest.i_q_ref)) <= ip
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 5. references: unreachable, not finite, arrays
+
+
+def first_unreachable(plat: Platform, poses: np.ndarray) -> int:
+    for k, pose in enumerate(poses):
+        try:
+            plat.inverse_kinematics(pose)
+        except UnreachablePoseError:
+            return k
+    raise AssertionError("reference is reachable")
+
+
+UNREACHABLE = [single_dof("z", 0.4), single_dof("x", 0.6), single_dof("theta", 1.2)]
+
+
+@pytest.mark.parametrize("amplitude", UNREACHABLE)
+def test_unreachable_reference_names_the_time(amplitude):
+    plat = default_platform()
+    ref = sine_reference(plat.home, amplitude, 1.0)
+    T_s = 1.0 / plat.params.control.servo_rate
+    k = first_unreachable(plat, ref(np.arange(4001) * T_s))
+    with pytest.raises(UnreachablePoseError) as info:
+        plat.simulate(ref, 1.0)
+    message = str(info.value)
+    assert f"t = {k * T_s:.4f} s" in message, message
+    assert info.value.actuator in range(1, 7)
+
+
+@pytest.mark.parametrize("amplitude", UNREACHABLE[:1])
+def test_unreachable_reference_index(amplitude):
+    plat = default_platform()
+    ref = sine_reference(plat.home, amplitude, 1.0)
+    T_s = 1.0 / plat.params.control.servo_rate
+    k = first_unreachable(plat, ref(np.arange(4001) * T_s))
+    with pytest.raises(UnreachablePoseError) as info:
+        plat.simulate(ref, 1.0)
+    assert info.value.index == k
+
+
+def test_non_finite_reference_names_the_time():
+    plat = default_platform()
+    T_s = 1.0 / plat.params.control.servo_rate
+
+    def ref(t):
+        poses = np.tile(plat.home, (np.size(t), 1))
+        poses[np.abs(np.asarray(t) - 123 * T_s) < 0.5 * T_s, 2] = np.nan
+        return poses
+
+    with pytest.raises(UnreachablePoseError, match=r"t = 0\.0307 s.*not finite"):
+        plat.simulate(ref, 0.1)
+
+
+def test_array_reference_on_the_servo_grid():
+    plat = default_platform()
+    result = plat.simulate(np.tile(plat.home, (401, 1)), 0.1)
+    assert np.max(np.abs(result.pose_error)) < 1e-7
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 6. robustness: stability window of the speed-loop tuning, mistuned speed loop, plant heavier / lighter than the
+#    model, no feed-forward, no command delay
+
+
+@pytest.mark.parametrize("factor", [0.6, 1.0, 1.5])
+def test_tuning_mass_stable(factor):
+    """The bare feedback (ideal encoder, no feed-forward, ~1 um step at 5 ms) with the speed loop tuned for 0.6x, 1x,
+    1.5x the nominal 33.2 kg: the error decays by >= 2000x from the window 0.1-0.2 s to 0.5-0.6 s (measured 3600-5100x;
+    the slow mode is the position integral's). Measured stability window 0.404x..1.594x (13.4..53.0 kg)."""
+    plat = default_platform()
+    windows = step_probe(variant(plat, control={"tuning_mass": factor * plat.gains.tuning_mass}))
+    assert windows[5] < 5e-4 * windows[1], windows
+
+
+@pytest.mark.parametrize("factor", [0.35, 1.7])
+def test_tuning_mass_unstable_outside_window(factor):
+    """Just outside the measured window (0.404x..1.594x) the same probe grows: the window has not moved."""
+    plat = default_platform()
+    windows = step_probe(variant(plat, control={"tuning_mass": factor * plat.gains.tuning_mass}))
+    assert windows[5] > windows[3], windows
+
+
+def robustness_run(plat: Platform, feedforward: str):
+    amp, f, t_end = CASES["all 1 Hz"]
+    result = plat.simulate(sine_reference(plat.home, amp, f), t_end, feedforward=feedforward)
+    err = np.abs(result.pose_error)
+    first, second = err[result.t < 1.0], err[result.t >= 1.0]
+    return result, first, second
+
+
+@pytest.mark.parametrize("factor", [0.5, 1.5])
+def test_mistuned_speed_loop_tracks(factor):
+    """tuning_mass 0.5x and 1.5x the nominal 33.2 kg, all six DOFs at 1 Hz: stable, tracking as nominal (second
+    period, measured full FF <= 0.041 um, 0.25 urad; velocity FF <= 0.22 um, 0.48 urad)."""
+    plat = default_platform()
+    mistuned = variant(plat, control={"tuning_mass": factor * plat.gains.tuning_mass})
+    assert mistuned.gains.kp_v == pytest.approx(factor * plat.gains.kp_v)
+    for ff, (lin, ang) in (("full", (8e-8, 5e-7)), ("velocity", (4e-7, 9e-7))):
+        result, first, second = robustness_run(mistuned, ff)
+        assert np.max(second[:, :3]) < lin and np.max(second[:, 3:]) < ang, ff
+        assert np.max(second) < 2.0 * np.max(first) + 1e-7, ff  # not growing
+        assert np.max(np.abs(result.i_q_ref)) < 0.3 * plat.params.motor.i_peak, ff  # no limit cycle at the clamp
+
+
+@pytest.mark.parametrize("platform_mass", [120.0, 180.0, 225.0])
+def test_plant_mass_mismatch_velocity_feedforward(platform_mass):
+    """Plant 150 kg -20 % / +20 % / +50 %, speed loop tuned for the nominal 150 kg, velocity feed-forward only (no
+    model in the loop at all): stable and tracking as nominal (second period, measured <= 0.16 um, 0.40 urad)."""
+    plat = default_platform()
+    other = variant(plat, mass={"platform_mass": platform_mass}, control={"tuning_mass": plat.gains.tuning_mass})
+    assert other.gains.kp_v == pytest.approx(plat.gains.kp_v)
+    result, first, second = robustness_run(other, "velocity")
+    assert np.max(second[:, :3]) < 3e-7 and np.max(second[:, 3:]) < 7e-7
+    assert np.max(np.abs(result.i_q_ref)) < 0.4 * plat.params.motor.i_peak  # measured 4.4 A at 225 kg
+
+
+def feedforward_mismatch_run(plant: Platform, model: Platform, case: str):
+    """The cascade on ``plant`` with the force feed-forward computed from ``model`` (the controller's belief), built
+    the way simulate() builds it: references on the servo instants, the sample before t_0 extrapolated linearly,
+    control.servo_feedforward with the platform's feed-forward lead, speed integrals at the model error."""
+    amp, f, t_end = CASES[case]
+    T_s = 1.0 / plant.params.control.servo_rate
+    t = np.arange(int(round(t_end / T_s)) + 1) * T_s
+    pose = sine_reference(plant.home, amp, f)(t)
+    dV = plant.inverse_kinematics(pose)
+    twist, twist_dot = reference_motion(pose, T_s)
+    F_model = np.array([model.mechanism.inverse_dynamics(pose[k], twist[k], twist_dot[k]) for k in range(t.size)])
+    dV_prev = np.vstack([2 * dV[0] - dV[1], dV[:-1]])
+    F_prev = np.vstack([2 * F_model[0] - F_model[1], F_model[:-1]])
+    v_ref, F_ff = servo_feedforward("full", dV, dV_prev, F_model, F_prev, T_s, plant.feedforward_lead)
+    F0 = plant.mechanism.inverse_dynamics(pose[0], twist[0], twist_dot[0])  # running on the reference
+    result = simulation.run_cascade(plant, dV, v_ref, F_ff, pose[0], twist[0], F0, I_v0=F0 - F_model[0])
+    result.pose_ref = pose
+    return result, tracking_summary(result, f, amp)
+
+
+# case: max |error| bound (m, rad); measured at 120 / 180 kg: 2.93 / 2.92 um, 15.2 / 15.1 um, <= 0.050 um, 0.15 urad
+MISMATCH_BOUNDS = {"heave 5 Hz": (5e-6, 0), "heave 20 Hz": (2.5e-5, 0), "all 1 Hz": (1e-7, 2.5e-7)}
+
+
+@pytest.mark.parametrize("platform_mass", [120.0, 180.0])
+def test_feedforward_model_mismatch(platform_mass):
+    """Plant 150 kg -+20 %, 'full' force feed-forward from the nominal 150 kg model, speed loop tuned for 150 kg:
+    stable, but with the time base right the model's accuracy now matters: heave 5 Hz 2.9 um, 20 Hz 15 um (21x and
+    8.5x the matched model's 0.14 / 1.8 um; still 5.5x better than velocity FF alone at 5 Hz)."""
+    plat = default_platform()
+    same, _ = feedforward_mismatch_run(plat, plat, "heave 5 Hz")
+    assert np.array_equal(same.pose, tracking("heave 5 Hz", "full")[0].pose)  # the harness reproduces simulate()
+    plant = variant(plat, mass={"platform_mass": platform_mass}, control={"tuning_mass": plat.gains.tuning_mass})
+    for case, bound in MISMATCH_BOUNDS.items():
+        amp = CASES[case][0]
+        result, summary = feedforward_mismatch_run(plant, plat, case)
+        nominal = tracking(case, "full")[1]
+        for k, name in enumerate(DOF_NAMES):
+            if amp[k] != 0.0:
+                assert summary[name]["max"] < bound[_L if k < 3 else _A], (case, name, summary[name])
+                if case != "all 1 Hz":
+                    assert summary[name]["max"] > 4.0 * nominal[name]["max"], (case, name)
+        assert np.max(np.abs(result.i_q_ref)) < plat.params.motor.i_peak
+
+
+def test_no_feedforward_stays_stable():
+    """feedforward='none' on all six DOFs at 1 Hz: a start-up transient (current at i_peak during the first 11 ms,
+    0.77 mm / 1.9 mrad in the first period: the integrators hold gravity, nothing feeds the motion), then a stable
+    error (second period, measured 0.23 mm / 0.60 mrad)."""
+    plat = default_platform()
+    _, first, second = robustness_run(plat, "none")
+    assert np.max(second[:, :3]) < 3.5e-4
+    assert np.max(second[:, 3:]) < 9e-4
+    assert np.max(second) < np.max(first)
+
+
+def test_command_delay_zero():
+    """control.command_delay = 0 (command applied in the cycle it is computed; speed loop retuned: kp_v 1.57x the
+    default's): stable and tracking as well as the default delay of 1, whose feed-forward lead makes up for the
+    delay (bounds below; `python test/test_closed_loop.py` prints the measured numbers)."""
+    plat = default_platform()
+    assert plat.params.control.command_delay == 1
+    prompt = variant(plat, control={"command_delay": 0})
+    assert prompt.gains.kp_v == pytest.approx(plat.gains.kp_v * 687.5 / 437.5)  # T_sigma_v 437.5 vs 687.5 us
+    for case, bound in (("heave 5 Hz", 1.5e-7), ("heave 20 Hz", 9e-7)):
+        amp, f, t_end = CASES[case]
+        s = tracking_summary(prompt.simulate(sine_reference(plat.home, amp, f), t_end), f, amp)
+        assert s["z"]["max"] < bound, (case, s["z"])
+        assert s["z"]["max"] < 2.0 * tracking(case, "full")[1]["z"]["max"], case
+    result, first, second = robustness_run(prompt, "full")
+    assert np.max(second[:, :3]) < 9e-8 and np.max(second[:, 3:]) < 2.8e-7
+
+
+def test_bad_options():
+    plat = default_platform()
+    with pytest.raises(ValueError, match="feedforward"):
+        plat.simulate(plat.home, 0.01, feedforward="model")
+    with pytest.raises(ValueError, match="shorter than one servo period"):
+        plat.simulate(plat.home, 1e-5)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+
+
+def _print_tables() -> None:  # pragma: no cover - regenerates the docstring numbers (~1 min)
+    plat = default_platform()
+    m = plat.params.motor
+    print(f"tuning mass {plat.gains.tuning_mass:.2f} kg, command_delay {plat.params.control.command_delay}, "
+          f"kp_v {plat.gains.kp_v:.0f} N s/m")
+    print("case         ff        DOF     rms err         max err        1-gain     lag [deg]  cross max (m, rad)")
+    for case in CASES:
+        amp = CASES[case][0]
+        for ff in ("full", "velocity"):
+            s = tracking(case, ff)[1]
+            cl = max((s[n]["max"] for k, n in enumerate(DOF_NAMES) if amp[k] == 0.0 and k < 3), default=0.0)
+            ca = max((s[n]["max"] for k, n in enumerate(DOF_NAMES) if amp[k] == 0.0 and k >= 3), default=0.0)
+            for k, name in enumerate(DOF_NAMES):
+                if amp[k] != 0.0:
+                    e, u = s[name], "um" if k < 3 else "urad"
+                    print(f"{case:12s} {ff:9s} {name:6s} {e['rms'] * 1e6:9.4f} {u:4s} {e['max'] * 1e6:9.4f} {u:4s} "
+                          f"{1 - e['gain']:+.2e}  {e['lag_deg']:+.6f}  {cl:.1e} {ca:.1e}")
+    for case in ("heave 5 Hz", "heave 20 Hz", "pitch 5 Hz", "pitch 20 Hz"):
+        amp = CASES[case][0]
+        r = tracking(case, "full")[0]
+        e = np.max(np.abs(r.pose_error), axis=1)
+        first = e[r.t < 1.0 / CASES[case][1]].max()
+        s0 = tracking(case, "full", 0.0)[1]
+        print(f"{case}: first-period max {first:.3g}; ideal encoder: "
+              + " ".join(f"{n} {s0[n]['max']:.2g}" for k, n in enumerate(DOF_NAMES) if amp[k] == 0.0))
+    for case in CASES:
+        amp, f, _ = CASES[case]
+        full, vel = tracking(case, "full")[1], tracking(case, "velocity")[1]
+        print(f"{case}: rms velocity / full " + " ".join(f"{vel[n]['rms'] / full[n]['rms']:.3g}"
+                                                          for k, n in enumerate(DOF_NAMES) if amp[k] != 0.0))
+    amp, f, t_end = CASES["heave 5 Hz"]
+    s = tracking_summary(plat.simulate(sine_reference(plat.home, amp, f), t_end, feedforward="none"), f, amp)["z"]
+    print(f"no FF heave 5 Hz: rms ratio {s['rms'] / tracking('heave 5 Hz', 'full')[1]['z']['rms']:.3g}, "
+          f"lag {s['lag_deg']:.3f} deg, gain {s['gain']:.4f}")
+
+    hits = {"i_peak": lambda p: p["iq_ref"] >= m.i_peak * (1 - 1e-12),
+            "u_max": lambda p: p["u"] >= m.u_max * (1 - 1e-9),
+            "v_max": lambda p: p["v_cmd"] >= m.v_max * (1 - 1e-12)}
+    for (dof, f), guess in CURRENT_THRESHOLD.items():
+        sc, unit = (1e3, "mm") if dof == "z" else (math.degrees(1.0), "deg")
+        for label, hit in hits.items():
+            lo, hi = 0.5 * guess, 3.0 * guess
+            for _ in range(20):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (lo, mid) if hit(limit_peaks(sine_run(dof, mid, f))) else (mid, hi)
+            grid = lo * np.linspace(0.99, 1.01, 41)  # the fuzzy band
+            h = np.array([hit(limit_peaks(sine_run(dof, a, f))) for a in grid])
+            print(f"{dof} {f:4.0f} Hz {label:6s} binds at {lo * sc:.5f} {unit}; +-1 %: lowest hit "
+                  f"{grid[h].min() * sc if h.any() else np.nan:.5f}, highest miss "
+                  f"{grid[~h].max() * sc if (~h).any() else np.nan:.5f}")
+        below = None
+        for scale in (0.95, 1.01, 1.02, 1.1, 1.5):
+            pk = limit_peaks(sine_run(dof, scale * guess, f))
+            below = below or pk["err"]
+            print(f"   {scale:4.2f}x: iq_ref {pk['iq_ref']:.4f} iq {pk['iq']:.5f} u {pk['u']:.2f} "
+                  f"v_cmd {pk['v_cmd']:.4f} F/(K_F i_peak) {pk['F'] / (m.K_F * m.i_peak):.6f} err {pk['err']:.3e} "
+                  f"err/amp {pk['err'] / (scale * guess):.2e} err/err(0.95x) {pk['err'] / below:.3g}")
+        r = sine_run(dof, 1.1 * guess, f)
+        iq, u, F = drive_replay(plat, r)
+        print(f"   replay vs result at 1.1x: i_q_peak {np.max(np.abs(np.max(np.abs(iq), axis=1) - r.i_q_peak)):.2g}, "
+              f"u_peak {np.max(np.abs(np.max(u, axis=1) - r.u_peak)):.2g}, F {np.max(np.abs(F - r.F)):.2g}")
+    r = plat.simulate(sine_reference(plat.home, FIG6_AMPLITUDES, 5.0), 0.4)
+    print(f"all six DOFs 5 Hz Fig. 6: max |i_q ref| {np.max(np.abs(r.i_q_ref)):.3f} A")
+
+    for case in CONVERGENCE_CASES:
+        amp, f, _ = CASES[case]
+        for enc in (0.0, None):
+            runs = substep_runs(case, enc)
+            ref = tracking_summary(runs[8], f, amp)
+            sums = {n: tracking_summary(runs[n], f, amp) for n in (1, 2, 4)}
+            ex = [nm for k, nm in enumerate(DOF_NAMES) if amp[k] != 0.0]
+            print(f"substeps {case}, encoder {enc}: pose "
+                  f"{max(np.max(np.abs(runs[n].pose[:, :3] - runs[8].pose[:, :3])) for n in (1, 2, 4)):.2g} m "
+                  f"{max(np.max(np.abs(runs[n].pose[:, 3:] - runs[8].pose[:, 3:])) for n in (1, 2, 4)):.2g} rad, "
+                  f"F {max(np.max(np.abs(runs[n].F - runs[8].F)) for n in (1, 2, 4)):.2g} N, rms rel "
+                  f"{max(abs(sums[n][nm]['rms'] / ref[nm]['rms'] - 1) for n in sums for nm in ex):.3g}, lag "
+                  f"{max(abs(sums[n][nm]['lag_deg'] - ref[nm]['lag_deg']) for n in sums for nm in ex):.2g} deg")
+    for name, off in HOLD_POSES.items():
+        pose = plat.home + off
+        r = plat.simulate(constant_reference(pose), 0.5, start_on_reference=False)
+        e = np.abs(r.pose_error)
+        print(f"hold {name}: {e[:, :3].max():.3g} m {e[:, 3:].max():.3g} rad, actuators "
+              f"{np.abs(r.actuator_error).max():.3g} m, mean F - static "
+              f"{np.max(np.abs(r.F.mean(axis=0) - plat.static_forces(pose))):.3g} N")
+    amp, f, _ = CASES["heave 1 Hz"]
+    rest = plat.simulate(sine_reference(plat.home, amp, f), 1.0, start_on_reference=False)
+    err = np.abs(rest.pose_error[:, HEAVE])
+    sat = np.any(np.abs(rest.i_q_ref) >= m.i_peak * (1 - 1e-12), axis=1)
+    print(f"rest on 1 Hz heave: peak {err.max():.3g} at {rest.t[np.argmax(err)]:.4f} s, i_peak until "
+          f"{rest.t[:-1][sat].max():.4f} s; from 0.1 / 0.25 / 0.5 s: {err[rest.t >= 0.1].max():.3g} "
+          f"{err[rest.t >= 0.25].max():.3g} {err[rest.t >= 0.5].max():.3g}; other DOFs "
+          f"{np.abs(np.delete(rest.pose_error, HEAVE, axis=1)).max():.2g}")
+
+    m0 = plat.gains.tuning_mass
+    for factor in (0.35, 0.4, 0.5, 0.6, 1.0, 1.5, 1.6, 1.7):
+        w = step_probe(variant(plat, control={"tuning_mass": factor * m0}))
+        print(f"step probe {factor:4.2f}x: " + " ".join(f"{x:.2g}" for x in w)
+              + f"  (0.5-0.6 / 0.1-0.2: {w[5] / w[1]:.2g})")
+    for lo, hi in ((0.40, 0.42), (1.60, 1.55)):  # (grows, decays)
+        for _ in range(12):
+            mid = 0.5 * (lo + hi)
+            w = step_probe(variant(plat, control={"tuning_mass": mid * m0}))
+            lo, hi = (mid, hi) if w[5] > w[3] else (lo, mid)
+        print(f"stability boundary {hi:.4f}x = {hi * m0:.2f} kg")
+
+    def rob(p, ff):
+        r, first, second = robustness_run(p, ff)
+        return (f"first {first[:, :3].max():.3g} m {first[:, 3:].max():.3g} rad, second {second[:, :3].max():.3g} m "
+                f"{second[:, 3:].max():.3g} rad, max |i_q ref| {np.abs(r.i_q_ref).max():.2f} A")
+
+    for factor in (0.5, 1.5):
+        p = variant(plat, control={"tuning_mass": factor * m0})
+        for ff in ("full", "velocity"):
+            print(f"tuning {factor}x, {ff}: {rob(p, ff)}")
+    for pm in (120.0, 180.0, 225.0):
+        p = variant(plat, mass={"platform_mass": pm}, control={"tuning_mass": m0})
+        print(f"plant {pm:.0f} kg, velocity: {rob(p, 'velocity')}")
+        if pm < 200.0:
+            for case in MISMATCH_BOUNDS:
+                amp = CASES[case][0]
+                s = feedforward_mismatch_run(p, plat, case)[1]
+                print(f"   model FF {case}: " + " ".join(f"{n} {s[n]['max']:.3g}" for k, n in enumerate(DOF_NAMES)
+                                                         if amp[k] != 0.0))
+    print(f"no feed-forward: {rob(plat, 'none')}")
+    prompt = variant(plat, control={"command_delay": 0})
+    print(f"command_delay 0: kp_v {prompt.gains.kp_v:.0f}; {rob(prompt, 'full')}")
+    for case in ("heave 5 Hz", "heave 20 Hz"):
+        amp, f, t_end = CASES[case]
+        s = tracking_summary(prompt.simulate(sine_reference(plat.home, amp, f), t_end), f, amp)["z"]
+        print(f"   {case}: rms {s['rms']:.3g} max {s['max']:.3g} 1-gain {1 - s['gain']:.2e} lag {s['lag_deg']:.4f}")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    _print_tables()
