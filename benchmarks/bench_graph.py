@@ -92,19 +92,24 @@ def probe(env, mode: str, seconds: float) -> list:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def lockstep(env, composed: bool, seconds: float) -> float:
-    """Median wall time per lockstep cycle seen by a probe process."""
-    cmd = [sys.executable, "-m", "stewart_lm.cli", "sim", "--real-time-factor", "0", "--duration", "0"]
-    sim = subprocess.Popen(cmd + (["--composed"] if composed else []), env=env, stdout=subprocess.DEVNULL,
-                           stderr=subprocess.DEVNULL, start_new_session=True)
+def probe_sim(env, sim_args: list[str], mode: str, seconds: float) -> list:
+    """Start `stewart-lm sim` with the arguments, record with a probe process, stop the sim (SIGINT)."""
+    sim = subprocess.Popen([sys.executable, "-m", "stewart_lm.cli", "sim", *sim_args], env=env,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
-        stamps = np.array([s[0] for s in probe(env, "lockstep", seconds)])
+        return probe(env, mode, seconds)
     finally:
         sim.send_signal(2)
         try:
             sim.wait(20)
         except subprocess.TimeoutExpired:
             sim.kill()
+
+
+def lockstep(env, composed: bool, seconds: float) -> float:
+    """Median wall time per lockstep cycle seen by a probe process."""
+    args = ["--real-time-factor", "0", "--duration", "0"] + (["--composed"] if composed else [])
+    stamps = np.array([s[0] for s in probe_sim(env, args, "lockstep", seconds)])
     steady = np.diff(stamps[len(stamps) // 5:])  # skip the start
     return float(np.median(steady)), float(np.mean(steady))
 
@@ -114,17 +119,10 @@ def wall_clock(env, seconds: float, rate: float):
     with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as f:
         f.write("/**:\n  ros__parameters:\n    use_sim_time: false\n    mode: wall_clock\n"
                 f"    control:\n      servo_rate: {rate}\n")
-    cmd = [sys.executable, "-m", "stewart_lm.cli", "sim", "--composed", "--params-file", f.name]
-    sim = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                           start_new_session=True)
     try:
-        stamps = np.array([s[1] for s in probe(env, "wall", seconds)], float) * 1e-9
+        stamps = np.array([s[1] for s in probe_sim(env, ["--composed", "--params-file", f.name], "wall", seconds)],
+                          float) * 1e-9
     finally:
-        sim.send_signal(2)
-        try:
-            sim.wait(20)
-        except subprocess.TimeoutExpired:
-            sim.kill()
         os.unlink(f.name)
     dt = np.diff(stamps[len(stamps) // 5:])
     return 1.0 / float(np.mean(dt)), float(np.std(dt)), float(np.percentile(np.abs(dt - 1.0 / rate), 99))

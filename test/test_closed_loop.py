@@ -528,17 +528,7 @@ def test_unreachable_reference_names_the_time(amplitude):
     message = str(info.value)
     assert f"t = {k * T_s:.4f} s" in message, message
     assert info.value.actuator in range(1, 7)
-
-
-@pytest.mark.parametrize("amplitude", UNREACHABLE[:1])
-def test_unreachable_reference_index(amplitude):
-    plat = default_platform()
-    ref = sine_reference(plat.home, amplitude, 1.0)
-    T_s = 1.0 / plat.params.control.servo_rate
-    k = first_unreachable(plat, ref(np.arange(4001) * T_s))
-    with pytest.raises(UnreachablePoseError) as info:
-        plat.simulate(ref, 1.0)
-    assert info.value.index == k
+    assert info.value.index == k  # the servo sample of the first unreachable pose
 
 
 def test_non_finite_reference_names_the_time():
