@@ -21,6 +21,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from .. import kinematics
 from ..control import servo_feedforward
 from ..kinematics import UnreachablePoseError
 from ..platform import Platform
@@ -77,9 +78,7 @@ class InverseKinematics(Node):
                 return f"stale: stamped {age:.3f} s ago (max_setpoint_age {self.max_age} s)"
             if -age > self.max_future:
                 return f"stamped {-age:.3f} s in the future (max_setpoint_future {self.max_future} s)"
-        problems = self.plat.workspace_violations(ifc.pose_from_msg(msg))
-        if not problems and self.plat.conditioning(ifc.pose_from_msg(msg)) < self.min_cond:
-            problems = [f"conditioning below min_conditioning {self.min_cond}"]
+        problems = kinematics.workspace_violations(self.plat.geometry, ifc.pose_from_msg(msg), self.min_cond)
         if problems:
             return "outside the workspace: " + "; ".join(problems)
         return None
