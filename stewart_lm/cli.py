@@ -142,6 +142,16 @@ def cmd_sim(args: argparse.Namespace) -> int:
     return 0 if codes.get("platform_sim") in (0, -signal.SIGINT, None) else 1
 
 
+def cmd_sizing(args: argparse.Namespace) -> int:
+    from .manoeuvre import load_manoeuvre
+    from .sizing import manoeuvre_requirements
+
+    plat = Platform.from_yaml(args.config) if args.config else Platform.default()
+    report = manoeuvre_requirements(plat, load_manoeuvre(args.manoeuvre))
+    print(report.format())
+    return 1 if report.violations else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="stewart-lm", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -169,6 +179,15 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--params-file", action="append", help="extra ROS parameter file (repeatable)")
     sim.add_argument("--log-dir", help="write each node's output to DIR/<node>.log")
     sim.set_defaults(func=cmd_sim)
+
+    sizing = sub.add_parser("sizing", help="actuator requirements of a manoeuvre against the configured motor",
+                            description="Peak and RMS force, velocity, acceleration, current, voltage, power and "
+                                        "stroke each actuator needs for a manoeuvre (ideal tracking, from the "
+                                        "inverse dynamics), the margin left to each limit, and every limit it "
+                                        "would break with the actuator and the time. Exit code 1 if any.")
+    sizing.add_argument("manoeuvre", help="a manoeuvre YAML file or a shipped name, e.g. pitch_oscillation")
+    sizing.add_argument("--config", help="platform parameter file (default: the shipped config/platform.yaml)")
+    sizing.set_defaults(func=cmd_sizing)
     return parser
 
 
