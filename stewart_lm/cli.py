@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import signal
 import sys
@@ -152,6 +153,73 @@ def cmd_sizing(args: argparse.Namespace) -> int:
     return 1 if report.violations else 0
 
 
+def cmd_bode(args: argparse.Namespace) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .frequency import bandwidth, linear_response, reference_actuators, sweep_response
+
+    plat = Platform.from_yaml(args.config) if args.config else Platform.default()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    f = np.logspace(-1, np.log10(500.0), 300)
+    curves = {ff: linear_response(plat, f, ff) for ff in ("none", "full")}
+    f_sweep = np.array([1.0, 3.0, 10.0, 30.0, 100.0])
+    small = np.array([1e-4, 1e-4, 1e-4, 5e-4, 5e-4, 5e-4])  # 0.1 mm, 0.5 mrad: far from every limit
+    print(f"stewart-lm bode: linearised closed loop per DOF, and {len(f_sweep)}-point sine sweeps of the full model")
+    sweep_small = sweep_response(plat, f_sweep, small, "none")
+    large = np.array([8e-3, 8e-3, 8e-3, 4e-2, 4e-2, 4e-2])  # 8 mm, 40 mrad: the current limit binds from ~10 Hz
+    sweep_large = sweep_response(plat, f_sweep[:4], large, "none")
+    refs = reference_actuators()
+    ref_bw = {r.name: bandwidth(f, r.response(f)) for r in refs}
+    summary = {"dof": {}, "reference_actuators": {r.name: {"f_n_Hz": r.f_n, "zeta": r.zeta, "source": r.source,
+                                                           "bandwidth_Hz": ref_bw[r.name]} for r in refs}}
+    hyd = ref_bw[refs[0].name]
+    print(f"{'DOF':>6} {'-3 dB (feedback) Hz':>20} {'-3 dB (full FF) Hz':>19} {'lag @ 1 Hz deg':>15} "
+          f"{'x hydraulic':>12}")
+    for k, name in enumerate(DOF_NAMES):
+        bw_fb, bw_ff = bandwidth(f, curves["none"][:, k]), bandwidth(f, curves["full"][:, k])
+        lag1 = -float(np.degrees(np.angle(linear_response(plat, [1.0], "none")[0, k])))
+        summary["dof"][name] = {"bandwidth_feedback_Hz": bw_fb, "bandwidth_full_ff_Hz": bw_ff,
+                                "phase_lag_1Hz_deg": lag1, "ratio_to_hydraulic": bw_fb / hyd}
+        ff_text = f"> {f[-1]:.0f}" if math.isinf(bw_ff) else f"{bw_ff:.1f}"
+        print(f"{name:>6} {bw_fb:>20.1f} {ff_text:>19} {lag1:>15.3f} {bw_fb / hyd:>12.1f}")
+    print("  references: " + ", ".join(f"{n} {b:.1f} Hz" for n, b in ref_bw.items()))
+    fig, (ax_g, ax_p) = plt.subplots(2, 1, figsize=(10, 8), sharex=True)
+    for k, name in enumerate(DOF_NAMES):
+        for ff, style in (("none", "-"), ("full", ":")):
+            H = curves[ff][:, k]
+            label = f"{name} linear ({'feedback' if ff == 'none' else 'full FF'})" if k in (2, 4) else None
+            ax_g.semilogx(f, 20 * np.log10(np.abs(H)), style, color=f"C{k}", lw=1, label=label)
+            ax_p.semilogx(f, np.degrees(np.unwrap(np.angle(H))), style, color=f"C{k}", lw=1)
+        ax_g.semilogx(f_sweep, 20 * np.log10(np.abs(sweep_small[:, k])), "o", color=f"C{k}", ms=4,
+                      label=f"{name} sweep, small" if k in (2, 4) else None)
+        ax_g.semilogx(f_sweep[:4], 20 * np.log10(np.abs(sweep_large[:, k])), "x", color=f"C{k}", ms=6,
+                      label=f"{name} sweep, limits binding" if k in (2, 4) else None)
+        ax_p.semilogx(f_sweep, np.degrees(np.angle(sweep_small[:, k])), "o", color=f"C{k}", ms=4)
+    for r, c in zip(refs, ("k", "0.5"), strict=True):
+        ax_g.semilogx(f, 20 * np.log10(np.abs(r.response(f))), "--", color=c, lw=1.5, label=r.name)
+        ax_p.semilogx(f, np.degrees(np.angle(r.response(f))), "--", color=c, lw=1.5)
+    ax_g.axhline(-3, color="r", lw=0.5)
+    ax_g.set_ylim(-30, 10)
+    ax_g.set_ylabel("gain [dB]")
+    ax_p.set_ylabel("phase [deg]")
+    ax_p.set_ylim(-270, 30)
+    ax_p.set_xlabel("frequency [Hz]")
+    ax_g.legend(fontsize=7, ncol=2)
+    for ax in (ax_g, ax_p):
+        ax.grid(True, which="both", alpha=0.3)
+    fig.suptitle("Closed-loop frequency characteristics per DOF (cf. the paper's Fig. 5)")
+    fig.tight_layout()
+    fig.savefig(out / "bode.png", dpi=110)
+    plt.close(fig)
+    (out / "bode.json").write_text(json.dumps(summary, indent=2))
+    print(f"  wrote {out / 'bode.png'}, {out / 'bode.json'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="stewart-lm", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -188,6 +256,16 @@ def build_parser() -> argparse.ArgumentParser:
     sizing.add_argument("manoeuvre", help="a manoeuvre YAML file or a shipped name, e.g. pitch_oscillation")
     sizing.add_argument("--config", help="platform parameter file (default: the shipped config/platform.yaml)")
     sizing.set_defaults(func=cmd_sizing)
+
+    bode = sub.add_parser("bode", help="closed-loop frequency response per DOF, linear model and sine sweeps",
+                          description="Closed-loop frequency characteristics of the platform per DOF (the paper's "
+                                      "Fig. 5): the linearised model (feedback only, and with full feed-forward), "
+                                      "sine sweeps of the full nonlinear model at small amplitude and where the "
+                                      "motor limits bind, and parametric hydraulic and ball-screw references; "
+                                      "prints the -3 dB bandwidths, the phase lag at 1 Hz and the bandwidth ratio.")
+    bode.add_argument("--out", default="out/bode", help="output folder (default out/bode)")
+    bode.add_argument("--config", help="platform parameter file (default: the shipped config/platform.yaml)")
+    bode.set_defaults(func=cmd_bode)
     return parser
 
 

@@ -1,0 +1,112 @@
+"""Frequency characteristics of the platform (the paper's Fig. 5): closed-loop response per DOF.
+
+Linearised model (`linear_response`): at home, the six actuators with the actuator-space inertia M_a (eq. 35)
+and the discrete cascade of `control.py` evaluated at z = exp(j w T_s): position PI, backward-difference speed,
+speed PI, the command delay, the hold (ZOH), the closed current loop as 1 / (1 + 2 T_sigma_i s). For DOF k the
+reference dV = J e_k drives
+
+    dV(jw) = (M_a (jw)^2 + K(jw) I)^-1 (K(jw) + F(jw)) dV_ref(jw),
+
+with K the loop from position error to force and F the feed-forward path (velocity, and inertia M_a s^2
+for 'full'); the DOF's response is e_k^T J^-1 dV. Nonlinear model (`sweep_response`): `Platform.simulate` of
+sines at each frequency, gain and phase fitted. References for other actuator technologies
+(`reference_actuators`): parametric second-order closed loops whose parameters and sources are written there.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .analysis import gain_and_lag
+from .reference import DOF_NAMES, sine_reference, single_dof
+
+
+def linear_response(plat, freqs: np.ndarray, feedforward: str = "none") -> np.ndarray:
+    """(len(freqs), 6) complex closed-loop response pose / pose_ref per DOF from the linearised model.
+
+    Per actuator, with D = (1 - 1/z)/T the backward difference, lag = z^-d ZOH / (1 + 2 T_sigma_i s):
+    force = lag [C_v (C_x (r - x) + f_v D r - D x) + f_F M_a s^2 e^(s lead T) r] and M_a s^2 x = force, so
+    (M_a s^2 + K I) x = B r with K = lag C_v (C_x + D), B = lag C_v (C_x + f_v D) I + f_F lag M_a s^2 e^(s lead T).
+    """
+    if feedforward not in ("none", "velocity", "full"):
+        raise ValueError(f"feedforward {feedforward!r}; allowed none, velocity, full")
+    g = plat.gains
+    T, d = g.T_s, plat.params.control.command_delay
+    f_v = 0.0 if feedforward == "none" else 1.0
+    Ma = plat.reduced_mass(plat.home)
+    J = plat.jacobian(plat.home)
+    Jinv = np.linalg.inv(J)
+    I6 = np.eye(6)
+    H = np.empty((len(freqs), 6), complex)
+    for i, f in enumerate(np.asarray(freqs, float)):
+        s = 2j * np.pi * f
+        z = np.exp(s * T)
+        integ = T / (1 - 1 / z)
+        Cx, Cv, D = g.kp_x + g.ki_x * integ, g.kp_v + g.ki_v * integ, (1 - 1 / z) / T
+        lag = z ** (-d) * (1 - np.exp(-s * T)) / (s * T) / (1 + 2 * g.T_sigma_i * s)
+        A = Ma * s ** 2 + lag * Cv * (Cx + D) * I6
+        B = lag * Cv * (Cx + f_v * D) * I6
+        if feedforward == "full":
+            B = B + lag * Ma * s ** 2 * np.exp(s * plat.feedforward_lead * T)
+        H[i] = np.diag(Jinv @ np.linalg.solve(A, B) @ J)
+    return H
+
+
+def bandwidth(freqs: np.ndarray, gain: np.ndarray) -> float:
+    """First frequency where |H| falls below 1/sqrt(2) (-3 dB), log-interpolated; inf if it never does."""
+    g = np.abs(gain)
+    below = np.flatnonzero(g < 1 / math.sqrt(2))
+    if below.size == 0:
+        return math.inf
+    i = below[0]
+    if i == 0:
+        return float(freqs[0])
+    f0, f1, g0, g1 = freqs[i - 1], freqs[i], 20 * np.log10(g[i - 1]), 20 * np.log10(g[i])
+    return float(f0 * (f1 / f0) ** ((-3.0103 - g0) / (g1 - g0)))
+
+
+def sweep_response(plat, freqs: np.ndarray, amplitudes: np.ndarray, feedforward: str = "none",
+                   periods: float = 4.0) -> np.ndarray:
+    """(len(freqs), 6) complex pose/pose_ref from simulations of the full nonlinear model, one sine per
+    frequency and DOF, gain and phase fitted over the last half of the run."""
+    H = np.empty((len(freqs), 6), complex)
+    for i, f in enumerate(freqs):
+        t_end = max(periods / f, 0.05)
+        for k in range(6):
+            res = plat.simulate(sine_reference(plat.home, single_dof(DOF_NAMES[k], amplitudes[k]), f), t_end,
+                                feedforward=feedforward)
+            keep = res.t >= t_end / 2
+            gain, lag = gain_and_lag(res.t[keep], res.pose_ref[keep, k], res.pose[keep, k], f)
+            H[i, k] = gain * np.exp(-1j * lag)
+    return H
+
+
+@dataclass(frozen=True)
+class ReferenceActuator:
+    name: str
+    f_n: float  # [Hz] closed-loop natural frequency
+    zeta: float
+    source: str
+
+    def response(self, freqs: np.ndarray) -> np.ndarray:
+        s = 2j * np.pi * np.asarray(freqs, float)
+        wn = 2 * np.pi * self.f_n
+        return wn ** 2 / (s ** 2 + 2 * self.zeta * wn * s + wn ** 2)
+
+
+def reference_actuators() -> list[ReferenceActuator]:
+    """Parametric closed-loop position responses of the technologies the paper compares (Fig. 5).
+
+    Hydraulic: a servo-valve-driven cylinder's position loop is limited by the oil-column (hydraulic) natural
+    frequency, 10-30 Hz for motion-platform cylinders; with the usual gain for damping ~0.7 the closed loop
+    reaches about a third of it. Merritt, "Hydraulic Control Systems" (1967), ch. 7; we take f_n = 5 Hz,
+    zeta = 0.7. Electromechanical (ball screw): the loop is limited by the screw-nut-bearing stiffness and the
+    reflected rotor inertia (first axial resonance 20-50 Hz for platform-size screws); typical position
+    bandwidths of ball-screw motion platforms are 4-8 Hz. We take f_n = 6 Hz, zeta = 0.7. Both "with similar
+    power characteristics" as the paper says; both are modelling assumptions, not measurements.
+    """
+    return [ReferenceActuator("hydraulic cylinder (servo valve)", 5.0, 0.7, "Merritt 1967, ch. 7; f_n ~ f_h / 3"),
+            ReferenceActuator("electromechanical ball screw", 6.0, 0.7, "screw stiffness / rotor inertia limit")]

@@ -1,0 +1,53 @@
+"""Frequency characteristics: the bandwidth of known linear systems, and the linearised closed loop against
+sine sweeps of the full nonlinear model (two independent methods)."""
+
+import numpy as np
+import pytest
+
+from stewart_lm import Platform
+from stewart_lm.frequency import bandwidth, linear_response, reference_actuators, sweep_response
+
+PLAT = Platform.default()
+
+
+def test_bandwidth_of_a_first_order_system():
+    f = np.logspace(-1, 3, 2000)
+    fc = 17.0
+    assert bandwidth(f, 1 / (1 + 1j * f / fc)) == pytest.approx(fc, rel=1e-4)
+
+
+def test_bandwidth_of_a_second_order_system():
+    f = np.logspace(-1, 3, 4000)
+    fn, zeta = 5.0, 0.7
+    H = 1 / (1 - (f / fn) ** 2 + 2j * zeta * f / fn)
+    # |H| = 1/sqrt(2): x = (f/fn)^2 solves x^2 + (4 zeta^2 - 2) x + 1 = 2
+    b = 4 * zeta ** 2 - 2
+    x = (-b + np.sqrt(b * b + 4)) / 2
+    assert bandwidth(f, H) == pytest.approx(fn * np.sqrt(x), rel=1e-4)
+    assert bandwidth(f, np.ones_like(f)) == np.inf
+    refs = reference_actuators()
+    assert [round(bandwidth(f, r.response(f)), 2) for r in refs] == [round(r.f_n * np.sqrt(x), 2) for r in refs]
+
+
+def test_linear_model_matches_the_nonlinear_sweep():
+    freqs = np.array([2.0, 20.0, 60.0])
+    small = np.array([1e-4] * 3 + [5e-4] * 3)
+    for ff in ("none", "velocity"):
+        lin = linear_response(PLAT, freqs, ff)
+        sweep = sweep_response(PLAT, freqs, small, ff)
+        # within 1 % and 1 deg: the linear model approximates the discrete current loop by 1 / (1 + 2 T_sigma s)
+        np.testing.assert_allclose(np.abs(sweep), np.abs(lin), rtol=1e-2)
+        np.testing.assert_allclose(np.degrees(np.angle(sweep)), np.degrees(np.angle(lin)), atol=1.0)
+
+
+def test_feedback_bandwidth_and_the_ratio_to_hydraulics():
+    f = np.logspace(0, 2.7, 400)
+    H = linear_response(PLAT, f, "none")
+    bw = [bandwidth(f, H[:, k]) for k in range(6)]
+    hydraulic = bandwidth(f, reference_actuators()[0].response(f))
+    assert bw[0] == pytest.approx(bw[1]) and 90 < bw[0] < 110 and 95 < bw[2] < 120  # translations [Hz]
+    assert all(30 < b < 45 for b in bw[3:])  # rotations: the heavier modes of M_a
+    assert 6 < min(bw) / hydraulic and max(bw) / hydraulic > 18
+    # with full feed-forward the small-signal response stays within 3 dB far beyond
+    Hf = linear_response(PLAT, f, "full")
+    assert np.all(np.abs(20 * np.log10(np.abs(Hf[f < 300]))) < 3.0)
