@@ -38,6 +38,7 @@ setup(
             "linear_motor = stewart_lm.ros.linear_motor:main",
             "platform_sim = stewart_lm.ros.platform_sim:main",
             "forward_kinematics = stewart_lm.ros.forward_kinematics:main",
+            "manoeuvre = stewart_lm.ros.manoeuvre:main",
         ],
     },
 )

@@ -1,0 +1,73 @@
+"""``manoeuvre``: plays a wind-tunnel manoeuvre (config/manoeuvres/*.yaml) as PoseStamped setpoints.
+
+Before anything moves the manoeuvre is checked against the workspace, the stroke and the motors' force,
+current, voltage and speed limits (`sizing.manoeuvre_requirements`); a manoeuvre that would break one is
+refused at start-up with the limit, the actuator and the time named. Then, in simulated time, it publishes the
+setpoint of t - t_0 at ``rate`` Hz from ``start_delay`` s after the first /clock, and ``finished`` is set
+(and /diagnostics says so) once the manoeuvre is back home.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from ..manoeuvre import ManoeuvreError, load_manoeuvre
+from ..params import ParameterError
+from ..platform import Platform
+from ..sizing import manoeuvre_requirements
+from . import interface as ifc
+from .node_support import declare, declare_platform, main_for
+
+
+class ManoeuvrePlayer(Node):
+    def __init__(self, **kwargs):
+        super().__init__("manoeuvre", **kwargs)
+        self.plat = Platform(declare_platform(self))
+        name = declare(self, "manoeuvre", "pitch_oscillation")
+        self.rate = declare(self, "rate", 250.0, 1.0, 10000.0)
+        self.start_delay = declare(self, "start_delay", 0.1, 0.0, 3600.0)
+        try:
+            self.man = load_manoeuvre(name)
+        except ManoeuvreError as exc:
+            raise ParameterError(f"parameter 'manoeuvre': {exc}") from None
+        report = manoeuvre_requirements(self.plat, self.man)
+        if report.violations:
+            raise ParameterError(f"manoeuvre '{self.man.name}' refused, it would break: "
+                                 + "; ".join(str(v) for v in report.violations))
+        self.period_ns = int(round(1e9 / self.rate))
+        self.t0_ns = None
+        self.next_ns = 0
+        self.finished = False
+        self.diag = ifc.Diagnostics(self, "manoeuvre")
+        self.pub = self.create_publisher(PoseStamped, ifc.POSE_SETPOINT, ifc.SETPOINT_QOS)
+        self.create_subscription(Clock, ifc.CLOCK, self.on_clock, ifc.LOCKSTEP_QOS)
+        self.diag.set(DiagnosticStatus.OK, f"'{self.man.name}' checked, all limits kept; waiting for /clock")
+
+    def on_clock(self, msg: Clock) -> None:
+        ns = ifc.time_ns(msg.clock)
+        if self.t0_ns is None:
+            self.t0_ns = ns + int(self.start_delay * 1e9)
+            self.next_ns = self.t0_ns
+        if self.finished or ns < self.next_ns:
+            return
+        t = (ns - self.t0_ns) * 1e-9
+        pose = self.man.poses(self.plat.home, np.array([min(t, self.man.duration)]))[0]
+        self.pub.publish(ifc.pose_msg(pose, ns))
+        self.next_ns += self.period_ns
+        if t >= self.man.duration:
+            self.finished = True
+            self.diag.set(DiagnosticStatus.OK, f"'{self.man.name}' done ({self.man.duration} s), back home")
+        elif self.diag.message.endswith("/clock"):
+            self.diag.set(DiagnosticStatus.OK, f"playing '{self.man.name}'")
+
+
+def main(argv=None) -> int:
+    return main_for(ManoeuvrePlayer, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,76 @@
+"""The manoeuvre node: a checked manoeuvre played into the simulated graph is flown; one that would break a
+motor limit is refused before anything moves, naming the limit."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from ros_support import Recorder  # noqa: E402
+
+from stewart_lm import Platform  # noqa: E402
+from stewart_lm.manoeuvre import load_manoeuvre  # noqa: E402
+from stewart_lm.ros import graph  # noqa: E402
+from stewart_lm.ros import interface as ifc  # noqa: E402
+from stewart_lm.ros.manoeuvre import ManoeuvrePlayer  # noqa: E402
+from stewart_lm.ros.node_support import spin  # noqa: E402
+
+PLAT = Platform.default()
+
+
+def manoeuvre_file(tmp_path, amplitude, frequency, duration, fade):
+    path = tmp_path / "short.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    manoeuvre:\n      name: short\n      kind: sine\n"
+                    f"      amplitude: {list(amplitude)}\n      frequency: {frequency}\n"
+                    f"      duration: {duration}\n      fade: {fade}\n")
+    return path
+
+
+def test_a_manoeuvre_is_flown_through_the_graph(tmp_path):
+    path = manoeuvre_file(tmp_path, [0, 0, 0.002, 0, 0.01, 0], 5.0, 0.3, 0.1)
+    man = load_manoeuvre(path)
+    files = graph.param_files()
+    rclpy.init(args=["test", *graph.ros_args(files, {})])
+    from rclpy.parameter import Parameter
+
+    nodes = graph.composed_nodes(files, {"real_time_factor": 0.0},
+                                 {"platform_sim": {"duration": 0.4, "start_delay": 0.5}})
+    player = ManoeuvrePlayer(parameter_overrides=[Parameter("manoeuvre", value=str(path)),
+                                                  Parameter("rate", value=1000.0),
+                                                  Parameter("start_delay", value=0.02)])
+    rec = Recorder(lockstep_topics=False)
+    t0 = time.monotonic()
+    try:
+        spin([*nodes, player, rec], until=lambda: nodes[0].finished or time.monotonic() - t0 > 120)
+    finally:
+        for node in [*nodes, player, rec]:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    assert nodes[0].finished and player.finished
+    t_true, true = rec.pose_series(ifc.POSE)
+    t_ref, ref = rec.pose_series(ifc.POSE_REFERENCE)
+    common = np.intersect1d(t_true, t_ref)
+    true, ref = true[np.searchsorted(t_true, common)], ref[np.searchsorted(t_ref, common)]
+    planned = man.poses(PLAT.home, common * 1e-9 - 0.02)
+    assert np.ptp(true[:, 2]) == pytest.approx(np.ptp(planned[:, 2]), rel=0.1)  # it moved the planned amount
+    assert np.abs(true - ref).max(axis=0)[[2, 4]].max() < 2e-5
+    # the reference follows the played manoeuvre within the smoothing and setpoint latency (a few ms)
+    assert np.abs(ref - planned)[:, 2].max() < 0.25 * 0.002
+    np.testing.assert_allclose(true[-1], PLAT.home, atol=5e-5)  # back home at the end
+    assert any("done" in m for m in rec.messages("manoeuvre"))
+
+
+def test_a_manoeuvre_beyond_the_motor_limits_is_refused(tmp_path):
+    path = manoeuvre_file(tmp_path, [0, 0, 0.03, 0, 0, 0], 8.0, 2.0, 0.5)
+    env = graph.ros_environment()
+    out = subprocess.run([sys.executable, "-m", "stewart_lm.ros.manoeuvre", "--ros-args", "-p",
+                          f"manoeuvre:={path}"], env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2, out.stderr
+    assert "refused" in out.stderr and "force limit" in out.stderr and "actuator" in out.stderr
+    assert "t = " in out.stderr
