@@ -42,12 +42,21 @@ class Recorder(Node):
         self.create_subscription(Clock, ifc.CLOCK, self._on_clock, ifc.LOCKSTEP_QOS)
         self.setpoints = self.create_publisher(PoseStamped, ifc.POSE_SETPOINT, ifc.SETPOINT_QOS)
         self.setpoint_at = setpoint_at  # callable(clock_ns) -> list of PoseStamped to publish, or None
+        self.last_rx = time.monotonic()
 
     def _on_joint(self, topic, msg):
+        self.last_rx = time.monotonic()
         self.joint[topic][ifc.time_ns(msg.header.stamp)] = msg
 
     def _on_pose(self, topic, msg):
+        self.last_rx = time.monotonic()
         self.poses[topic][ifc.time_ns(msg.header.stamp)] = msg
+
+    def drain(self, quiet: float = 1.5, limit: float = 60.0) -> None:
+        """Take what is still queued (the recorder lags the graph) until nothing arrived for ``quiet`` s."""
+        end = time.monotonic() + limit
+        while time.monotonic() - self.last_rx < quiet and time.monotonic() < end:
+            rclpy.spin_once(self, timeout_sec=0.05)
 
     def _on_diag(self, msg):
         for s in msg.status:
@@ -77,13 +86,15 @@ def setpoint(pose, ns: int = 0, frame: str = ifc.FIXED_FRAME) -> PoseStamped:
 
 
 def run_processes(duration: float, initial_setpoint=None, setpoint_at=None, node_overrides=None, log_dir=None,
-                  during=None, timeout: float = 240.0, start_delay: float = 1.5, lockstep_topics: bool = True):
+                  during=None, timeout: float = 240.0, start_delay: float = 1.5, lockstep_topics: bool = True,
+                  extra_params=None):
     """Ten node processes plus an in-test recorder; the initial setpoint is published before cycle 0.
-    ``during(recorder, procs)`` is called repeatedly while the graph runs. Returns (recorder, return codes)."""
+    ``during(recorder, procs)`` is called repeatedly while the graph runs; ``extra_params``: more parameter
+    files, after config/. Returns (recorder, return codes)."""
     overrides = {"real_time_factor": 0.0}
     node_overrides = {"platform_sim": {"duration": duration, "start_delay": start_delay}, **(node_overrides or {})}
     env = graph.ros_environment(int(os.environ["ROS_DOMAIN_ID"]))
-    procs = graph.ProcessGraph(graph.param_files(), overrides, env, Path(log_dir) if log_dir else None,
+    procs = graph.ProcessGraph(graph.param_files(extra_params), overrides, env, Path(log_dir) if log_dir else None,
                                node_overrides)
     rclpy.init()
     rec = Recorder(setpoint_at, lockstep_topics)
@@ -97,8 +108,7 @@ def run_processes(duration: float, initial_setpoint=None, setpoint_at=None, node
                 sent = True
             if during is not None:
                 during(rec, procs)
-        for _ in range(50):  # drain what is still in flight
-            rclpy.spin_once(rec, timeout_sec=0.01)
+        rec.drain()  # the other nodes are still up: the sim's last cycles reach the recorder
     finally:
         codes = procs.stop()
         rec.destroy_node()
@@ -107,12 +117,16 @@ def run_processes(duration: float, initial_setpoint=None, setpoint_at=None, node
 
 
 def run_composed(duration: float, initial_setpoint=None, setpoint_at=None, node_overrides=None,
-                 extra_params=None, timeout: float = 240.0, start_delay: float = 0.5, during=None):
-    """All ten nodes and the recorder in this process (EventsExecutor)."""
+                 extra_params=None, timeout: float = 240.0, start_delay: float = 0.5, during=None,
+                 ros_args=(), extra_nodes=None):
+    """All ten nodes and the recorder in this process (EventsExecutor). ``ros_args``: more ROS arguments
+    for this process, e.g. node-specific remappings ``["-r", "controller:/a:=/b"]``; ``extra_nodes()``
+    builds more nodes (after rclpy.init) to spin with the graph; they are returned after the ten."""
     files = graph.param_files(extra_params)
-    rclpy.init(args=["test", *graph.ros_args(files, {})])
+    rclpy.init(args=["test", *graph.ros_args(files, {}), *ros_args])
     node_overrides = {"platform_sim": {"duration": duration, "start_delay": start_delay}, **(node_overrides or {})}
     nodes = graph.composed_nodes(files, {"real_time_factor": 0.0}, node_overrides)
+    nodes += list(extra_nodes()) if extra_nodes is not None else []
     rec = Recorder(setpoint_at)
     t0 = time.monotonic()
     state = {"sent": initial_setpoint is None}
@@ -127,8 +141,7 @@ def run_composed(duration: float, initial_setpoint=None, setpoint_at=None, node_
 
     try:
         spin([*nodes, rec], until)
-        for _ in range(50):
-            rclpy.spin_once(rec, timeout_sec=0.005)
+        rec.drain()
     finally:
         for node in [*nodes, rec]:
             node.destroy_node()
