@@ -39,6 +39,7 @@ setup(
             "platform_sim = stewart_lm.ros.platform_sim:main",
             "forward_kinematics = stewart_lm.ros.forward_kinematics:main",
             "manoeuvre = stewart_lm.ros.manoeuvre:main",
+            "recorder = stewart_lm.ros.recorder:main",
         ],
     },
 )

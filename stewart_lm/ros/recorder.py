@@ -1,0 +1,88 @@
+"""``recorder``: every stewart_lm topic into a rosbag2 recording (segments; `stewart_lm/bag.py`).
+
+MCAP by default (``storage: sqlite3`` on request). Messages are taken serialized (no decoding in Python) and
+stamped with the node's clock (simulated time in the simulated graph). The full parameter set and the
+manoeuvre go into every segment's metadata. SIGINT / SIGTERM close the segment in progress; SIGKILL loses at
+most the last ``segment_seconds`` of wall time.
+"""
+
+from __future__ import annotations
+
+import datetime
+from pathlib import Path
+
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from ..bag import STORAGES, SegmentedBagWriter
+from ..manoeuvre import ManoeuvreError, load_manoeuvre
+from ..params import ParameterError
+from . import interface as ifc
+from .node_support import declare, declare_platform, main_for
+
+RECORD_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def stewart_topics() -> dict[str, type]:
+    topics = {ifc.POSE_SETPOINT: PoseStamped, ifc.POSE: PoseStamped, ifc.POSE_REFERENCE: PoseStamped,
+              ifc.POSE_ESTIMATE: PoseStamped, ifc.REFERENCE: JointState, ifc.CARRIAGES: JointState,
+              ifc.CLOCK: Clock, ifc.DIAGNOSTICS: DiagnosticArray}
+    for j in range(1, 7):
+        for leaf in ("state", "command", "motor"):
+            topics[ifc.actuator_topic(j, leaf)] = JointState
+        topics[ifc.force_topic(j)] = JointState
+    return topics
+
+
+def msgtype_name(cls: type) -> str:
+    module = cls.__module__.split(".")[0]
+    return f"{module}/msg/{cls.__name__}"
+
+
+class Recorder(Node):
+    def __init__(self, **kwargs):
+        super().__init__("recorder", **kwargs)
+        params = declare_platform(self)
+        stamp = datetime.datetime.now().strftime("%Y%m%d_%H%M%S")
+        out = declare(self, "output", f"out/bags/stewart_lm_{stamp}")
+        storage = declare(self, "storage", "mcap", choices=tuple(STORAGES))
+        seconds = declare(self, "segment_seconds", 1.0, 0.05, 3600.0)
+        manoeuvre = declare(self, "manoeuvre", "")
+        info = {"parameters": yaml.safe_dump({"/**": {"ros__parameters": params.as_ros_parameters()}})}
+        if manoeuvre:
+            try:
+                path = load_manoeuvre(manoeuvre)
+            except ManoeuvreError as exc:
+                raise ParameterError(f"parameter 'manoeuvre': {exc}") from None
+            info["manoeuvre"] = yaml.safe_dump({k: (v.tolist() if hasattr(v, "tolist") else v)
+                                                for k, v in path.__dict__.items()})
+        if Path(out).exists():
+            raise ParameterError(f"parameter 'output' = {out!r} exists already; a recording never overwrites")
+        self.bag = SegmentedBagWriter(out, storage, seconds, info)
+        self.finished = False
+        for topic, cls in stewart_topics().items():
+            self.bag.add_topic(topic, msgtype_name(cls))
+            self.create_subscription(cls, topic, lambda raw, t=topic: self.on_message(t, raw), RECORD_QOS, raw=True)
+        self.diag = ifc.Diagnostics(self, "recorder")
+        self.diag.set(DiagnosticStatus.OK, f"recording to {out} ({storage}, {seconds} s segments)")
+        self.get_logger().info(f"recording to {Path(out).resolve()}")
+
+    def on_message(self, topic: str, raw: bytes) -> None:
+        self.bag.write(topic, self.get_clock().now().nanoseconds, raw)
+
+    def destroy_node(self):
+        self.bag.close()
+        return super().destroy_node()
+
+
+def main(argv=None) -> int:
+    return main_for(Recorder, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,108 @@
+"""The recorder: real rosbag2 files that an independent reader (the mcap library) opens, the run's parameters
+in the metadata, and what survives SIGINT, SIGTERM and SIGKILL."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+rclpy = pytest.importorskip("rclpy")
+from mcap.reader import make_reader  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from stewart_lm.bag import custom_data, read_messages, segments  # noqa: E402
+from stewart_lm.ros import graph  # noqa: E402
+from stewart_lm.ros import interface as ifc  # noqa: E402
+
+TOPIC = ifc.actuator_topic(1, "state")
+RATE = 400.0  # Hz
+SEGMENT = 0.5  # s
+
+
+def record(tmp_path, sig, storage="mcap", seconds=3.0):
+    """Recorder process; this test publishes a numbered JointState stream for ``seconds``, then ``sig``."""
+    out = tmp_path / "rec"
+    env = graph.ros_environment()
+    proc = subprocess.Popen([sys.executable, "-m", "stewart_lm.ros.recorder", "--ros-args", "-p", f"output:={out}",
+                             "-p", f"storage:={storage}", "-p", f"segment_seconds:={SEGMENT}", "-p",
+                             "manoeuvre:=pitch_oscillation"], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    rclpy.init()
+    node = rclpy.create_node("test_publisher")
+    pub = node.create_publisher(JointState, TOPIC, ifc.LOCKSTEP_QOS)
+    try:
+        t0 = time.monotonic()
+        while pub.get_subscription_count() == 0 and time.monotonic() - t0 < 60:
+            time.sleep(0.05)
+        assert pub.get_subscription_count() > 0, "recorder did not come up"
+        time.sleep(0.5)
+        n, start = 0, time.monotonic()
+        while time.monotonic() - start < seconds:
+            pub.publish(ifc.joint_state(n * 1_000_000, ["rail_1"], [float(n)]))
+            n += 1
+            time.sleep(max(0.0, start + n / RATE - time.monotonic()))
+        time.sleep(0.3)  # let the last messages arrive
+        proc.send_signal(sig)
+        log, _ = proc.communicate(timeout=30)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        if proc.poll() is None:
+            proc.kill()
+    return out, n, log
+
+
+def numbers(out):
+    return np.array([m.position[0] for t, _, m in read_messages(out, {TOPIC})])
+
+
+def mcap_numbers(out):
+    """The same messages through the mcap library's own reader (no rosbags involved)."""
+    from rclpy.serialization import deserialize_message
+
+    values = []
+    for seg in segments(out):
+        for path in sorted(seg.glob("*.mcap")):
+            with open(path, "rb") as stream:
+                reader = make_reader(stream)
+                summary = reader.get_summary()
+                assert summary is not None and summary.statistics.message_count > 0
+                for _, channel, message in reader.iter_messages(topics=[TOPIC]):
+                    assert channel.message_encoding == "cdr"
+                    values.append(deserialize_message(message.data, JointState).position[0])
+    return np.array(values)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_clean_stop_keeps_everything(tmp_path, sig):
+    out, n, log = record(tmp_path, sig)
+    got = numbers(out)
+    np.testing.assert_array_equal(got, np.arange(n))  # every message, in order, none twice
+    np.testing.assert_array_equal(mcap_numbers(out), got)
+    assert len(segments(out)) >= int(3.0 / SEGMENT) - 1
+    meta = custom_data(out)
+    params = yaml.safe_load(meta["parameters"])["/**"]["ros__parameters"]
+    assert params["motor.K_F"] == 145.5 and params["control.servo_rate"] == 4000.0
+    assert yaml.safe_load(meta["manoeuvre"])["name"] == "pitch_oscillation"
+
+
+def test_sigkill_loses_at_most_the_segment_in_progress(tmp_path):
+    out, n, log = record(tmp_path, signal.SIGKILL)
+    got = numbers(out)
+    assert len(got) > 0
+    np.testing.assert_array_equal(got, np.arange(len(got)))  # what is kept is a gap-free prefix
+    lost = n - len(got)
+    assert lost <= (SEGMENT + 0.3 + 0.2) * RATE, (n, len(got))  # the open segment + the last 0.3 s + slack
+    np.testing.assert_array_equal(mcap_numbers(out), got)
+
+
+def test_sqlite3_storage(tmp_path):
+    out, n, log = record(tmp_path, signal.SIGTERM, storage="sqlite3", seconds=1.5)
+    assert list(segments(out)[0].glob("*.db3"))
+    np.testing.assert_array_equal(numbers(out), np.arange(n))
