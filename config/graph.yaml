@@ -1,4 +1,6 @@
 # Node parameters of the ROS 2 graph (the platform itself: config/platform.yaml). Both files go to every node:
+# (the timeouts are wall seconds: in lockstep a stalled simulation is not a danger, so they are generous here;
+#  a hardware graph in wall_clock mode wants them near a few servo cycles, e.g. 0.01-0.05 s)
 #   ros2 run stewart_lm <exe> --ros-args --params-file config/platform.yaml --params-file config/graph.yaml
 /**:
   ros__parameters:
@@ -10,14 +12,14 @@
     # real_time_factor (default 1.0; 0 = as fast as possible) and duration ([s] of simulated time, default 0 =
     # until stopped) are set per run: stewart-lm sim --real-time-factor X --duration S, or -p on ros2 run.
     start_delay: 0.5          # [s] wall time between discovering all peers and cycle 0 (late setpoints land)
-    drive_timeout: 2.0        # [s] wall time a drive may stay silent before it counts as unpowered
+    drive_timeout: 5.0        # [s] wall time a drive may stay silent before it counts as unpowered
     mechanism_substeps: 1     # RK4 steps per cycle
 /**/linear_motor:
   ros__parameters:
-    command_timeout: 0.5      # [s] wall time without a command before the drive goes to HOLD
+    command_timeout: 3.0      # [s] wall time without a command before the drive goes to HOLD
 /**/controller:
   ros__parameters:
-    feedback_timeout: 0.5     # [s] wall time without actuator states before commands stop
+    feedback_timeout: 3.0     # [s] wall time without actuator states before commands stop
 /**/inverse_kinematics:
   ros__parameters:
     fixed_frame: world

@@ -220,6 +220,76 @@ def cmd_bode(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_run(args: argparse.Namespace) -> int:
+    import datetime
+
+    import rclpy
+    from rosgraph_msgs.msg import Clock
+
+    from .manoeuvre import load_manoeuvre
+    from .report import write_report
+    from .ros import graph
+    from .ros import interface as ifc
+    from .sizing import manoeuvre_requirements
+
+    plat = Platform.default()
+    man = load_manoeuvre(args.manoeuvre)
+    report = manoeuvre_requirements(plat, man)
+    if report.violations:
+        print(report.format(), file=sys.stderr)
+        print(f"stewart-lm run: '{man.name}' refused before anything moved", file=sys.stderr)
+        return 1
+    stamp = datetime.datetime.now().strftime("%Y%m%d_%H%M%S")
+    out = Path(args.out) / f"{man.name}_{stamp}"
+    bag = out / "bag"
+    duration = man.duration + 0.25
+    env = graph.ros_environment()
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    print(f"stewart-lm run: '{man.name}' ({man.description}), {man.duration} s, checked against every limit")
+    print(f"  starting 12 processes (10 platform nodes, manoeuvre, recorder) on ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}")
+    node_overrides = {"platform_sim": {"duration": duration, "start_delay": 3.0},
+                      "recorder": {"output": str(bag), "manoeuvre": args.manoeuvre},
+                      "manoeuvre": {"manoeuvre": args.manoeuvre, "start_delay": 0.05}}
+    procs = graph.ProcessGraph(graph.param_files(), {"real_time_factor": args.real_time_factor}, env,
+                               out / "logs", node_overrides, extra=("recorder", "manoeuvre"))
+    rclpy.init()
+    node = rclpy.create_node("stewart_lm_run_progress")
+    now = {"t": 0.0}
+    node.create_subscription(Clock, ifc.CLOCK, lambda m: now.update(t=ifc.time_ns(m.clock) * 1e-9),
+                             ifc.LOCKSTEP_QOS)
+    t0, shown = time.monotonic(), -1.0
+    try:
+        while procs.poll()["platform_sim"] is None:
+            rclpy.spin_once(node, timeout_sec=0.1)
+            if time.monotonic() - shown > 2.0:
+                shown = time.monotonic()
+                frac = min(now["t"] / duration, 1.0)
+                print(f"  [{'#' * int(30 * frac):<30}] simulated {now['t']:6.2f} / {duration:.2f} s, "
+                      f"wall {shown - t0:5.0f} s", flush=True)
+        time.sleep(3.0)  # the recorder takes what is still queued
+    except KeyboardInterrupt:
+        print("  interrupted: stopping (the recorder closes its segment)")
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        codes = procs.stop()
+    print(f"  bag: {bag}  (nodes ended: {codes})")
+    if args.no_analyze:
+        return 0
+    report_md, metrics, plots = write_report(bag, out / "report")
+    print(f"  report: {report_md}\n  metrics: {metrics}\n  plots: {', '.join(str(p) for p in plots)}")
+    return 0
+
+
+def cmd_analyze(args: argparse.Namespace) -> int:
+    from .report import write_report
+
+    out = Path(args.out) if args.out else Path(args.bag).parent / "report"
+    report_md, metrics, plots = write_report(args.bag, out)
+    print(f"report: {report_md}\nmetrics: {metrics}\nplots: {', '.join(str(p) for p in plots)}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="stewart-lm", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -266,6 +336,27 @@ def build_parser() -> argparse.ArgumentParser:
     bode.add_argument("--out", default="out/bode", help="output folder (default out/bode)")
     bode.add_argument("--config", help="platform parameter file (default: the shipped config/platform.yaml)")
     bode.set_defaults(func=cmd_bode)
+
+    run = sub.add_parser("run", help="fly a manoeuvre through the ROS graph and record it (then analyse)",
+                         description="Checks a manoeuvre against every limit, starts the simulated platform as "
+                                     "separate processes with a manoeuvre node and a recorder, records every "
+                                     "stewart_lm topic to a rosbag2 bag (MCAP), analyses it, and prints where the "
+                                     "bag, the report and the plots are.")
+    run.add_argument("manoeuvre", help="a manoeuvre YAML file or a shipped name, e.g. pitch_oscillation")
+    run.add_argument("--out", default="out/runs", help="output folder (default out/runs)")
+    run.add_argument("--real-time-factor", type=float, default=0.0,
+                     help="pace simulated time (default 0 = as fast as possible)")
+    run.add_argument("--no-analyze", action="store_true", help="record only")
+    run.set_defaults(func=cmd_run)
+
+    analyze = sub.add_parser("analyze", help="report and metrics.json of a recorded bag (no ROS needed)",
+                             description="Reads a recording (rosbags) and writes metrics.json, report.md and PNG "
+                                         "plots: pose tracking per DOF (RMS, max, amplitude ratio, phase lag), "
+                                         "actuator forces, currents, voltages, power, energy, stroke, and for a "
+                                         "sweep the measured frequency response.")
+    analyze.add_argument("bag", help="a recording folder written by the recorder (or one rosbag2 bag)")
+    analyze.add_argument("--out", help="output folder (default: <bag>/../report)")
+    analyze.set_defaults(func=cmd_analyze)
     return parser
 
 

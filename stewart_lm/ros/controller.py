@@ -19,17 +19,25 @@ from sensor_msgs.msg import JointState
 
 from ..control import current_step, servo_step
 from ..params import ParameterError
-from ..platform import Platform
 from . import interface as ifc
-from .node_support import MODES, cycle_of, declare, declare_platform, exchange_period_ns, main_for, wall_timer
+from .node_support import (
+    MODES,
+    cycle_of,
+    declare,
+    declare_platform,
+    exchange_period_ns,
+    main_for,
+    wall_timer,
+    warm_platform,
+)
 
 
 class Controller(Node):
     def __init__(self, **kwargs):
         super().__init__("controller", **kwargs)
-        self.plat = Platform(declare_platform(self))
+        self.plat = warm_platform(declare_platform(self))
         self.mode = declare(self, "mode", "lockstep", choices=MODES)
-        self.timeout = declare(self, "feedback_timeout", 0.5, 0.001, 3600.0)
+        self.timeout = declare(self, "feedback_timeout", 3.0, 0.001, 3600.0)
         initial_pose = np.array(declare(self, "initial_pose", list(self.plat.home)))
         ctrl = self.plat.params.control
         self.voltage_mode = ctrl.current_loop == "controller"

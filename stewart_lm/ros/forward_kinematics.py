@@ -12,15 +12,14 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from ..platform import Platform
 from . import interface as ifc
-from .node_support import declare, declare_platform, main_for
+from .node_support import declare, declare_platform, main_for, warm_platform
 
 
 class ForwardKinematics(Node):
     def __init__(self, **kwargs):
         super().__init__("forward_kinematics", **kwargs)
-        self.plat = Platform(declare_platform(self))
+        self.plat = warm_platform(declare_platform(self))
         self.every = declare(self, "observation_decimation", 4, 1, 100000)
         self.tol = declare(self, "tolerance", 1e-12, 1e-15, 1e-3)
         self.guess = np.array(declare(self, "initial_pose", list(self.plat.home)))

@@ -54,12 +54,13 @@ def ros_args(files: list[str], overrides: dict[str, object]) -> list[str]:
     return args
 
 
-def node_commands(files: list[str], overrides: dict[str, object], node_overrides=None) -> list[tuple[str, list]]:
+def node_commands(files: list[str], overrides: dict[str, object], node_overrides=None,
+                  extra: tuple[str, ...] = ()) -> list[tuple[str, list]]:
     """(name, argv) of the ten processes: platform_sim, inverse_kinematics, controller, forward_kinematics and
-    linear_motor 1..6 (namespace /actuator_j)."""
+    linear_motor 1..6 (namespace /actuator_j); ``extra`` adds more node modules (e.g. recorder, manoeuvre)."""
     node_overrides = node_overrides or {}
     commands = []
-    for module in NODE_MODULES:
+    for module in (*NODE_MODULES, *extra):
         o = {**overrides, **node_overrides.get(module, {})}
         commands.append((module, [sys.executable, "-m", f"stewart_lm.ros.{module}", *ros_args(files, o)]))
     for j in range(1, 7):
@@ -71,13 +72,13 @@ def node_commands(files: list[str], overrides: dict[str, object], node_overrides
 
 
 class ProcessGraph:
-    """The ten node processes; ``stop()`` ends them (SIGINT, then SIGTERM, then SIGKILL)."""
+    """The ten node processes (and ``extra`` ones); ``stop()`` ends them (SIGINT, then SIGTERM, then SIGKILL)."""
 
     def __init__(self, files: list[str], overrides: dict[str, object], env: dict[str, str], log_dir: Path | None,
-                 node_overrides=None):
+                 node_overrides=None, extra: tuple[str, ...] = ()):
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs = []
-        for name, argv in node_commands(files, overrides, node_overrides):
+        for name, argv in node_commands(files, overrides, node_overrides, extra):
             out = subprocess.DEVNULL
             if log_dir is not None:
                 log_dir.mkdir(parents=True, exist_ok=True)

@@ -24,16 +24,15 @@ from sensor_msgs.msg import JointState
 from .. import kinematics
 from ..control import servo_feedforward
 from ..kinematics import UnreachablePoseError
-from ..platform import Platform
 from ..trajectory import MotionLimits, SetpointSmoother
 from . import interface as ifc
-from .node_support import MODES, cycle_of, declare, declare_platform, main_for, wall_timer
+from .node_support import MODES, cycle_of, declare, declare_platform, main_for, wall_timer, warm_platform
 
 
 class InverseKinematics(Node):
     def __init__(self, **kwargs):
         super().__init__("inverse_kinematics", **kwargs)
-        self.plat = Platform(declare_platform(self))
+        self.plat = warm_platform(declare_platform(self))
         p = self.plat.params
         self.mode = declare(self, "mode", "lockstep", choices=MODES)
         self.frame = declare(self, "fixed_frame", ifc.FIXED_FRAME)

@@ -20,9 +20,17 @@ from std_srvs.srv import SetBool, Trigger
 
 from ..control import quantize, servo_step
 from ..drive import drive_cycle, initial_drive_state, voltage_period
-from ..platform import Platform
 from . import interface as ifc
-from .node_support import MODES, cycle_of, declare, declare_platform, exchange_period_ns, main_for, wall_timer
+from .node_support import (
+    MODES,
+    cycle_of,
+    declare,
+    declare_platform,
+    exchange_period_ns,
+    main_for,
+    wall_timer,
+    warm_platform,
+)
 
 ENABLED, HOLD, DISABLED = "ENABLED", "HOLD", "DISABLED"
 
@@ -30,10 +38,10 @@ ENABLED, HOLD, DISABLED = "ENABLED", "HOLD", "DISABLED"
 class LinearMotor(Node):
     def __init__(self, **kwargs):
         super().__init__("linear_motor", **kwargs)
-        self.plat = Platform(declare_platform(self))
+        self.plat = warm_platform(declare_platform(self))
         self.j = declare(self, "actuator", 1, 1, 6)
         self.mode = declare(self, "mode", "lockstep", choices=MODES)
-        self.timeout = declare(self, "command_timeout", 0.5, 0.001, 3600.0)
+        self.timeout = declare(self, "command_timeout", 3.0, 0.001, 3600.0)
         self.motor_every = declare(self, "observation_decimation", 4, 1, 100000)
         ctrl = self.plat.params.control
         self.voltage_mode = ctrl.current_loop == "controller"

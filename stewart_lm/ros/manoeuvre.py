@@ -17,16 +17,15 @@ from rosgraph_msgs.msg import Clock
 
 from ..manoeuvre import ManoeuvreError, load_manoeuvre
 from ..params import ParameterError
-from ..platform import Platform
 from ..sizing import manoeuvre_requirements
 from . import interface as ifc
-from .node_support import declare, declare_platform, main_for
+from .node_support import declare, declare_platform, main_for, warm_platform
 
 
 class ManoeuvrePlayer(Node):
     def __init__(self, **kwargs):
         super().__init__("manoeuvre", **kwargs)
-        self.plat = Platform(declare_platform(self))
+        self.plat = warm_platform(declare_platform(self))
         name = declare(self, "manoeuvre", "pitch_oscillation")
         self.rate = declare(self, "rate", 250.0, 1.0, 10000.0)
         self.start_delay = declare(self, "start_delay", 0.1, 0.0, 3600.0)

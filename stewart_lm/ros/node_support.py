@@ -8,6 +8,7 @@ import time
 import traceback
 from collections.abc import Callable, Sequence
 
+import numpy as np
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock as RclClock
@@ -19,6 +20,17 @@ from rclpy.node import Node
 from ..params import ParameterError, PlatformParams, params_from_dict
 
 MODES = ("lockstep", "wall_clock")
+
+
+def warm_platform(params: PlatformParams):
+    """The node's Platform, with every compiled kernel loaded (a two-cycle simulation), so that a node is
+    only seen on the graph once it can keep its cycle: a first numba call can take seconds under load."""
+    from ..platform import Platform
+
+    plat = Platform(params)
+    plat.simulate(lambda t: plat.home + 0.0 * np.asarray(t)[..., None], 2.0 / params.control.servo_rate)
+    plat.forward_kinematics(plat.inverse_kinematics(plat.home))
+    return plat
 
 
 def declare_platform(node: Node) -> PlatformParams:

@@ -20,19 +20,27 @@ from sensor_msgs.msg import JointState
 
 from ..kinematics import OK, leg_geometry, twist_jacobian_kernel
 from ..mechanism import mechanism_step
-from ..platform import Platform
 from . import interface as ifc
-from .node_support import MODES, cycle_of, declare, declare_platform, exchange_period_ns, main_for, wall_timer
+from .node_support import (
+    MODES,
+    cycle_of,
+    declare,
+    declare_platform,
+    exchange_period_ns,
+    main_for,
+    wall_timer,
+    warm_platform,
+)
 
 
 class PlatformSim(Node):
     def __init__(self, **kwargs):
         super().__init__("platform_sim", **kwargs)
-        self.plat = Platform(declare_platform(self))
+        self.plat = warm_platform(declare_platform(self))
         self.mode = declare(self, "mode", "lockstep", choices=MODES)
         self.rtf = declare(self, "real_time_factor", 1.0, 0.0, 1e6)
         self.duration = declare(self, "duration", 0.0, 0.0, 1e9)
-        self.drive_timeout = declare(self, "drive_timeout", 2.0, 0.01, 3600.0)
+        self.drive_timeout = declare(self, "drive_timeout", 5.0, 0.01, 3600.0)
         self.pose_every = declare(self, "observation_decimation", 4, 1, 100000)
         self.substeps = declare(self, "mechanism_substeps", 1, 1, 1000)
         self.start_delay = declare(self, "start_delay", 0.5, 0.0, 3600.0)

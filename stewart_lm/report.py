@@ -1,0 +1,236 @@
+"""Offline analysis of a recording (no ROS needed: rosbags + numpy + matplotlib): metrics.json and a report.
+
+Per DOF: the true pose against the setpoint and the smoothed reference, and the estimate against the true
+pose: RMS and max error, and at the manoeuvre frequency the amplitude ratio and phase lag (sine fit). Per
+actuator: position, velocity, force, i_q, i_d, u_q, u_d against their limits, peak and RMS force and current,
+continuous-current (thermal) use, electrical power and energy (eq. 25), stroke used. For a sweep: gain and
+phase per DOF against frequency.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .analysis import gain_and_lag
+from .bag import custom_data, read_messages
+from .geometry import quaternion_to_angles
+from .manoeuvre import manoeuvre_from_dict
+from .motor import electrical_power
+from .params import params_from_dict
+from .reference import DOF_NAMES
+
+POSE_TOPICS = {"/platform/pose_setpoint": "setpoint", "/platform/pose": "true",
+               "/platform/pose_reference": "reference", "/platform/pose_estimate": "estimate"}
+
+
+def _stamp(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def load_recording(folder: str | Path) -> dict:
+    """Time series of a recording: poses by role, actuator states and motor values, and its metadata."""
+    poses: dict[str, list] = {role: [] for role in POSE_TOPICS.values()}
+    states = {j: [] for j in range(1, 7)}
+    motor = {j: [] for j in range(1, 7)}
+    for topic, _, msg in read_messages(folder):
+        if topic in POSE_TOPICS:
+            o, p = msg.pose.orientation, msg.pose.position
+            poses[POSE_TOPICS[topic]].append([_stamp(msg), p.x, p.y, p.z, *quaternion_to_angles(o.x, o.y, o.z, o.w)])
+        elif topic.startswith("/actuator_") and topic.endswith("/state"):
+            states[int(topic.split("_")[1][0])].append([_stamp(msg), msg.position[0], msg.velocity[0],
+                                                         msg.effort[0]])
+        elif topic.startswith("/actuator_") and topic.endswith("/motor"):
+            motor[int(topic.split("_")[1][0])].append([_stamp(msg), *msg.effort])
+    meta = custom_data(folder)
+    out = {"poses": {k: _sorted(v) for k, v in poses.items()},
+           "states": {j: _sorted(v) for j, v in states.items()}, "motor": {j: _sorted(v) for j, v in motor.items()},
+           "params": None, "manoeuvre": None}
+    if "parameters" in meta:
+        out["params"] = params_from_dict(yaml.safe_load(meta["parameters"])["/**"]["ros__parameters"])
+    if "manoeuvre" in meta:
+        m = yaml.safe_load(meta["manoeuvre"])
+        out["manoeuvre"] = manoeuvre_from_dict({k: v for k, v in m.items() if v not in ((), [])}, "recording")
+    return out
+
+
+def _sorted(rows: list) -> np.ndarray:
+    if not rows:
+        return np.zeros((0, 1))
+    arr = np.array(rows, float)
+    arr = arr[np.argsort(arr[:, 0], kind="stable")]
+    _, keep = np.unique(arr[:, 0], return_index=True)
+    return arr[keep]
+
+
+def _on(t_target: np.ndarray, series: np.ndarray) -> np.ndarray:
+    """Columns of ``series`` (time in column 0) interpolated at ``t_target``."""
+    return np.column_stack([np.interp(t_target, series[:, 0], series[:, c]) for c in range(1, series.shape[1])])
+
+
+def tracking_metrics(t: np.ndarray, actual: np.ndarray, wanted: np.ndarray, frequency: float | None) -> dict:
+    """Per DOF: RMS and max of actual - wanted, and (if a frequency) amplitude ratio and phase lag [deg]."""
+    result = {}
+    for k, name in enumerate(DOF_NAMES):
+        err = actual[:, k] - wanted[:, k]
+        entry = {"rms_error": float(np.sqrt(np.mean(err ** 2))), "max_error": float(np.max(np.abs(err)))}
+        if frequency and np.ptp(wanted[:, k]) > 1e-9:
+            gain, lag = gain_and_lag(t, wanted[:, k], actual[:, k], frequency)
+            entry.update(amplitude_ratio=gain, phase_lag_deg=math.degrees(lag))
+        result[name] = entry
+    return result
+
+
+def actuator_metrics(rec: dict) -> dict:
+    p = rec["params"]
+    result = {}
+    for j in range(1, 7):
+        st, mo = rec["states"][j], rec["motor"][j]
+        if st.shape[0] < 2 or mo.shape[0] < 2:
+            continue
+        i_d, i_q, u_d, u_q = mo[:, 1], mo[:, 2], mo[:, 3], mo[:, 4]
+        power = electrical_power(u_d, u_q, i_d, i_q)
+        entry = {
+            "stroke_used_m": float(np.ptp(st[:, 1])),
+            "position_range_m": [float(st[:, 1].min()), float(st[:, 1].max())],
+            "peak_velocity_m_s": float(np.abs(st[:, 2]).max()),
+            "peak_force_N": float(np.abs(st[:, 3]).max()), "rms_force_N": float(np.sqrt(np.mean(st[:, 3] ** 2))),
+            "peak_i_q_A": float(np.abs(i_q).max()), "rms_i_q_A": float(np.sqrt(np.mean(i_q ** 2))),
+            "peak_i_d_A": float(np.abs(i_d).max()), "peak_u_q_V": float(np.abs(u_q).max()),
+            "peak_u_d_V": float(np.abs(u_d).max()), "peak_u_dq_V": float(np.hypot(u_d, u_q).max()),
+            "mean_power_W": float(np.mean(power)), "peak_power_W": float(np.max(power)),
+            "energy_J": float(np.trapezoid(power, mo[:, 0])),
+        }
+        if mo.shape[1] > 6:
+            entry["peak_i_q_within_cycles_A"] = float(mo[:, 5].max())
+            entry["peak_u_dq_within_cycles_V"] = float(mo[:, 6].max())
+        if p is not None:
+            m = p.motor
+            entry["limits"] = {"i_peak_A": m.i_peak, "i_continuous_A": m.i_continuous, "u_max_V": m.u_max,
+                               "v_max_m_s": m.v_max, "F_peak_N": m.K_F * m.i_peak}
+            entry["thermal_use"] = entry["rms_i_q_A"] / m.i_continuous
+            entry["peak_current_use"] = entry["peak_i_q_A"] / m.i_peak
+        result[f"actuator_{j}"] = entry
+    return result
+
+
+def sweep_metrics(t: np.ndarray, actual: np.ndarray, wanted: np.ndarray, manoeuvre, windows: int = 24) -> dict:
+    """Gain and phase per DOF along a chirp: sine fits in windows at the local frequency."""
+    edges = np.linspace(manoeuvre.fade, manoeuvre.duration - manoeuvre.fade, windows + 1)
+    out = {name: {"frequency_Hz": [], "gain": [], "phase_deg": []} for k, name in enumerate(DOF_NAMES)
+           if np.ptp(wanted[:, k]) > 1e-9}
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        sel = (t >= a) & (t < b)
+        f = float(manoeuvre.instantaneous_frequency(np.array([(a + b) / 2]))[0])
+        if sel.sum() < 20 or f * (b - a) < 1.0:
+            continue
+        for k, name in enumerate(DOF_NAMES):
+            if name in out:
+                gain, lag = gain_and_lag(t[sel], wanted[sel, k], actual[sel, k], f)
+                out[name]["frequency_Hz"].append(f)
+                out[name]["gain"].append(gain)
+                out[name]["phase_deg"].append(-math.degrees(lag))
+    return out
+
+
+def analyse(folder: str | Path) -> tuple[dict, dict]:
+    """(metrics, the loaded recording)."""
+    rec = load_recording(folder)
+    true = rec["poses"]["true"]
+    if true.shape[0] < 2:
+        raise ValueError(f"{folder}: no /platform/pose messages in the complete segments")
+    t = true[:, 0]
+    man = rec["manoeuvre"]
+    freq = man.frequency if man is not None and man.kind == "sine" else None
+    metrics: dict = {"recording": str(folder), "samples": int(t.size), "duration_s": float(t[-1] - t[0]),
+                     "manoeuvre": None if man is None else man.name}
+    for role, against in (("setpoint", "true_vs_setpoint"), ("reference", "true_vs_reference")):
+        series = rec["poses"][role]
+        if series.shape[0] >= 2:
+            inside = (t >= series[0, 0]) & (t <= series[-1, 0])
+            metrics[against] = tracking_metrics(t[inside], true[inside, 1:], _on(t[inside], series), freq)
+    est = rec["poses"]["estimate"]
+    if est.shape[0] >= 2:
+        te = est[:, 0]
+        metrics["estimate_vs_true"] = tracking_metrics(te, est[:, 1:], _on(te, true), None)
+    metrics["actuators"] = actuator_metrics(rec)
+    if man is not None and man.kind == "chirp" and rec["poses"]["setpoint"].shape[0] >= 2:
+        metrics["sweep"] = sweep_metrics(t, true[:, 1:], _on(t, rec["poses"]["setpoint"]), man)
+    return metrics, rec
+
+
+def write_report(folder: str | Path, out: str | Path) -> tuple[Path, Path, list[Path]]:
+    """metrics.json, report.md and PNG plots in ``out``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    metrics, rec = analyse(folder)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    plots = []
+    fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
+    for k, ax in enumerate(axes.T.flat):
+        scale, unit = (1e3, "mm") if k < 3 else (math.degrees(1.0), "deg")
+        for role, style in (("setpoint", "k:"), ("reference", "g--"), ("true", "b-"), ("estimate", "r-")):
+            s = rec["poses"][role]
+            if s.shape[0]:
+                base = rec["poses"]["true"][0, 1 + k] if k == 2 else 0.0
+                ax.plot(s[:, 0], (s[:, 1 + k] - base) * scale, style, lw=0.8, label=role)
+        ax.set_ylabel(f"{DOF_NAMES[k]} [{unit}]" + (" from start" if k == 2 else ""))
+        ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle("pose: setpoint, smoothed reference, true, estimated")
+    fig.tight_layout()
+    plots.append(out / "tracking.png")
+    fig.savefig(plots[-1], dpi=100)
+    plt.close(fig)
+    fig, axes = plt.subplots(4, 1, figsize=(11, 9), sharex=True)
+    for j in range(1, 7):
+        st, mo = rec["states"][j], rec["motor"][j]
+        if st.shape[0]:
+            axes[0].plot(st[:, 0], st[:, 1] * 1e3, lw=0.8, label=f"actuator {j}")
+            axes[1].plot(st[:, 0], st[:, 3], lw=0.8)
+        if mo.shape[0]:
+            axes[2].plot(mo[:, 0], mo[:, 2], lw=0.8)
+            axes[3].plot(mo[:, 0], np.hypot(mo[:, 3], mo[:, 4]), lw=0.8)
+    if rec["params"] is not None:
+        m = rec["params"].motor
+        for ax, lim in ((axes[1], m.K_F * m.i_peak), (axes[2], m.i_peak), (axes[3], m.u_max)):
+            ax.axhline(lim, color="r", lw=0.6)
+            if ax is not axes[3]:
+                ax.axhline(-lim, color="r", lw=0.6)
+    for ax, label in zip(axes, ("dV [mm]", "force [N]", "i_q [A]", "|u_dq| [V]"), strict=True):
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(ncol=6, fontsize=7)
+    axes[-1].set_xlabel("t [s]")
+    fig.tight_layout()
+    plots.append(out / "actuators.png")
+    fig.savefig(plots[-1], dpi=100)
+    plt.close(fig)
+    lines = [f"# Recording {folder}", "", f"Manoeuvre: {metrics['manoeuvre']}, {metrics['duration_s']:.2f} s, "
+             f"{metrics['samples']} pose samples.", ""]
+    for key in ("true_vs_setpoint", "true_vs_reference", "estimate_vs_true"):
+        if key in metrics:
+            header = "| DOF | RMS error | max error | amplitude ratio | lag [deg] |"
+            lines += [f"## {key.replace('_', ' ')}", "", header, "| --- | --- | --- | --- | --- |"]
+            for name, e in metrics[key].items():
+                ratio, lag = e.get("amplitude_ratio", float("nan")), e.get("phase_lag_deg", float("nan"))
+                lines.append(f"| {name} | {e['rms_error']:.3e} | {e['max_error']:.3e} | {ratio:.5f} | {lag:.3f} |")
+            lines.append("")
+    lines += ["## Actuators", "", "| actuator | stroke used [m] | peak F [N] | peak i_q [A] | thermal use | "
+              "peak u_dq [V] | energy [J] |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    for name, e in metrics["actuators"].items():
+        lines.append(f"| {name} | {e['stroke_used_m']:.4f} | {e['peak_force_N']:.1f} | {e['peak_i_q_A']:.2f} | "
+                     f"{e.get('thermal_use', float('nan')):.2f} | {e['peak_u_dq_V']:.1f} | {e['energy_J']:.1f} |")
+    lines += ["", "![tracking](tracking.png)", "", "![actuators](actuators.png)", ""]
+    (out / "report.md").write_text("\n".join(lines))
+    return out / "report.md", out / "metrics.json", plots
+
