@@ -59,8 +59,9 @@ class CascadeGains:
     tuning_mass: float
 
     def servo_array(self, motor: MotorParams, stroke: tuple[float, float], resolution: float) -> np.ndarray:
+        a_stop = 0.5 * motor.K_F * motor.i_peak / self.tuning_mass  # braking toward a stroke end, half of peak
         return np.array([self.kp_x, self.ki_x * self.T_s, self.kp_v, self.ki_v * self.T_s, self.T_s, motor.v_max,
-                         motor.K_F * motor.i_peak, motor.K_F, stroke[0], stroke[1], resolution])
+                         motor.K_F * motor.i_peak, motor.K_F, stroke[0], stroke[1], resolution, a_stop])
 
     def current_array(self, motor: MotorParams, emf_feedforward: bool) -> np.ndarray:
         return np.array([self.kp_i, self.ki_i * self.T_c, self.T_c, motor.R_s, motor.L_s, motor.psi_M,
@@ -129,7 +130,10 @@ def servo_step(x_meas, x_prev, x_ref, v_ref, F_ff, I_x, I_v, sg):
 
     x_meas, x_prev: encoder positions now and one period ago [m]; x_ref, v_ref: reference and its velocity
     feed-forward; F_ff: force feed-forward [N]; I_x, I_v: integrals (updated in place).
-    sg = servo_array(): kp_x, ki_x dt, kp_v, ki_v dt, T_s, v_max, F_max, K_F, stroke_lo, stroke_hi, res.
+    sg = servo_array(): kp_x, ki_x dt, kp_v, ki_v dt, T_s, v_max, F_max, K_F, stroke_lo, stroke_hi, res, a_stop.
+    The stroke is enforced again: the target is clamped to it, and the speed command toward an end is held
+    to the braking curve sqrt(2 a_stop d) of the distance d left; while the force is saturated the position
+    integral stands still (no wind-up through the saturated speed loop).
     Returns (i_q reference [A], speed command [m/s], measured speed [m/s]).
     """
     n = x_meas.shape[0]
@@ -137,9 +141,14 @@ def servo_step(x_meas, x_prev, x_ref, v_ref, F_ff, I_x, I_v, sg):
     v_cmd = np.empty(n)
     v_meas = (x_meas - x_prev) / sg[4]
     for j in range(n):
-        target = min(max(x_ref[j], sg[8]), sg[9])  # the controller enforces the stroke again
-        v_cmd[j], I_x[j] = pi_step(target - x_meas[j], I_x[j], sg[0], sg[1], v_ref[j], -sg[5], sg[5])
+        target = min(max(x_ref[j], sg[8]), sg[9])
+        I_x_before = I_x[j]
+        v, I_x[j] = pi_step(target - x_meas[j], I_x[j], sg[0], sg[1], v_ref[j], -sg[5], sg[5])
+        v = min(v, math.sqrt(2.0 * sg[11] * max(sg[9] - x_meas[j], 0.0)))
+        v_cmd[j] = max(v, -math.sqrt(2.0 * sg[11] * max(x_meas[j] - sg[8], 0.0)))
         F, I_v[j] = pi_step(v_cmd[j] - v_meas[j], I_v[j], sg[2], sg[3], F_ff[j], -sg[6], sg[6])
+        if abs(F) >= sg[6]:
+            I_x[j] = I_x_before
         iq_ref[j] = F / sg[7]
     return iq_ref, v_cmd, v_meas
 

@@ -567,10 +567,12 @@ def test_tuning_mass_stable(factor):
 
 @pytest.mark.parametrize("factor", [0.35, 1.7])
 def test_tuning_mass_unstable_outside_window(factor):
-    """Just outside the measured window (0.404x..1.594x) the same probe grows: the window has not moved."""
+    """Just outside the measured window (0.404x..1.594x) the same probe does not decay: it grows into a limit
+    cycle (bounded by the current limit, and, since the position integral stands still while the force is
+    saturated, at a few hundred times the step): the window has not moved."""
     plat = default_platform()
     windows = step_probe(variant(plat, control={"tuning_mass": factor * plat.gains.tuning_mass}))
-    assert windows[5] > windows[3], windows
+    assert min(windows[3:]) > 5 * windows[0], windows
 
 
 def robustness_run(plat: Platform, feedforward: str):

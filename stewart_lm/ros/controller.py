@@ -60,7 +60,7 @@ class Controller(Node):
         self.ref_latest = None
         self.done_cycle = -1
         self.stopped = False
-        self.last_feedback = time.monotonic()
+        self.last_feedback = np.full(6, time.monotonic())  # per actuator [s, monotonic]
         self.diag = ifc.Diagnostics(self, "controller")
         self.pubs = [self.create_publisher(JointState, ifc.actuator_topic(j, "command"), ifc.LOCKSTEP_QOS)
                      for j in range(1, 7)]
@@ -100,7 +100,7 @@ class Controller(Node):
             self.diag.reject("state", f"state of actuator {j} for cycle {k} rejected: cycle already done")
             return
         self.states.setdefault(k, np.full(6, np.nan))[j - 1] = msg.position[0]
-        self.last_feedback = time.monotonic()
+        self.last_feedback[j - 1] = time.monotonic()
         self.try_step(k)
 
     def on_motor(self, j: int, msg: JointState) -> None:
@@ -163,7 +163,7 @@ class Controller(Node):
         if not self.started:
             if all(self.pubs[j].get_subscription_count() > 0 for j in range(6)):
                 self.started = True
-                self.last_feedback = time.monotonic()
+                self.last_feedback[:] = time.monotonic()
                 for c in range(self.delay):  # commands for the cycles before the first feedback: hold
                     ns = c * self.period_ns
                     for j in range(6):
@@ -175,9 +175,10 @@ class Controller(Node):
             x = self.states.pop(max(self.states), None) if self.states else None
             if x is not None and not np.isnan(x).any():
                 self.step(0, x)
-        if self.done_cycle >= 0 and time.monotonic() - self.last_feedback > self.timeout:
+        silent = [j + 1 for j in range(6) if time.monotonic() - self.last_feedback[j] > self.timeout]
+        if self.done_cycle >= 0 and silent:
             self.stopped = True
-            msg = f"no feedback for {self.timeout} s: commands stopped, the drives hold position"
+            msg = f"no feedback from actuator(s) {silent} for {self.timeout} s: commands stopped, the drives hold"
             self.get_logger().error(msg)
             self.diag.set(DiagnosticStatus.ERROR, msg)
 

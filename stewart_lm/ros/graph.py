@@ -12,8 +12,11 @@ import random
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
+
+import yaml
 
 from ..params import config_dir
 
@@ -54,18 +57,29 @@ def ros_args(files: list[str], overrides: dict[str, object]) -> list[str]:
     return args
 
 
+def overrides_file(overrides: dict[str, object], node_overrides: dict[str, dict] | None, names) -> str:
+    """A parameter file (given last, so it wins) with the run's overrides, in a section per node: ``overrides``
+    for every node, ``node_overrides[name]`` for node ``name``. (A '-p name:=value' would rank below the node
+    sections of config/graph.yaml.)"""
+    node_overrides = node_overrides or {}
+    doc = {f"/**/{name}": {"ros__parameters": {**overrides, **node_overrides.get(name, {})}} for name in names}
+    doc = {key: value for key, value in doc.items() if value["ros__parameters"]}
+    handle, path = tempfile.mkstemp(prefix="stewart_lm_overrides_", suffix=".yaml")
+    with os.fdopen(handle, "w") as stream:
+        yaml.safe_dump(doc, stream)
+    return path
+
+
 def node_commands(files: list[str], overrides: dict[str, object], node_overrides=None,
                   extra: tuple[str, ...] = ()) -> list[tuple[str, list]]:
     """(name, argv) of the ten processes: platform_sim, inverse_kinematics, controller, forward_kinematics and
     linear_motor 1..6 (namespace /actuator_j); ``extra`` adds more node modules (e.g. recorder, manoeuvre)."""
-    node_overrides = node_overrides or {}
+    files = [*files, overrides_file(overrides, node_overrides, (*NODE_MODULES, *extra, "linear_motor"))]
     commands = []
     for module in (*NODE_MODULES, *extra):
-        o = {**overrides, **node_overrides.get(module, {})}
-        commands.append((module, [sys.executable, "-m", f"stewart_lm.ros.{module}", *ros_args(files, o)]))
+        commands.append((module, [sys.executable, "-m", f"stewart_lm.ros.{module}", *ros_args(files, {})]))
     for j in range(1, 7):
-        o = {**overrides, **node_overrides.get("linear_motor", {}), "actuator": j}
-        argv = [sys.executable, "-m", "stewart_lm.ros.linear_motor", *ros_args(files, o), "-r",
+        argv = [sys.executable, "-m", "stewart_lm.ros.linear_motor", *ros_args(files, {"actuator": j}), "-r",
                 f"__ns:=/actuator_{j}"]
         commands.append((f"linear_motor_{j}", argv))
     return commands

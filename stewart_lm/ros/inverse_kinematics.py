@@ -26,7 +26,16 @@ from ..control import servo_feedforward
 from ..kinematics import UnreachablePoseError
 from ..trajectory import MotionLimits, SetpointSmoother
 from . import interface as ifc
-from .node_support import MODES, cycle_of, declare, declare_platform, main_for, wall_timer, warm_platform
+from .node_support import (
+    MODES,
+    cycle_of,
+    declare,
+    declare_platform,
+    exchange_period_ns,
+    main_for,
+    wall_timer,
+    warm_platform,
+)
 
 
 class InverseKinematics(Node):
@@ -101,10 +110,10 @@ class InverseKinematics(Node):
 
     def on_clock(self, msg: Clock) -> None:
         ns = ifc.time_ns(msg.clock)
-        if cycle_of(ns, self.period_ns) is None:
-            self.diag.reject("clock", f"/clock {ns} ns is off the servo grid of {self.period_ns} ns")
-            return
-        self.tick(ns)
+        if cycle_of(ns, exchange_period_ns(self.plat.params)) is None:
+            self.diag.reject("clock", f"/clock {ns} ns is off the lockstep grid")
+        elif cycle_of(ns, self.period_ns) is not None:  # in voltage mode /clock ticks 4x per servo cycle
+            self.tick(ns)
 
     def tick(self, ns: int) -> None:
         self.per_cycle = 0

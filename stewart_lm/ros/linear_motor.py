@@ -61,6 +61,7 @@ class LinearMotor(Node):
         self.x_last = None  # encoder position of the last cycle run
         self.hold = (0.0, np.zeros(1), np.zeros(1), 0.0)  # HOLD target, integrals, force feed-forward
         self.last_command_wall = time.monotonic()
+        self.pending_since = time.monotonic()
         self.diag = ifc.Diagnostics(self, f"linear_motor {self.j}", hardware_id=f"actuator_{self.j}")
         j = self.j
         self.pub_state = self.create_publisher(JointState, ifc.actuator_topic(j, "state"), ifc.LOCKSTEP_QOS)
@@ -85,6 +86,7 @@ class LinearMotor(Node):
         self.x_prev = x
         self.pub_state.publish(ifc.joint_state(ns, [ifc.RAILS[self.j - 1]], [x], [v_meas], [self.force]))
         self.pending = (k, x, float(msg.velocity[self.j - 1]))
+        self.pending_since = time.monotonic()  # the lockstep watchdog: how long this cycle waits for its command
         if self.mode == "lockstep":
             self.try_run()
 
@@ -101,6 +103,9 @@ class LinearMotor(Node):
             return
         self.last_command_wall = time.monotonic()
         if self.mode == "lockstep":
+            if k in self.commands:
+                self.diag.reject("command", f"second command for cycle {k} rejected: the first one stands")
+                return
             self.commands[k] = tuple(msg.effort)
             self.try_run()
         else:
@@ -163,7 +168,7 @@ class LinearMotor(Node):
                 self.run(self.pending[0])
             return
         if self.pending is not None and self.state == ENABLED and self.el is not None and \
-                time.monotonic() - self.last_command_wall > self.timeout:
+                time.monotonic() - self.pending_since > self.timeout:
             self.to_hold(f"no command for cycle {self.pending[0]} within {self.timeout} s")
         elif self.state == ENABLED and self.el is not None and self.diag.message.startswith(ENABLED + ": wait"):
             self.diag.set(DiagnosticStatus.OK, f"{ENABLED}: running")
