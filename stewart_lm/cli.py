@@ -87,6 +87,21 @@ def plot_demo(result, out: Path) -> list[Path]:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
+    if not args.in_process:
+        from .animation import animate, frames_from_recording
+        from .report import load_recording
+
+        run_args = argparse.Namespace(manoeuvre=args.manoeuvre, out=args.out, real_time_factor=0.0,
+                                      no_analyze=False)
+        code, bag = run_manoeuvre(run_args)
+        if code:
+            return code
+        print("  animating ...", flush=True)
+        plat = Platform.default()
+        times, poses = frames_from_recording(load_recording(bag), fps=20.0)
+        gif = animate(plat, times, poses, bag.parent / "report" / "platform.gif")
+        print(f"  animation: {gif}")
+        return 0
     plat = Platform.from_yaml(args.config) if args.config else Platform.default()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -221,6 +236,11 @@ def cmd_bode(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    return run_manoeuvre(args)[0]
+
+
+def run_manoeuvre(args: argparse.Namespace) -> tuple[int, Path | None]:
+    """`stewart-lm run`: (exit code, bag folder)."""
     import datetime
 
     import rclpy
@@ -238,7 +258,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if report.violations:
         print(report.format(), file=sys.stderr)
         print(f"stewart-lm run: '{man.name}' refused before anything moved", file=sys.stderr)
-        return 1
+        return 1, None
     stamp = datetime.datetime.now().strftime("%Y%m%d_%H%M%S")
     out = Path(args.out) / f"{man.name}_{stamp}"
     bag = out / "bag"
@@ -275,10 +295,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         codes = procs.stop()
     print(f"  bag: {bag}  (nodes ended: {codes})")
     if args.no_analyze:
-        return 0
+        return 0, bag
     report_md, metrics, plots = write_report(bag, out / "report")
     print(f"  report: {report_md}\n  metrics: {metrics}\n  plots: {', '.join(str(p) for p in plots)}")
-    return 0
+    return 0, bag
 
 
 def cmd_analyze(args: argparse.Namespace) -> int:
@@ -293,16 +313,21 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="stewart-lm", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="in-process closed-loop run of the paper's Fig. 6 sine, with plots",
-                          description="Simulates the platform (IK -> cascaded PI -> six linear-motor drives -> "
-                                      "closed-chain mechanism) following sinusoids in all six DOF, writes plots "
-                                      "and metrics.json to --out.")
-    demo.add_argument("--frequency", type=float, default=1.0, help="sine frequency [Hz] (default 1)")
-    demo.add_argument("--duration", type=float, default=3.0, help="simulated time [s] (default 3)")
+    demo = sub.add_parser("demo", help="the main demo: a wind-tunnel manoeuvre through the ROS graph, recorded, "
+                                       "analysed, animated",
+                          description="Flies config/manoeuvres/pitch_oscillation.yaml (or --manoeuvre) through the "
+                                      "simulated platform as separate ROS 2 processes over DDS, records every topic "
+                                      "to a rosbag2 bag, analyses it (report, metrics.json, plots) and renders a 3D "
+                                      "animation; prints where everything is. --in-process: the core-only closed-loop "
+                                      "run of the paper's Fig. 6 sines instead (seconds, no ROS).")
+    demo.add_argument("--manoeuvre", default="pitch_oscillation", help="manoeuvre name or file")
+    demo.add_argument("--in-process", action="store_true", help="core-only Fig. 6 run with plots (no ROS)")
+    demo.add_argument("--frequency", type=float, default=1.0, help="--in-process: sine frequency [Hz] (default 1)")
+    demo.add_argument("--duration", type=float, default=3.0, help="--in-process: simulated time [s] (default 3)")
     demo.add_argument("--scale", type=float, default=1.0,
-                      help="multiplies the Fig. 6 amplitudes (20 mm, 3 deg) (default 1)")
+                      help="--in-process: multiplies the Fig. 6 amplitudes (20 mm, 3 deg) (default 1)")
     demo.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
-    demo.add_argument("--config", help="platform parameter file (default: the shipped config/platform.yaml)")
+    demo.add_argument("--config", help="--in-process: platform parameter file (default config/platform.yaml)")
     demo.set_defaults(func=cmd_demo)
 
     sim = sub.add_parser("sim", help="start the simulated platform: ROS 2 nodes over DDS, simulated time",

@@ -6,7 +6,7 @@ from stewart_lm.cli import main
 
 
 def test_demo_writes_plots_and_metrics(tmp_path, capsys):
-    assert main(["demo", "--duration", "1.0", "--frequency", "2.0", "--out", str(tmp_path)]) == 0
+    assert main(["demo", "--in-process", "--duration", "1.0", "--frequency", "2.0", "--out", str(tmp_path)]) == 0
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     for name in ("x", "y", "z"):
         assert metrics[name]["max_error"] < 5e-6  # m
@@ -22,6 +22,6 @@ def test_demo_writes_plots_and_metrics(tmp_path, capsys):
 def test_bad_config_is_a_clear_error(tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
     bad.write_text("/**:\n  ros__parameters:\n    motor:\n      K_F: -1.0\n")
-    assert main(["demo", "--config", str(bad), "--out", str(tmp_path)]) == 2
+    assert main(["demo", "--in-process", "--config", str(bad), "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "motor.K_F" in err and "allowed" in err
