@@ -14,6 +14,7 @@
     start_delay: 0.5          # [s] wall time between discovering all peers and cycle 0 (late setpoints land)
     drive_timeout: 5.0        # [s] wall time a drive may stay silent before it counts as unpowered
     mechanism_substeps: 1     # RK4 steps per cycle
+    marker_decimation: 100    # /platform/markers (MarkerArray for RViz / Foxglove) every n cycles (40 Hz)
 /**/linear_motor:
   ros__parameters:
     command_timeout: 3.0      # [s] wall time without a command before the drive goes to HOLD

@@ -45,6 +45,10 @@ def test_a_manoeuvre_is_flown_through_the_graph(tmp_path):
                                                   Parameter("rate", value=1000.0),
                                                   Parameter("start_delay", value=0.02)])
     rec = Recorder(lockstep_topics=False)
+    from visualization_msgs.msg import MarkerArray
+
+    markers = []
+    rec.create_subscription(MarkerArray, ifc.MARKERS, markers.append, 10)
     t0 = time.monotonic()
     try:
         spin([*nodes, player, rec], until=lambda: nodes[0].finished or time.monotonic() - t0 > 120)
@@ -64,6 +68,15 @@ def test_a_manoeuvre_is_flown_through_the_graph(tmp_path):
     assert np.abs(ref - planned)[:, 2].max() < 0.25 * 0.002
     np.testing.assert_allclose(true[-1], PLAT.home, atol=5e-5)  # back home at the end
     assert any("done" in m for m in rec.messages("manoeuvre"))
+    # the MarkerArray for RViz / Foxglove: its platform outline is the true pose's joint ring
+    assert len(markers) >= 10
+    last = markers[-1]
+    ring = np.array([[p.x, p.y, p.z] for p in last.markers[3].points[:6]])
+    stamp = ifc.time_ns(last.markers[3].header.stamp)
+    pose = rec.pose_series(ifc.POSE)[1][np.searchsorted(t_true, stamp)]
+    from stewart_lm.geometry import rotation
+
+    np.testing.assert_allclose(ring, pose[:3] + PLAT.geometry.P1 @ rotation(*pose[3:]).T, atol=1e-9)
 
 
 def test_a_manoeuvre_beyond_the_motor_limits_is_refused(tmp_path):

@@ -17,6 +17,7 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
 
 from ..kinematics import OK, leg_geometry, twist_jacobian_kernel
 from ..mechanism import mechanism_step
@@ -58,6 +59,8 @@ class PlatformSim(Node):
         self.pub_clock = self.create_publisher(Clock, ifc.CLOCK, ifc.LOCKSTEP_QOS)
         self.pub_carriages = self.create_publisher(JointState, ifc.CARRIAGES, ifc.LOCKSTEP_QOS)
         self.pub_pose = self.create_publisher(PoseStamped, ifc.POSE, ifc.LOCKSTEP_QOS)
+        self.pub_markers = self.create_publisher(MarkerArray, ifc.MARKERS, 10)
+        self.markers_every = declare(self, "marker_decimation", 100, 1, 1000000)
         for j in range(1, 7):
             self.create_subscription(JointState, ifc.force_topic(j), lambda m, j=j: self.on_force(j, m),
                                      ifc.LOCKSTEP_QOS)
@@ -84,6 +87,8 @@ class PlatformSim(Node):
         self.pub_carriages.publish(ifc.joint_state(ns, ifc.RAILS, dV, dV_dot))
         if self.k % self.pose_every == 0:
             self.pub_pose.publish(ifc.pose_msg(self.pose, ns))
+        if self.k % self.markers_every == 0:
+            self.pub_markers.publish(ifc.platform_markers(self.plat.geometry, self.pose, dV, ns))
         self.cycle_wall = time.monotonic()
 
     def on_force(self, j: int, msg: JointState) -> None:

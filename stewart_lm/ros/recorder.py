@@ -18,6 +18,7 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
 
 from ..bag import STORAGES, SegmentedBagWriter
 from ..manoeuvre import ManoeuvreError, load_manoeuvre
@@ -31,7 +32,7 @@ RECORD_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability
 def stewart_topics() -> dict[str, type]:
     topics = {ifc.POSE_SETPOINT: PoseStamped, ifc.POSE: PoseStamped, ifc.POSE_REFERENCE: PoseStamped,
               ifc.POSE_ESTIMATE: PoseStamped, ifc.REFERENCE: JointState, ifc.CARRIAGES: JointState,
-              ifc.CLOCK: Clock, ifc.DIAGNOSTICS: DiagnosticArray}
+              ifc.CLOCK: Clock, ifc.DIAGNOSTICS: DiagnosticArray, ifc.MARKERS: MarkerArray}
     for j in range(1, 7):
         for leaf in ("state", "command", "motor"):
             topics[ifc.actuator_topic(j, leaf)] = JointState
