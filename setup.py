@@ -40,6 +40,7 @@ setup(
             "forward_kinematics = stewart_lm.ros.forward_kinematics:main",
             "manoeuvre = stewart_lm.ros.manoeuvre:main",
             "recorder = stewart_lm.ros.recorder:main",
+            "player = stewart_lm.ros.player:main",
         ],
     },
 )

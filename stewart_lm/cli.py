@@ -301,6 +301,33 @@ def run_manoeuvre(args: argparse.Namespace) -> tuple[int, Path | None]:
     return 0, bag
 
 
+def cmd_play(args: argparse.Namespace) -> int:
+    from .ros import graph
+    from .ros.player import recorded_setpoints
+
+    times, _ = recorded_setpoints(args.bag)
+    print(f"stewart-lm play: {len(times)} setpoints over {times[-1]:.2f} s from {args.bag}, at {args.rate}x")
+    env = graph.ros_environment()
+    overrides = {"player": {"bag": str(Path(args.bag).resolve()), "rate": args.rate}}
+    if args.sim:
+        overrides["platform_sim"] = {"duration": times[-1] / args.rate + 1.0, "start_delay": 2.0}
+        procs = graph.ProcessGraph(graph.param_files(), {"real_time_factor": args.real_time_factor}, env,
+                                   None, overrides, extra=("player",))
+        print(f"  with the simulated platform (ten processes), ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}")
+        try:
+            procs.wait_sim()
+        except KeyboardInterrupt:
+            pass
+        print(f"  done: {procs.stop()}")
+        return 0
+    argv = [sys.executable, "-m", "stewart_lm.ros.player", "--ros-args", "-p", f"bag:={overrides['player']['bag']}",
+            "-p", f"rate:={args.rate}"]
+    print(f"  onto the running graph on ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']} (set it to the graph's)")
+    import subprocess
+
+    return subprocess.call(argv, env=env)
+
+
 def cmd_analyze(args: argparse.Namespace) -> int:
     from .report import write_report
 
@@ -382,6 +409,17 @@ def build_parser() -> argparse.ArgumentParser:
     analyze.add_argument("bag", help="a recording folder written by the recorder (or one rosbag2 bag)")
     analyze.add_argument("--out", help="output folder (default: <bag>/../report)")
     analyze.set_defaults(func=cmd_analyze)
+
+    play = sub.add_parser("play", help="play a recording's setpoints back onto the graph",
+                          description="Publishes the /platform/pose_setpoint stream of a recording again, at its "
+                                      "recorded timing (in simulated time) scaled by --rate, onto the running "
+                                      "graph (same ROS_DOMAIN_ID), or with --sim onto a freshly started simulated "
+                                      "platform; to fly a recorded manoeuvre against a changed controller.")
+    play.add_argument("bag", help="a recording folder written by the recorder")
+    play.add_argument("--rate", type=float, default=1.0, help="playback speed (default 1.0)")
+    play.add_argument("--sim", action="store_true", help="start the simulated platform too")
+    play.add_argument("--real-time-factor", type=float, default=0.0, help="with --sim: pacing (default 0)")
+    play.set_defaults(func=cmd_play)
     return parser
 
 

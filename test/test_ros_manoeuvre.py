@@ -87,3 +87,47 @@ def test_a_manoeuvre_beyond_the_motor_limits_is_refused(tmp_path):
     assert out.returncode == 2, out.stderr
     assert "refused" in out.stderr and "force limit" in out.stderr and "actuator" in out.stderr
     assert "t = " in out.stderr
+
+
+def test_recorded_setpoints_are_played_back_onto_the_graph(tmp_path):
+    from rclpy.parameter import Parameter
+    from rclpy.serialization import serialize_message
+
+    from stewart_lm.bag import SegmentedBagWriter
+    from stewart_lm.ros.player import Player, recorded_setpoints
+
+    targets = [(0.0, PLAT.home), (0.05, PLAT.home + [0, 0, 0.003, 0, 0, 0]),
+               (0.15, PLAT.home + [0, 0, 0.003, 0, 0.01, 0])]
+    bag = SegmentedBagWriter(tmp_path / "rec", "mcap", 10.0)
+    bag.add_topic(ifc.POSE_SETPOINT, "geometry_msgs/msg/PoseStamped")
+    for t, pose in targets:
+        ns = int(5e9 + t * 1e9)  # recorded at some other time: only the offsets matter
+        bag.write(ifc.POSE_SETPOINT, ns, serialize_message(ifc.pose_msg(np.asarray(pose, float), ns)))
+    bag.close()
+    times, poses = recorded_setpoints(tmp_path / "rec")
+    np.testing.assert_allclose(times, [0.0, 0.05, 0.15], atol=1e-9)
+    files = graph.param_files()
+    rclpy.init(args=["test", *graph.ros_args(files, {})])
+    nodes = graph.composed_nodes(files, {"real_time_factor": 0.0},
+                                 {"platform_sim": {"duration": 0.3, "start_delay": 0.5}})
+    player = Player(parameter_overrides=[Parameter("bag", value=str(tmp_path / "rec")),
+                                         Parameter("start_delay", value=0.0)])
+    rec = Recorder(lockstep_topics=False)
+    from geometry_msgs.msg import PoseStamped
+
+    heard = []
+    rec.create_subscription(PoseStamped, ifc.POSE_SETPOINT, heard.append, ifc.SETPOINT_QOS)
+    t0 = time.monotonic()
+    try:
+        spin([*nodes, player, rec], until=lambda: nodes[0].finished or time.monotonic() - t0 > 120)
+    finally:
+        for node in [*nodes, player, rec]:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    assert player.finished
+    stamps = np.array([ifc.time_ns(m.header.stamp) for m in heard])
+    sent = np.array([ifc.pose_from_msg(m) for m in heard])
+    np.testing.assert_allclose(sent, poses, atol=1e-12)  # the recorded setpoints, in order
+    np.testing.assert_allclose((stamps - stamps[0]) * 1e-9, times, atol=0.002)  # at their recorded offsets
+    _, true = rec.pose_series(ifc.POSE)
+    np.testing.assert_allclose(true[-1], targets[-1][1], atol=2e-6)  # the platform got there
