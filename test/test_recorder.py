@@ -106,3 +106,55 @@ def test_sqlite3_storage(tmp_path):
     out, n, log = record(tmp_path, signal.SIGTERM, storage="sqlite3", seconds=1.5)
     assert list(segments(out)[0].glob("*.db3"))
     np.testing.assert_array_equal(numbers(out), np.arange(n))
+
+
+def test_a_graph_run_records_every_topic_with_the_expected_counts_and_stamps(tmp_path):
+    """Composed graph + manoeuvre + recorder: read back with the mcap library, every stewart_lm topic is
+    there, each lockstep topic once per cycle on the cycle grid."""
+    from rclpy.parameter import Parameter
+
+    from stewart_lm.ros.manoeuvre import ManoeuvrePlayer
+    from stewart_lm.ros.node_support import spin
+    from stewart_lm.ros.recorder import Recorder as BagRecorder
+    from stewart_lm.ros.recorder import stewart_topics
+
+    man = tmp_path / "m.yaml"
+    man.write_text("/**:\n  ros__parameters:\n    manoeuvre:\n      kind: sine\n"
+                   "      amplitude: [0, 0, 0.002, 0, 0, 0]\n      frequency: 5.0\n      duration: 0.2\n      fade: 0.05\n")
+    files = graph.param_files()
+    rclpy.init(args=["test", *graph.ros_args(files, {})])
+    nodes = graph.composed_nodes(files, {"real_time_factor": 0.0},
+                                 {"platform_sim": {"duration": 0.25, "start_delay": 1.0}})
+    out = tmp_path / "bag"
+    recorder = BagRecorder(parameter_overrides=[Parameter("output", value=str(out)),
+                                                Parameter("manoeuvre", value=str(man))])
+    player = ManoeuvrePlayer(parameter_overrides=[Parameter("manoeuvre", value=str(man))])
+    t0 = time.monotonic()
+    try:
+        spin([*nodes, player, recorder], until=lambda: nodes[0].finished or time.monotonic() - t0 > 120,
+             linger=2.0)
+    finally:
+        for node in [*nodes, player, recorder]:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    stamps: dict[str, list[int]] = {}
+    for seg in segments(out):
+        for path in seg.glob("*.mcap"):
+            with open(path, "rb") as stream:
+                for _, channel, message in make_reader(stream).iter_messages():
+                    stamps.setdefault(channel.topic, []).append(message.log_time)
+    assert set(stewart_topics()) <= set(stamps), set(stewart_topics()) - set(stamps)
+    cycles = 1001  # 0.25 s at 4 kHz, cycles 0..1000
+    per_cycle = [ifc.CARRIAGES, ifc.CLOCK, ifc.REFERENCE] + [ifc.actuator_topic(j, "state") for j in range(1, 7)]
+    for topic in per_cycle:
+        assert len(stamps[topic]) == cycles, (topic, len(stamps[topic]))
+    for j in range(1, 7):
+        assert len(stamps[ifc.force_topic(j)]) == cycles
+        assert len(stamps[ifc.actuator_topic(j, "command")]) == cycles + 1  # commands run one cycle ahead
+        assert len(stamps[ifc.actuator_topic(j, "motor")]) == (cycles + 3) // 4  # observation rate
+    # the bag's timestamps are simulated time: the clock messages are one per 250 us
+    clock = np.array(sorted(stamps[ifc.CLOCK]))
+    np.testing.assert_array_equal(np.diff(clock) % 250_000, 0)
+    assert clock[-1] - clock[0] == pytest.approx(0.25e9, abs=250_000)
+    meta = custom_data(out)
+    assert "parameters" in meta and "manoeuvre" in meta
