@@ -120,7 +120,8 @@ def test_a_graph_run_records_every_topic_with_the_expected_counts_and_stamps(tmp
 
     man = tmp_path / "m.yaml"
     man.write_text("/**:\n  ros__parameters:\n    manoeuvre:\n      kind: sine\n"
-                   "      amplitude: [0, 0, 0.002, 0, 0, 0]\n      frequency: 5.0\n      duration: 0.2\n      fade: 0.05\n")
+                   "      amplitude: [0, 0, 0.002, 0, 0, 0]\n      frequency: 5.0\n"
+                   "      duration: 0.2\n      fade: 0.05\n")
     files = graph.param_files()
     rclpy.init(args=["test", *graph.ros_args(files, {})])
     nodes = graph.composed_nodes(files, {"real_time_factor": 0.0},
