@@ -128,7 +128,12 @@ class LinearMotor(Node):
         for stale in [c for c in self.commands if c < k]:
             del self.commands[stale]
         if self.el is None:
-            i0 = 0.0 if (command is None or self.voltage_mode) else command[0] / self.K_F
+            if command is None:
+                i0 = 0.0
+            elif self.voltage_mode:  # the holding voltage u_q = R_s i_q at standstill
+                i0 = command[1] / self.plat.params.motor.R_s
+            else:
+                i0 = command[0] / self.K_F
             self.el = initial_drive_state(i0, v, self.cg)
         if self.state == ENABLED and command is not None:
             if self.voltage_mode:
