@@ -81,3 +81,36 @@ def test_report_files(tmp_path):
     assert "| theta |" in report.read_text()
     assert json.loads(metrics.read_text())["manoeuvre"] == "synthetic"
     assert all(p.stat().st_size > 10_000 for p in plots)
+
+
+def test_sweep_frequency_response_of_a_known_first_order_lag(tmp_path):
+    """A chirp recording whose 'true' pitch is the setpoint through 1 / (1 + s / w_c): the analysis returns
+    that gain and phase at each window's frequency."""
+    from scipy import signal
+
+    fc = 3.0
+    manoeuvre = {"name": "sweep", "kind": "chirp", "amplitude": [0, 0, 0, 0, 0.01, 0], "frequency": 0.5,
+                 "f_end": 10.0, "duration": 22.0, "fade": 1.0, "offset": [0.0] * 6, "phase": [0.0] * 6}
+    from stewart_lm.manoeuvre import manoeuvre_from_dict
+
+    man = manoeuvre_from_dict(manoeuvre)
+    t = np.arange(0, man.duration, 1 / 500.0)
+    sp = man.poses(HOME, t)
+    lag = signal.lsim(signal.lti([1.0], [1 / (2 * np.pi * fc), 1.0]), sp[:, 4], t)[1]
+    bag = SegmentedBagWriter(tmp_path / "rec", "mcap", 5.0, {"manoeuvre": yaml.safe_dump(manoeuvre)})
+    bag.add_topic(ifc.POSE_SETPOINT, "geometry_msgs/msg/PoseStamped")
+    bag.add_topic(ifc.POSE, "geometry_msgs/msg/PoseStamped")
+    for k, tk in enumerate(t):
+        ns = int(round(tk * 1e9))
+        true = sp[k].copy()
+        true[4] = lag[k]
+        bag.write(ifc.POSE_SETPOINT, ns, serialize_message(ifc.pose_msg(sp[k], ns)))
+        bag.write(ifc.POSE, ns, serialize_message(ifc.pose_msg(true, ns)))
+    bag.close()
+    m, _ = analyse(tmp_path / "rec")
+    sweep = m["sweep"]["theta"]
+    f = np.array(sweep["frequency_Hz"])
+    assert len(f) >= 10 and f.min() < 1.5 and f.max() > 8.0  # windows with at least one period
+    H = 1 / (1 + 1j * f / fc)
+    np.testing.assert_allclose(sweep["gain"], np.abs(H), rtol=0.03)
+    np.testing.assert_allclose(sweep["phase_deg"], np.degrees(np.angle(H)), atol=2.0)
