@@ -42,6 +42,11 @@ def pi_step(error, integral, kp, ki_dt, feedforward, low, high):
     return u, new_integral
 
 
+# The servo's software limits lie this far inside the stroke [m]: braking onto a limit at full speed overshoots
+# it by up to ~2 mm (measured: test_ros_safety), which then stays inside the stroke (itself 10 mm from contact).
+SOFT_LIMIT_MARGIN = 0.003
+
+
 @dataclass(frozen=True)
 class CascadeGains:
     """Gains and sampling of the cascade; ``servo_array`` / ``current_array`` feed the kernels."""
@@ -60,8 +65,10 @@ class CascadeGains:
 
     def servo_array(self, motor: MotorParams, stroke: tuple[float, float], resolution: float) -> np.ndarray:
         a_stop = 0.5 * motor.K_F * motor.i_peak / self.tuning_mass  # braking toward a stroke end, half of peak
+        margin = SOFT_LIMIT_MARGIN
         return np.array([self.kp_x, self.ki_x * self.T_s, self.kp_v, self.ki_v * self.T_s, self.T_s, motor.v_max,
-                         motor.K_F * motor.i_peak, motor.K_F, stroke[0], stroke[1], resolution, a_stop])
+                         motor.K_F * motor.i_peak, motor.K_F, stroke[0] + margin, stroke[1] - margin, resolution,
+                         a_stop])
 
     def current_array(self, motor: MotorParams, emf_feedforward: bool) -> np.ndarray:
         return np.array([self.kp_i, self.ki_i * self.T_c, self.T_c, motor.R_s, motor.L_s, motor.psi_M,

@@ -61,7 +61,7 @@ class LinearMotor(Node):
         self.x_last = None  # encoder position of the last cycle run
         self.hold = (0.0, np.zeros(1), np.zeros(1), 0.0)  # HOLD target, integrals, force feed-forward
         self.last_command_wall = time.monotonic()
-        self.pending_since = time.monotonic()
+        self.first_cycle_wall: float | None = None
         self.diag = ifc.Diagnostics(self, f"linear_motor {self.j}", hardware_id=f"actuator_{self.j}")
         j = self.j
         self.pub_state = self.create_publisher(JointState, ifc.actuator_topic(j, "state"), ifc.LOCKSTEP_QOS)
@@ -86,7 +86,8 @@ class LinearMotor(Node):
         self.x_prev = x
         self.pub_state.publish(ifc.joint_state(ns, [ifc.RAILS[self.j - 1]], [x], [v_meas], [self.force]))
         self.pending = (k, x, float(msg.velocity[self.j - 1]))
-        self.pending_since = time.monotonic()  # the lockstep watchdog: how long this cycle waits for its command
+        if self.first_cycle_wall is None:  # the watchdog starts with the first cycle, not at the first command
+            self.first_cycle_wall = time.monotonic()
         if self.mode == "lockstep":
             self.try_run()
 
@@ -173,7 +174,7 @@ class LinearMotor(Node):
                 self.run(self.pending[0])
             return
         if self.pending is not None and self.state == ENABLED and self.el is not None and \
-                time.monotonic() - self.pending_since > self.timeout:
+                time.monotonic() - max(self.last_command_wall, self.first_cycle_wall) > self.timeout:
             self.to_hold(f"no command for cycle {self.pending[0]} within {self.timeout} s")
         elif self.state == ENABLED and self.el is not None and self.diag.message.startswith(ENABLED + ": wait"):
             self.diag.set(DiagnosticStatus.OK, f"{ENABLED}: running")

@@ -23,13 +23,24 @@ MODES = ("lockstep", "wall_clock")
 
 
 def warm_platform(params: PlatformParams):
-    """The node's Platform, with every compiled kernel loaded (a two-cycle simulation), so that a node is
-    only seen on the graph once it can keep its cycle: a first numba call can take seconds under load."""
+    """The node's Platform, with every compiled kernel the nodes call loaded, so that a node is only seen on
+    the graph once it can keep its cycle: a first numba call can take seconds under load."""
+    from ..control import quantize, servo_step
+    from ..drive import drive_cycle, initial_drive_state, voltage_period
+    from ..mechanism import mechanism_step
     from ..platform import Platform
 
     plat = Platform(params)
-    plat.simulate(lambda t: plat.home + 0.0 * np.asarray(t)[..., None], 2.0 / params.control.servo_rate)
-    plat.forward_kinematics(plat.inverse_kinematics(plat.home))
+    home, zeros = plat.home, np.zeros(6)
+    plat.forward_kinematics(plat.inverse_kinematics(home))
+    plat.workspace_violations(home)
+    plat.reference_model(home, zeros, zeros, "full")
+    quantize(zeros, plat.servo_array[10])
+    servo_step(zeros + 0.0, zeros + 0.0, zeros, zeros, zeros, zeros.copy(), zeros.copy(), plat.servo_array)
+    state = initial_drive_state(0.0, 0.0, plat.current_array)
+    drive_cycle(state, 0.0, 0.0, 1, plat.current_array)
+    voltage_period(state, 0.0, 0.0, 0.0, plat.current_array)
+    mechanism_step(home, zeros, plat.static_forces(home), 1e-4, 1, *plat.mechanism.args)
     return plat
 
 
