@@ -25,8 +25,11 @@ PERIOD_NS = 250_000  # default servo cycle
 class Recorder(Node):
     """Keeps every message of the lockstep topics, keyed by stamp [ns], and every diagnostic status."""
 
-    def __init__(self, setpoint_at=None, lockstep_topics: bool = True):
+    def __init__(self, setpoint_at=None, lockstep_topics: bool = True, listen=()):
         super().__init__("test_recorder")
+        self.heard = {topic: [] for _, topic in listen}  # every message of the extra (type, topic) pairs
+        for cls, topic in listen:  # volatile: matches volatile and transient-local publishers alike
+            self.create_subscription(cls, topic, self.heard[topic].append, ifc.DIAGNOSTICS_QOS)
         self.joint = defaultdict(dict)  # topic -> {ns: JointState}
         self.poses = defaultdict(dict)  # topic -> {ns: PoseStamped}
         self.diagnostics: list[tuple[str, int, str]] = []
@@ -118,16 +121,17 @@ def run_processes(duration: float, initial_setpoint=None, setpoint_at=None, node
 
 def run_composed(duration: float, initial_setpoint=None, setpoint_at=None, node_overrides=None,
                  extra_params=None, timeout: float = 240.0, start_delay: float = 0.5, during=None,
-                 ros_args=(), extra_nodes=None):
+                 ros_args=(), extra_nodes=None, lockstep_topics: bool = True, listen=()):
     """All ten nodes and the recorder in this process (EventsExecutor). ``ros_args``: more ROS arguments
     for this process, e.g. node-specific remappings ``["-r", "controller:/a:=/b"]``; ``extra_nodes()``
-    builds more nodes (after rclpy.init) to spin with the graph; they are returned after the ten."""
+    builds more nodes (after rclpy.init) to spin with the graph; they are returned after the ten.
+    ``listen``: (message type, topic) pairs the recorder also keeps, in ``rec.heard[topic]``."""
     files = graph.param_files(extra_params)
     rclpy.init(args=["test", *graph.ros_args(files, {}), *ros_args])
     node_overrides = {"platform_sim": {"duration": duration, "start_delay": start_delay}, **(node_overrides or {})}
     nodes = graph.composed_nodes(files, {"real_time_factor": 0.0}, node_overrides)
     nodes += list(extra_nodes()) if extra_nodes is not None else []
-    rec = Recorder(setpoint_at)
+    rec = Recorder(setpoint_at, lockstep_topics, listen)
     t0 = time.monotonic()
     state = {"sent": initial_setpoint is None}
 

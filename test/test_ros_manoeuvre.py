@@ -5,21 +5,19 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
-from ros_support import Recorder  # noqa: E402
+from ros_support import run_composed  # noqa: E402
 
 from stewart_lm import Platform  # noqa: E402
 from stewart_lm.manoeuvre import load_manoeuvre  # noqa: E402
 from stewart_lm.ros import graph  # noqa: E402
 from stewart_lm.ros import interface as ifc  # noqa: E402
 from stewart_lm.ros.manoeuvre import ManoeuvrePlayer  # noqa: E402
-from stewart_lm.ros.node_support import spin  # noqa: E402
 
 PLAT = Platform.default()
 
@@ -35,27 +33,13 @@ def manoeuvre_file(tmp_path, amplitude, frequency, duration, fade):
 def test_a_manoeuvre_is_flown_through_the_graph(tmp_path):
     path = manoeuvre_file(tmp_path, [0, 0, 0.002, 0, 0.01, 0], 5.0, 0.3, 0.1)
     man = load_manoeuvre(path)
-    files = graph.param_files()
-    rclpy.init(args=["test", *graph.ros_args(files, {})])
     from rclpy.parameter import Parameter
-
-    nodes = graph.composed_nodes(files, {"real_time_factor": 0.0},
-                                 {"platform_sim": {"duration": 0.4, "start_delay": 0.5}})
-    player = ManoeuvrePlayer(parameter_overrides=[Parameter("manoeuvre", value=str(path)),
-                                                  Parameter("rate", value=1000.0),
-                                                  Parameter("start_delay", value=0.02)])
-    rec = Recorder(lockstep_topics=False)
     from visualization_msgs.msg import MarkerArray
 
-    markers = []
-    rec.create_subscription(MarkerArray, ifc.MARKERS, markers.append, 10)
-    t0 = time.monotonic()
-    try:
-        spin([*nodes, player, rec], until=lambda: nodes[0].finished or time.monotonic() - t0 > 120)
-    finally:
-        for node in [*nodes, player, rec]:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    rec, nodes = run_composed(0.4, lockstep_topics=False, listen=[(MarkerArray, ifc.MARKERS)], extra_nodes=lambda: [
+        ManoeuvrePlayer(parameter_overrides=[Parameter("manoeuvre", value=str(path)), Parameter("rate", value=1000.0),
+                                             Parameter("start_delay", value=0.02)])])
+    player, markers = nodes[-1], rec.heard[ifc.MARKERS]
     assert nodes[0].finished and player.finished
     t_true, true = rec.pose_series(ifc.POSE)
     t_ref, ref = rec.pose_series(ifc.POSE_REFERENCE)
@@ -106,24 +90,12 @@ def test_recorded_setpoints_are_played_back_onto_the_graph(tmp_path):
     bag.close()
     times, poses = recorded_setpoints(tmp_path / "rec")
     np.testing.assert_allclose(times, [0.0, 0.05, 0.15], atol=1e-9)
-    files = graph.param_files()
-    rclpy.init(args=["test", *graph.ros_args(files, {})])
-    nodes = graph.composed_nodes(files, {"real_time_factor": 0.0},
-                                 {"platform_sim": {"duration": 0.3, "start_delay": 0.5}})
-    player = Player(parameter_overrides=[Parameter("bag", value=str(tmp_path / "rec")),
-                                         Parameter("start_delay", value=0.0)])
-    rec = Recorder(lockstep_topics=False)
     from geometry_msgs.msg import PoseStamped
 
-    heard = []
-    rec.create_subscription(PoseStamped, ifc.POSE_SETPOINT, heard.append, ifc.SETPOINT_QOS)
-    t0 = time.monotonic()
-    try:
-        spin([*nodes, player, rec], until=lambda: nodes[0].finished or time.monotonic() - t0 > 120)
-    finally:
-        for node in [*nodes, player, rec]:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    rec, nodes = run_composed(0.3, lockstep_topics=False, listen=[(PoseStamped, ifc.POSE_SETPOINT)],
+                              extra_nodes=lambda: [Player(parameter_overrides=[
+                                  Parameter("bag", value=str(tmp_path / "rec")), Parameter("start_delay", value=0.0)])])
+    player, heard = nodes[-1], rec.heard[ifc.POSE_SETPOINT]
     assert player.finished
     stamps = np.array([ifc.time_ns(m.header.stamp) for m in heard])
     sent = np.array([ifc.pose_from_msg(m) for m in heard])
