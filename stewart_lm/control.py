@@ -141,7 +141,7 @@ def servo_step(x_meas, x_prev, x_ref, v_ref, F_ff, I_x, I_v, sg):
     The stroke is enforced again: the target is clamped to it, and the speed command toward an end is held
     to the braking curve sqrt(2 a_stop d) of the distance d left; while the force is saturated the position
     integral stands still (no wind-up through the saturated speed loop).
-    Returns (i_q reference [A], speed command [m/s], measured speed [m/s]).
+    Returns (i_q reference [A], speed command [m/s]).
     """
     n = x_meas.shape[0]
     iq_ref = np.empty(n)
@@ -157,7 +157,7 @@ def servo_step(x_meas, x_prev, x_ref, v_ref, F_ff, I_x, I_v, sg):
         if abs(F) >= sg[6]:
             I_x[j] = I_x_before
         iq_ref[j] = F / sg[7]
-    return iq_ref, v_cmd, v_meas
+    return iq_ref, v_cmd
 
 
 @njit

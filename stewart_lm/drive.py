@@ -16,16 +16,15 @@ from ._jit import njit
 from .control import current_step
 from .motor import dq_zoh_step, electrical_speed, force
 
-# i_d, i_q [A], u_d, u_q [V] (applied in the next period), integrals of the d and q PI [V],
-# peak |i_q| [A] and peak |u_dq| [V] over the last cycle
-STATE_SIZE = 8
+# A drive's state (8,): i_d, i_q [A], u_d, u_q [V] (applied in the next period), integrals of the d and q PI
+# [V], peak |i_q| [A] and peak |u_dq| [V] over the last cycle.
 
 
 @njit
 def drive_cycle(state, iq_ref, v, n_c, cg):
     """Advance one drive by n_c current periods; returns the mean force over the cycle [N].
 
-    ``state`` (6,) is updated in place; cg = CascadeGains.current_array(). The drive clamps its current
+    ``state`` (8,) is updated in place; cg = CascadeGains.current_array(). The drive clamps its current
     reference to +-i_peak whatever it is sent.
     """
     T_c, R_s, L_s, psi_M, tau, i_peak, K_F = cg[2], cg[3], cg[4], cg[5], cg[6], cg[9], cg[10]

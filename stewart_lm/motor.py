@@ -63,11 +63,6 @@ def pm_flux(theta_e, psi_M: float) -> np.ndarray:
     return psi_M * np.cos(th)
 
 
-def phase_flux(i_abc: np.ndarray, theta_e, L_s: float, psi_M: float) -> np.ndarray:
-    """Eq. 20-22: psi_x = L_s i_x + PM flux of phase x."""
-    return L_s * np.asarray(i_abc, float) + pm_flux(theta_e, psi_M)
-
-
 def abc_current_derivative(i_abc, u_abc, theta_e: float, omega_e: float, R_s: float, L_s: float, psi_M: float):
     """Eq. 17-19 with the fluxes of eq. 20-22 solved for di/dt: L_s di/dt = u - R_s i - d(psi_PM)/dt."""
     th = theta_e - np.array([0.0, TWO_THIRDS_PI, -TWO_THIRDS_PI])

@@ -50,13 +50,13 @@ class GeometryParams:
         _check("geometry.carriage_length", self.carriage_length, 0.0, 10.0)
         _check("geometry.stroke_clearance", self.stroke_clearance, 0.0, 10.0)
         _check("geometry.home_z", self.home_z, 0.0, self.arm_length, low_open=True)
-        a = self.r0 - math.sqrt(3.0) / 2.0 * self.f0
-        room = (self.f0 - self.carriage_length - self.stroke_clearance) / 2.0 - (
-            self.f0 / 2.0 - math.sqrt(3.0) * a + self.carriage_length / 2.0 + self.stroke_clearance)
-        if room <= 0.0:
-            raise ParameterError(
-                f"parameters 'geometry.carriage_length' = {self.carriage_length} and 'geometry.stroke_clearance' = "
-                f"{self.stroke_clearance} leave no stroke on rails of half-length {math.sqrt(3.0) * a:.4f} m")
+        from .geometry import stroke_limits  # the one formula of the stroke
+
+        try:
+            stroke_limits(self)
+        except ValueError as exc:
+            raise ParameterError(f"parameters 'geometry.carriage_length' = {self.carriage_length} and "
+                                 f"'geometry.stroke_clearance' = {self.stroke_clearance}: {exc}") from None
 
 
 @dataclass(frozen=True)

@@ -82,7 +82,7 @@ def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, iq_pending, 
         if k == N:
             break
         x_meas = quantize(dV, sg[10])
-        iq_new, v_cmd, _ = servo_step(x_meas, x_prev, x_ref[k], v_ref[k], F_ff[k], I_x, I_v, sg)
+        iq_new, v_cmd = servo_step(x_meas, x_prev, x_ref[k], v_ref[k], F_ff[k], I_x, I_v, sg)
         x_prev = x_meas
         if delay == 0:
             iq_ref = iq_new

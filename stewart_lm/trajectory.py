@@ -74,6 +74,13 @@ class SetpointSmoother:
         self._hist = np.tile(np.concatenate([self._x, self._v, np.zeros(6)]), (self._window, 1))
         self._k = 0
 
+    def hold(self, pose: np.ndarray) -> None:
+        """Stop at ``pose`` at once (rest, target = pose): the way out when the path ahead is unreachable."""
+        self.set_target(pose)
+        self._x[:] = pose
+        self._v[:] = 0.0
+        self._hist[:] = np.concatenate([self._x, self._v, np.zeros(6)])
+
     def set_target(self, pose: np.ndarray, velocity: np.ndarray | None = None) -> None:
         """New target; ``velocity`` (of a streamed target) is extrapolated until the next one."""
         self.target = np.array(pose, float)

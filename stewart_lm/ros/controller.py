@@ -133,7 +133,7 @@ class Controller(Node):
             if self.I_v is None:  # bumpless start: feed-forward plus integral equals the holding force
                 self.I_v = self.F0 - ref[2]
             x_prev = x if self.x_prev is None else self.x_prev
-            iq, _, _ = servo_step(x, x_prev, ref[0], ref[1], ref[2], self.I_x, self.I_v, self.sg)
+            iq, _ = servo_step(x, x_prev, ref[0], ref[1], ref[2], self.I_x, self.I_v, self.sg)
             self.iq_ref = iq
             self.x_prev = x
         ns = (k + self.delay) * self.period_ns if self.mode == "lockstep" else self.get_clock().now().nanoseconds

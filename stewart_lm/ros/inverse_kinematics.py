@@ -58,6 +58,7 @@ class InverseKinematics(Node):
         limits = MotionLimits(p.motion.velocity, p.motion.acceleration, p.motion.jerk)
         self.smoother = SetpointSmoother(pose0, limits, self.period_ns * 1e-9)
         self.model = self.plat.reference_model(pose0, np.zeros(6), np.zeros(6))  # (dV, model force) of t_k-1
+        self.last_good = pose0.copy()
         self.per_cycle = 0
         self.diag = ifc.Diagnostics(self, "inverse_kinematics")
         self.pub_ref = self.create_publisher(JointState, ifc.REFERENCE, ifc.LOCKSTEP_QOS)
@@ -123,8 +124,15 @@ class InverseKinematics(Node):
         previous = self.model
         try:
             self.model = self.plat.reference_model(pose, rates, rate_dots)
+            self.last_good = pose
+            if self.diag.level == DiagnosticStatus.ERROR:
+                self.diag.set(DiagnosticStatus.OK, "tracking setpoints")
         except UnreachablePoseError as exc:  # the smoothed path between two good targets left the workspace
-            self.diag.set(DiagnosticStatus.ERROR, f"smoothed reference unreachable ({exc}); holding")
+            self.smoother.hold(self.last_good)
+            pose = self.last_good
+            self.model = (previous[0], self.plat.reference_model(pose, np.zeros(6), np.zeros(6))[1])
+            self.diag.set(DiagnosticStatus.ERROR, f"smoothed reference unreachable ({exc}); holding the last "
+                                                  "reachable pose until a new setpoint")
         ctrl = self.plat.params.control
         v, F = servo_feedforward(ctrl.feedforward, self.model[0], previous[0], self.model[1], previous[1],
                                  self.period_ns * 1e-9, self.plat.feedforward_lead)

@@ -49,7 +49,8 @@ class LinearMotor(Node):
         self.period_ns = exchange_period_ns(self.plat.params)
         self.cg = self.plat.current_array
         self.sg = self.plat.servo_array.copy()
-        self.sg[4] = self.period_ns * 1e-9  # the hold loops run at the exchange rate
+        ratio = self.period_ns * 1e-9 / self.sg[4]  # the hold loops run at the exchange rate:
+        self.sg[[1, 3, 4]] *= ratio  # ki dt of both integrals and the period scale with it
         self.K_F = self.plat.params.motor.K_F
         self.el = None  # electrical state, set at the first command
         self.state = ENABLED
@@ -146,7 +147,7 @@ class LinearMotor(Node):
             self.force = drive_cycle(self.el, 0.0, v, self.n_c, self.cg)
         else:  # HOLD: the drive's own position and speed loops on its encoder
             target, I_x, I_v, F_ff = self.hold
-            iq, _, _ = servo_step(np.array([x]), np.array([self.x_last]), np.array([target]), np.zeros(1),
+            iq, _ = servo_step(np.array([x]), np.array([self.x_last]), np.array([target]), np.zeros(1),
                                   np.array([F_ff]), I_x, I_v, self.sg)
             self.x_last = x
             self.force = drive_cycle(self.el, float(iq[0]), v, self.n_c, self.cg)

@@ -10,6 +10,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock as RclClock
 from rclpy.clock import ClockType
@@ -105,8 +106,13 @@ def spin(nodes: Sequence[Node], until: Callable[[], bool] = lambda: False, linge
             executor.spin_once(timeout_sec=0.05)
         except (KeyboardInterrupt, ExternalShutdownException):
             raise
-        except Exception:  # noqa: BLE001 - a node must not die on one bad callback: log it and go on
+        except Exception:  # noqa: BLE001 - a node must not die on one bad callback: log it, report it, go on
             nodes[0].get_logger().error("callback failed, node carries on:\n" + traceback.format_exc())
+            reason = traceback.format_exc(limit=1).splitlines()[-1]
+            for node in nodes:
+                diag = getattr(node, "diag", None)
+                if diag is not None:
+                    diag.set(DiagnosticStatus.ERROR, f"a callback failed: {reason}")
 
     try:
         while rclpy.ok() and not until():
