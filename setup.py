@@ -22,7 +22,7 @@ setup(
     extras_require={
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
         "all": ["numba", "rosbags", "mcap", "matplotlib"],
-        "test": ["pytest", "ruff"],
+        "test": ["pytest", "ruff", "mcap-ros2-support"],
     },
     python_requires=">=3.10",
     zip_safe=True,

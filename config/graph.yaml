@@ -15,6 +15,10 @@
     drive_timeout: 5.0        # [s] wall time a drive may stay silent before it counts as unpowered
     mechanism_substeps: 1     # RK4 steps per cycle
     marker_decimation: 100    # /platform/markers (MarkerArray for RViz / Foxglove) every n cycles (40 Hz)
+    # recording gate (docs/ros_interface.md): never more than recorder_window cycles ahead of a recorder;
+    # recorders (default 0; stewart-lm run sets 1) = how many must have reported before cycle 0
+    recorder_window: 50       # [cycles] 20 .. 100 (the lockstep queues hold 200)
+    recorder_timeout: 5.0     # [s] wall time a recorder may stay silent while the sim waits on it
 /**/linear_motor:
   ros__parameters:
     command_timeout: 3.0      # [s] wall time without a command before the drive goes to HOLD

@@ -267,7 +267,7 @@ def run_manoeuvre(args: argparse.Namespace) -> tuple[int, Path | None]:
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     print(f"stewart-lm run: '{man.name}' ({man.description}), {man.duration} s, checked against every limit")
     print(f"  starting 12 processes (10 platform nodes, manoeuvre, recorder) on ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}")
-    node_overrides = {"platform_sim": {"duration": duration, "start_delay": 3.0},
+    node_overrides = {"platform_sim": {"duration": duration, "start_delay": 1.0, "recorders": 1},
                       "recorder": {"output": str(bag), "manoeuvre": args.manoeuvre},
                       "manoeuvre": {"manoeuvre": args.manoeuvre, "start_delay": 0.05}}
     procs = graph.ProcessGraph(graph.param_files(), {"real_time_factor": args.real_time_factor}, env,
@@ -286,7 +286,7 @@ def run_manoeuvre(args: argparse.Namespace) -> tuple[int, Path | None]:
                 frac = min(now["t"] / duration, 1.0)
                 print(f"  [{'#' * int(30 * frac):<30}] simulated {now['t']:6.2f} / {duration:.2f} s, "
                       f"wall {shown - t0:5.0f} s", flush=True)
-        time.sleep(3.0)  # the recorder takes what is still queued
+        time.sleep(1.5)  # the recorder (at most recorder_window cycles behind) takes what is still queued
     except KeyboardInterrupt:
         print("  interrupted: stopping (the recorder closes its segment)")
     finally:

@@ -23,7 +23,9 @@ PERIOD_NS = 250_000  # default servo cycle
 
 
 class Recorder(Node):
-    """Keeps every message of the lockstep topics, keyed by stamp [ns], and every diagnostic status."""
+    """Keeps every message of the lockstep topics, keyed by stamp [ns], and every diagnostic status. It reports
+    its progress like the recorder node, and the graph runs below make platform_sim wait for it, so that no
+    message is lost however far this process falls behind."""
 
     def __init__(self, setpoint_at=None, lockstep_topics: bool = True, listen=()):
         super().__init__("test_recorder")
@@ -46,6 +48,7 @@ class Recorder(Node):
         self.setpoints = self.create_publisher(PoseStamped, ifc.POSE_SETPOINT, ifc.SETPOINT_QOS)
         self.setpoint_at = setpoint_at  # callable(clock_ns) -> list of PoseStamped to publish, or None
         self.last_rx = time.monotonic()
+        self.progress = ifc.RecorderProgress(self)
 
     def _on_joint(self, topic, msg):
         self.last_rx = time.monotonic()
@@ -70,6 +73,7 @@ class Recorder(Node):
         if self.setpoint_at is not None:
             for sp in self.setpoint_at(self.clock_ns):
                 self.setpoints.publish(sp)
+        self.progress.heard(self.clock_ns)  # after the setpoints: the gate bounds their latency too
 
     def series(self, topic: str, field: str) -> tuple[np.ndarray, np.ndarray]:
         """(stamps [ns], values (n, k)) of a JointState topic, sorted by stamp."""
@@ -88,6 +92,13 @@ def setpoint(pose, ns: int = 0, frame: str = ifc.FIXED_FRAME) -> PoseStamped:
     return ifc.pose_msg(np.asarray(pose, float), ns, frame)
 
 
+def sim_overrides(duration: float, start_delay: float, node_overrides=None) -> dict:
+    """Per-node overrides of a test run: platform_sim runs ``duration`` s and waits for the test recorder."""
+    node_overrides = dict(node_overrides or {})
+    sim = {"duration": duration, "start_delay": start_delay, "recorders": 1, **node_overrides.get("platform_sim", {})}
+    return {**node_overrides, "platform_sim": sim}
+
+
 def run_processes(duration: float, initial_setpoint=None, setpoint_at=None, node_overrides=None, log_dir=None,
                   during=None, timeout: float = 240.0, start_delay: float = 1.5, lockstep_topics: bool = True,
                   extra_params=None):
@@ -95,7 +106,7 @@ def run_processes(duration: float, initial_setpoint=None, setpoint_at=None, node
     ``during(recorder, procs)`` is called repeatedly while the graph runs; ``extra_params``: more parameter
     files, after config/. Returns (recorder, return codes)."""
     overrides = {"real_time_factor": 0.0}
-    node_overrides = {"platform_sim": {"duration": duration, "start_delay": start_delay}, **(node_overrides or {})}
+    node_overrides = sim_overrides(duration, start_delay, node_overrides)
     env = graph.ros_environment(int(os.environ["ROS_DOMAIN_ID"]))
     procs = graph.ProcessGraph(graph.param_files(extra_params), overrides, env, Path(log_dir) if log_dir else None,
                                node_overrides)
@@ -128,7 +139,7 @@ def run_composed(duration: float, initial_setpoint=None, setpoint_at=None, node_
     ``listen``: (message type, topic) pairs the recorder also keeps, in ``rec.heard[topic]``."""
     files = graph.param_files(extra_params)
     rclpy.init(args=["test", *graph.ros_args(files, {}), *ros_args])
-    node_overrides = {"platform_sim": {"duration": duration, "start_delay": start_delay}, **(node_overrides or {})}
+    node_overrides = sim_overrides(duration, start_delay, node_overrides)
     nodes = graph.composed_nodes(files, {"real_time_factor": 0.0}, node_overrides)
     nodes += list(extra_nodes()) if extra_nodes is not None else []
     rec = Recorder(setpoint_at, lockstep_topics, listen)

@@ -14,8 +14,10 @@ import yaml
 
 rclpy = pytest.importorskip("rclpy")
 from mcap.reader import make_reader  # noqa: E402
+from mcap_ros2.decoder import DecoderFactory  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
+from stewart_lm import Platform  # noqa: E402
 from stewart_lm.bag import custom_data, read_messages, segments  # noqa: E402
 from stewart_lm.ros import graph  # noqa: E402
 from stewart_lm.ros import interface as ifc  # noqa: E402
@@ -116,7 +118,7 @@ def test_a_graph_run_records_every_topic_with_the_expected_counts_and_stamps(tmp
     from stewart_lm.ros.manoeuvre import ManoeuvrePlayer
     from stewart_lm.ros.node_support import spin
     from stewart_lm.ros.recorder import Recorder as BagRecorder
-    from stewart_lm.ros.recorder import stewart_topics
+    from stewart_lm.ros.recorder import msgtype_name, stewart_topics
 
     man = tmp_path / "m.yaml"
     man.write_text("/**:\n  ros__parameters:\n    manoeuvre:\n      kind: sine\n"
@@ -125,7 +127,7 @@ def test_a_graph_run_records_every_topic_with_the_expected_counts_and_stamps(tmp
     files = graph.param_files()
     rclpy.init(args=["test", *graph.ros_args(files, {})])
     nodes = graph.composed_nodes(files, {"real_time_factor": 0.0},
-                                 {"platform_sim": {"duration": 0.25, "start_delay": 1.0}})
+                                 {"platform_sim": {"duration": 0.25, "start_delay": 1.0, "recorders": 1}})
     out = tmp_path / "bag"
     recorder = BagRecorder(parameter_overrides=[Parameter("output", value=str(out)),
                                                 Parameter("manoeuvre", value=str(man))])
@@ -139,11 +141,27 @@ def test_a_graph_run_records_every_topic_with_the_expected_counts_and_stamps(tmp
             node.destroy_node()
         rclpy.try_shutdown()
     stamps: dict[str, list[int]] = {}
+    decoded: dict[str, list] = {}
     for seg in segments(out):
         for path in seg.glob("*.mcap"):
             with open(path, "rb") as stream:
                 for _, channel, message in make_reader(stream).iter_messages():
                     stamps.setdefault(channel.topic, []).append(message.log_time)
+            # as Foxglove and rosbag2 read it: each message decoded from the ros2msg schema in the file itself
+            with open(path, "rb") as stream:
+                for schema, channel, _, msg in make_reader(stream, decoder_factories=[DecoderFactory()]
+                                                           ).iter_decoded_messages():
+                    assert (schema.encoding, channel.message_encoding) == ("ros2msg", "cdr"), channel.topic
+                    assert schema.name == msgtype_name(stewart_topics()[channel.topic])
+                    decoded.setdefault(channel.topic, []).append(msg)
+    assert {t: len(v) for t, v in decoded.items()} == {t: len(v) for t, v in stamps.items()}
+    # the schema-decoded values are those rclpy published: carriage positions within the stroke, cycle stamps
+    carriages = decoded[ifc.CARRIAGES]
+    assert [list(m.name) for m in carriages[:1]] == [list(ifc.RAILS)]
+    lo, hi = Platform.default().geometry.stroke
+    assert all(lo <= v <= hi for m in carriages for v in m.position)
+    assert sorted(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in carriages) == \
+        [k * 250_000 for k in range(len(carriages))]
     assert set(stewart_topics()) <= set(stamps), set(stewart_topics()) - set(stamps)
     cycles = 1001  # 0.25 s at 4 kHz, cycles 0..1000
     per_cycle = [ifc.CARRIAGES, ifc.CLOCK, ifc.REFERENCE] + [ifc.actuator_topic(j, "state") for j in range(1, 7)]

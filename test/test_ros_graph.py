@@ -3,10 +3,12 @@ multi-process, and setpoints are tracked end to end (nodes as real processes).""
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 
-pytest.importorskip("rclpy")
+rclpy = pytest.importorskip("rclpy")
 
 from ros_support import PERIOD_NS, run_composed, run_processes, setpoint  # noqa: E402
 
@@ -35,7 +37,10 @@ def check_complete(t, n):
 
 @pytest.fixture(scope="module")
 def multiprocess_run(tmp_path_factory):
-    rec, codes = run_processes(DURATION, initial_setpoint=setpoint(STEP), log_dir=tmp_path_factory.mktemp("logs"))
+    """Ten processes and the test recorder, which is slowed to ~1000 messages/s of wall time (the graph makes
+    ~3500): without the recording gate it would fall more than 200 messages behind and lose cycles."""
+    rec, codes = run_processes(DURATION, initial_setpoint=setpoint(STEP), log_dir=tmp_path_factory.mktemp("logs"),
+                               during=lambda rec, procs: time.sleep(0.001))
     assert codes["platform_sim"] == 0, codes
     return rec
 
@@ -84,7 +89,9 @@ def test_end_to_end_sine_setpoints_tracked(tmp_path):
     def setpoints(ns):
         return [setpoint(target(ns * 1e-9), ns)] if ns % 1_000_000 == 0 else []
 
-    rec, codes = run_processes(0.5, setpoint_at=setpoints, log_dir=tmp_path, lockstep_topics=False)
+    window = 20  # cycles platform_sim may run ahead of this test's recorder, which publishes the setpoints
+    rec, codes = run_processes(0.5, setpoint_at=setpoints, log_dir=tmp_path, lockstep_topics=False,
+                               node_overrides={"platform_sim": {"recorder_window": window}})
     assert codes["platform_sim"] == 0, codes
     t_true, true = rec.pose_series(ifc.POSE)
     t_ref, ref = rec.pose_series(ifc.POSE_REFERENCE)
@@ -98,8 +105,29 @@ def test_end_to_end_sine_setpoints_tracked(tmp_path):
     assert err[:, 2].max() < 3e-5, err.max(axis=0)  # m, of 5 mm
     assert err[:, 4].max() < 1.5e-4, err.max(axis=0)  # rad, of 17 mrad
     assert err[:, [0, 1, 3, 5]].max() < 1e-5, err.max(axis=0)
-    # the smoothed reference follows the setpoints: a few ms of lag from the jerk limiter (T_j / 2 = 2 ms) and
-    # from the setpoints' own latency (the test publishes them when it hears /clock, cycles late)
+    # the smoothed reference follows the setpoints, late by at most the jerk limiter's T_j / 2 and the setpoints'
+    # own latency (the test publishes them when it hears /clock, at most ``window`` + 1 cycles late by the gate)
+    motion = PLAT.params.motion
+    lag = np.array(motion.acceleration) / np.array(motion.jerk) + (window + 1) * PERIOD_NS * 1e-9  # T_j/2 = a/j
     lag_err = np.abs(ref[late] - np.array([target(t * 1e-9) for t in common[late]]))
-    assert lag_err[:, 2].max() < 0.3 * amp_z and lag_err[:, 4].max() < 0.3 * amp_theta, lag_err.max(axis=0)
+    print(f"reference vs setpoints: max {lag_err.max(axis=0)}, bound from a lag of {lag * 1e3} ms")
+    assert lag_err[:, 2].max() < 2 * np.pi * 4 * amp_z * lag[2], lag_err.max(axis=0)
+    assert lag_err[:, 4].max() < 2 * np.pi * 2 * amp_theta * lag[4], lag_err.max(axis=0)
     assert np.ptp(true[late, 2]) > 1.8 * amp_z and np.ptp(true[late, 4]) > 1.8 * amp_theta
+
+
+def test_a_silent_recorder_stops_being_waited_for():
+    """A recorder reports once and goes silent: the simulation waits ``recorder_timeout`` for it at the window's
+    edge, warns, and runs to the end; the live recorder's record is still complete."""
+    def dead_recorder():
+        node = rclpy.create_node("dead_recorder")
+        node.progress = ifc.RecorderProgress(node)  # stamp 0, never more
+        return [node]
+
+    duration = 0.05
+    rec, nodes = run_composed(duration, extra_nodes=dead_recorder,
+                              node_overrides={"platform_sim": {"recorder_timeout": 0.3, "recorder_window": 20}})
+    assert nodes[0].finished
+    assert "recorder /dead_recorder silent for 0.3 s: no longer waited for" in rec.messages("platform_sim")
+    t_car, _ = rec.series(ifc.CARRIAGES, "position")
+    check_complete(t_car, int(round(duration * 1e9 / PERIOD_NS)) + 1)

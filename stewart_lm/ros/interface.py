@@ -11,6 +11,7 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
 
 from ..geometry import angles_to_quaternion, quaternion_to_angles
 from .node_support import wall_timer
@@ -28,6 +29,7 @@ CARRIAGES = "/sim/carriages"
 CLOCK = "/clock"
 DIAGNOSTICS = "/diagnostics"
 MARKERS = "/platform/markers"
+RECORDER_PROGRESS = "/sim/recorder_progress"
 
 
 def actuator_topic(j: int, leaf: str) -> str:
@@ -47,6 +49,11 @@ LOCKSTEP_QOS = QoSProfile(depth=200, history=HistoryPolicy.KEEP_LAST, reliabilit
 # User setpoints: reliable, a short queue (only the newest matters).
 SETPOINT_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
 DIAGNOSTICS_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+# Recorder progress: reaches a late-matching platform_sim too; deep enough for the reports of many recorders
+# that arrive between two of its callbacks (a keep-last reader keeps the newest n of all writers together).
+PROGRESS_QOS = QoSProfile(depth=64, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+PROGRESS_EVERY = 10  # /clock messages between a recorder's progress reports (platform_sim's window must be larger)
 
 
 def time_msg(ns: int) -> Time:
@@ -88,6 +95,26 @@ def joint_state(ns: int, names, position=(), velocity=(), effort=()) -> JointSta
     msg.velocity = [float(v) for v in velocity]
     msg.effort = [float(v) for v in effort]
     return msg
+
+
+class RecorderProgress:
+    """What a recorder tells platform_sim so that the lockstep never outruns it (docs/ros_interface.md):
+    a ``std_msgs/Header`` on /sim/recorder_progress, frame_id = the recorder's node name, stamp = the newest
+    /clock it has taken; sent at start-up (stamp 0) and on every ``PROGRESS_EVERY``-th /clock message."""
+
+    def __init__(self, node: Node):
+        self._pub = node.create_publisher(Header, RECORDER_PROGRESS, PROGRESS_QOS)
+        self._name = node.get_fully_qualified_name()
+        self._heard = 0
+        self._send(0)
+
+    def heard(self, clock_ns: int) -> None:
+        self._heard += 1
+        if self._heard % PROGRESS_EVERY == 0:
+            self._send(clock_ns)
+
+    def _send(self, ns: int) -> None:
+        self._pub.publish(Header(stamp=time_msg(ns), frame_id=self._name))
 
 
 class Diagnostics:

@@ -3,8 +3,12 @@
 Lockstep (simulated time, default): publishes cycle k (/clock, the true carriage states on /sim/carriages,
 the true pose), waits for the six drives' mean forces of cycle k, integrates one cycle, paces to the
 real-time factor, publishes cycle k+1. A drive silent for ``drive_timeout`` s (wall) counts as unpowered
-(zero force). Wall-clock mode: integrates on a timer with the latest forces (what hardware-in-the-loop
-needs); there is no /clock.
+(zero force). Recording gate: with ``recorders`` = n it starts once n recorders have reported on
+/sim/recorder_progress and never runs more than ``recorder_window`` cycles ahead of the slowest one (the
+lockstep queues hold 200), so a recording is complete however slow the recorder is; a recorder silent for
+``recorder_timeout`` s (wall) while the sim waits on it is dropped with a warning. Wall-clock mode:
+integrates on a timer with the latest forces (what hardware-in-the-loop needs); there is no /clock and no
+gate.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
 from ..kinematics import OK, leg_geometry, twist_jacobian_kernel
@@ -45,6 +50,11 @@ class PlatformSim(Node):
         self.pose_every = declare(self, "observation_decimation", 4, 1, 100000)
         self.substeps = declare(self, "mechanism_substeps", 1, 1, 1000)
         self.start_delay = declare(self, "start_delay", 0.5, 0.0, 3600.0)
+        self.recorders = declare(self, "recorders", 0, 0, 64)
+        self.window = declare(self, "recorder_window", 50, 2 * ifc.PROGRESS_EVERY, ifc.LOCKSTEP_QOS.depth // 2)
+        self.recorder_timeout = declare(self, "recorder_timeout", 5.0, 0.01, 3600.0)
+        self.progress: dict[str, tuple[int, float]] = {}  # recorder -> (newest clock it took [ns], wall time)
+        self.gated = False  # cycle k is integrated and waits for a recorder before it is published
         self.ready_since = None
         self.pose = np.array(declare(self, "initial_pose", list(self.plat.home)))
         self.twist = np.zeros(6)
@@ -64,6 +74,8 @@ class PlatformSim(Node):
         for j in range(1, 7):
             self.create_subscription(JointState, ifc.force_topic(j), lambda m, j=j: self.on_force(j, m),
                                      ifc.LOCKSTEP_QOS)
+        if self.mode == "lockstep":
+            self.create_subscription(Header, ifc.RECORDER_PROGRESS, self.on_progress, ifc.PROGRESS_QOS)
         self.started = False
         self.wall0 = 0.0
         self.cycle_wall = 0.0
@@ -127,7 +139,23 @@ class PlatformSim(Node):
             delay = self.wall0 + self.k * self.period_ns * 1e-9 / self.rtf - time.monotonic()
             if delay > 0.0:
                 time.sleep(delay)
-        self.publish_cycle()
+        self.release()
+
+    def lagging_recorders(self) -> list[str]:
+        """The recorders more than ``recorder_window`` cycles behind cycle k."""
+        oldest = (self.k - self.window) * self.period_ns
+        return [name for name, (ns, _) in self.progress.items() if ns < oldest]
+
+    def release(self) -> None:
+        """Publish cycle k unless a recorder is too far behind (then ``on_progress`` or the timeout will)."""
+        self.gated = self.mode == "lockstep" and bool(self.lagging_recorders())
+        if not self.gated:
+            self.publish_cycle()
+
+    def on_progress(self, msg: Header) -> None:
+        self.progress[msg.frame_id] = (ifc.time_ns(msg.stamp), time.monotonic())
+        if self.gated and not self.finished:
+            self.release()
 
     def on_timer(self) -> None:
         if self.finished:
@@ -142,14 +170,25 @@ class PlatformSim(Node):
         if not self.started:
             peers = [ifc.force_topic(j) for j in range(1, 7)] + [ifc.actuator_topic(j, "command") for j in
                                                                   range(1, 7)] + [ifc.REFERENCE]
-            ready = self.pub_carriages.get_subscription_count() >= 6 and all(
-                self.count_publishers(t) > 0 for t in peers)
+            ready = (self.pub_carriages.get_subscription_count() >= 6 and len(self.progress) >= self.recorders
+                     and all(self.count_publishers(t) > 0 for t in peers))
             self.ready_since = (self.ready_since or time.monotonic()) if ready else None
             if ready and time.monotonic() - self.ready_since >= self.start_delay:
                 self.started = True
                 self.wall0 = time.monotonic()
                 self.diag.set(DiagnosticStatus.OK, "running")
                 self.publish_cycle()
+            return
+        if self.gated:
+            silent = [name for name in self.lagging_recorders()
+                      if time.monotonic() - self.progress[name][1] > self.recorder_timeout]
+            for name in silent:
+                del self.progress[name]
+                self.diag.set(DiagnosticStatus.WARN, f"recorder {name} silent for {self.recorder_timeout} s: "
+                                                     "no longer waited for")
+                self.get_logger().warning(f"cycle {self.k}: recorder {name} silent, no longer waited for")
+            if silent:
+                self.release()
             return
         if time.monotonic() - self.cycle_wall > self.drive_timeout and not self.got.all():
             silent = [j + 1 for j in range(6) if not self.got[j]]

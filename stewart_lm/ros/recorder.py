@@ -16,6 +16,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
@@ -69,12 +70,15 @@ class Recorder(Node):
         for topic, cls in stewart_topics().items():
             self.bag.add_topic(topic, msgtype_name(cls))
             self.create_subscription(cls, topic, lambda raw, t=topic: self.on_message(t, raw), RECORD_QOS, raw=True)
+        self.progress = ifc.RecorderProgress(self)
         self.diag = ifc.Diagnostics(self, "recorder")
         self.diag.set(DiagnosticStatus.OK, f"recording to {out} ({storage}, {seconds} s segments)")
         self.get_logger().info(f"recording to {Path(out).resolve()}")
 
     def on_message(self, topic: str, raw: bytes) -> None:
         self.bag.write(topic, self.get_clock().now().nanoseconds, raw)
+        if topic == ifc.CLOCK:
+            self.progress.heard(ifc.time_ns(deserialize_message(raw, Clock).clock))
 
     def destroy_node(self):
         self.bag.close()
