@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .geometry import rotation
+from .kinematics import leg_points
 
 
 def frames_from_recording(rec: dict, fps: float) -> tuple[np.ndarray, np.ndarray]:
@@ -29,13 +29,10 @@ def animate(plat, times: np.ndarray, poses: np.ndarray, path: str | Path, exagge
     g = plat.geometry
     home = plat.home
     shown = home + exaggerate * (poses - home)
-    dV = plat.inverse_kinematics(shown, check_stroke=False)
     fig = plt.figure(figsize=(6, 5.5))
     ax = fig.add_subplot(projection="3d")
-    lo, hi = g.stroke
-    for j in range(6):  # rails over the stroke
-        a, b = g.P0[j] + lo * g.U[j], g.P0[j] + hi * g.U[j]
-        ax.plot(*np.array([a, b]).T, color="0.6", lw=2)
+    for ends in g.rail_ends():  # rails over the stroke
+        ax.plot(*ends.T, color="0.6", lw=2)
     arms = [ax.plot([], [], [], color="C0", lw=1.5)[0] for _ in range(6)]
     carriages = ax.plot([], [], [], "s", color="C3", ms=6)[0]
     top = ax.plot([], [], [], color="C2", lw=2.5)[0]
@@ -48,9 +45,7 @@ def animate(plat, times: np.ndarray, poses: np.ndarray, path: str | Path, exagge
     ax.set_zlabel("z [m]")
 
     def draw(i):
-        R = rotation(*shown[i, 3:])
-        joints = shown[i, :3] + g.P1 @ R.T
-        cars = g.P0 + dV[i][:, None] * g.U
+        _, cars, joints = leg_points(g, shown[i])
         for j in range(6):
             arms[j].set_data_3d(*np.array([cars[j], joints[j]]).T)
         carriages.set_data_3d(*cars.T)

@@ -106,6 +106,10 @@ class Geometry:
             stroke=stroke_limits(p),
         )
 
+    def rail_ends(self) -> np.ndarray:
+        """(6, 2, 3) fixed-frame end points of each rail's stroke, P0j + dV_min/max u_j [m]."""
+        return self.P0[:, None, :] + np.array(self.stroke)[None, :, None] * self.U[:, None, :]
+
 
 def stroke_limits(p: GeometryParams) -> tuple[float, float]:
     """Rail travel (dV_min, dV_max) of every carriage.

@@ -165,6 +165,16 @@ def _legs(geom: Geometry, pose: np.ndarray):
     return q, dV, r, d, du
 
 
+def leg_points(geom: Geometry, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where the legs are at a pose, fixed frame [m]: dV (6,), carriages (6,3) = P0j + dV_j u_j, platform
+    joints (6,3) = x + T P1j (eq. 3), all from ``leg_geometry``; NaN for a leg that cannot reach (no stroke
+    check: for drawing and energies)."""
+    q = np.asarray(pose, dtype=float)
+    dV, r, d, _, _ = leg_geometry(q, geom.P1, geom.P0, geom.U, geom.L)
+    joints = q[:3] + r
+    return dV, joints - d, joints
+
+
 def jacobian(geom: Geometry, pose: np.ndarray) -> np.ndarray:
     """(6,6) d(dV)/d(pose) [m/m, m/rad] at a pose."""
     q, _, r, d, du = _legs(geom, pose)

@@ -18,7 +18,7 @@ import numpy as np
 
 from ._jit import njit
 from .geometry import Geometry, rotation
-from .kinematics import OK, _raise_unreachable, leg_geometry, twist_jacobian_kernel
+from .kinematics import OK, _raise_unreachable, leg_geometry, leg_points, twist_jacobian_kernel
 from .params import MassParams, MotorParams
 
 
@@ -240,8 +240,7 @@ class Mechanism:
         t = np.asarray(twist, float)
         M, _, Jt, _, dVdot = self._terms(q, t)
         com = q[:3] + rotation(q[3], q[4], q[5]) @ self.mass.com
-        dV = leg_geometry(q, *self.args[:4])[0]
-        carriages = self.geom.P0 + dV[:, None] * self.geom.U
+        carriages = leg_points(self.geom, q)[1]
         potential = -self.mass.m * self.mass.g @ com - self.mass.m_c * float(np.sum(carriages @ self.mass.g))
         return 0.5 * t @ M @ t + 0.5 * self.mass.m_c * dVdot @ dVdot + potential
 

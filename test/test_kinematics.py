@@ -491,3 +491,21 @@ def test_workspace_violations(plat):
     problems = plat.workspace_violations(far)
     assert len(problems) == 6 and all("arm too short" in p for p in problems)
     assert plat.workspace_violations(np.zeros(5)) == ["pose must have shape (6,), got (5,)"]
+
+
+def test_leg_points_are_the_paper_geometry(plat):
+    """Carriages at P0j + dV_j u_j, joints at x + R P1j (scipy rotation), arms of length L; rails end at the
+    stroke limits."""
+    from stewart_lm.kinematics import leg_points
+
+    g = plat.geometry
+    for pose in random_poses(plat, 50, seed=11):
+        dV, carriages, joints = leg_points(g, pose)
+        R = Rotation.from_euler("ZYX", pose[[5, 4, 3]]).as_matrix()
+        np.testing.assert_allclose(joints, pose[:3] + g.P1 @ R.T, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(carriages, g.P0 + dV[:, None] * g.U, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(np.linalg.norm(joints - carriages, axis=1), g.L, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(dV, plat.inverse_kinematics(pose), rtol=0, atol=0)
+    ends = g.rail_ends()
+    np.testing.assert_allclose(np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1), g.stroke[1] - g.stroke[0])
+    np.testing.assert_allclose(ends[:, 0], g.P0 + g.stroke[0] * g.U)

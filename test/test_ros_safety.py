@@ -584,7 +584,7 @@ def test_process_overrides_reach_per_node_parameters():
     ("platform_sim", ["--params-file", "K_F"], ["'motor.K_F'", "allowed (0.0, 100000.0]"], False),
     ("platform_sim", ["-p", "mode:=fast"], ["'mode'", "allowed: lockstep, wall_clock"], False),
     ("platform_sim", ["-p", "mode:=fast"], ["'mode'", "allowed: lockstep, wall_clock"], True),  # over graph.yaml
-    ("platform_sim", ["-p", "recorder_window:=150"], ["'recorder_window'", "allowed [20, 100]"], True),
+    ("platform_sim", ["-p", "recorder_window:=150"], ["'recorder_window'", "allowed [20, 100]"], False),
 ], ids=["actuator", "K_F", "mode", "mode-over-config", "recorder-window"])
 def test_parameter_out_of_range_stops_the_node(tmp_path, module, args, names, with_config):
     bad_kf = write_params(tmp_path / "bad.yaml", "/**:\n  ros__parameters:\n    motor:\n      K_F: -1.0\n")

@@ -156,16 +156,14 @@ class Diagnostics:
         self._pub.publish(msg)
 
 
-def platform_markers(geometry, pose: np.ndarray, dV: np.ndarray, ns: int):
+def platform_markers(geometry, pose: np.ndarray, ns: int):
     """visualization_msgs/MarkerArray of the platform for RViz / Foxglove: rails, arms, carriages, the top."""
     from geometry_msgs.msg import Point
     from visualization_msgs.msg import Marker, MarkerArray
 
-    from ..geometry import rotation
+    from ..kinematics import leg_points
 
-    joints = pose[:3] + geometry.P1 @ rotation(*pose[3:]).T
-    carriages = geometry.P0 + dV[:, None] * geometry.U
-    lo, hi = geometry.stroke
+    _, carriages, joints = leg_points(geometry, pose)
 
     def marker(mid, kind, points, rgb, width):
         m = Marker(id=mid, type=kind, action=Marker.ADD, ns="stewart_lm")
@@ -177,7 +175,7 @@ def platform_markers(geometry, pose: np.ndarray, dV: np.ndarray, ns: int):
         m.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in points]
         return m
 
-    rails = [p for j in range(6) for p in (geometry.P0[j] + lo * geometry.U[j], geometry.P0[j] + hi * geometry.U[j])]
+    rails = geometry.rail_ends().reshape(12, 3)
     arms = [p for j in range(6) for p in (carriages[j], joints[j])]
     return MarkerArray(markers=[
         marker(0, Marker.LINE_LIST, rails, (0.6, 0.6, 0.6), 0.01),

@@ -100,7 +100,7 @@ class PlatformSim(Node):
         if self.k % self.pose_every == 0:
             self.pub_pose.publish(ifc.pose_msg(self.pose, ns))
         if self.k % self.markers_every == 0:
-            self.pub_markers.publish(ifc.platform_markers(self.plat.geometry, self.pose, dV, ns))
+            self.pub_markers.publish(ifc.platform_markers(self.plat.geometry, self.pose, ns))
         self.cycle_wall = time.monotonic()
 
     def on_force(self, j: int, msg: JointState) -> None:

@@ -1,0 +1,36 @@
+"""The 3D animation: one GIF frame per resampled pose; the drawing follows the pose (the title aside)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("matplotlib")
+from PIL import Image  # noqa: E402
+
+from stewart_lm import Platform  # noqa: E402
+from stewart_lm.animation import animate, frames_from_recording  # noqa: E402
+
+
+def test_gif_has_a_frame_per_pose_and_draws_the_pose(tmp_path):
+    plat = Platform.default()
+    t = np.arange(0.0, 0.5, 0.001)
+    true = plat.home + np.outer(np.sin(2 * np.pi * 2.0 * t), [0, 0, 0.01, 0, np.radians(2.0), 0])
+    times, poses = frames_from_recording({"poses": {"true": np.column_stack([t, true])}}, fps=20.0)
+    np.testing.assert_allclose(times, np.arange(10) * 0.05, atol=1e-12)
+    np.testing.assert_allclose(poses[:, 2], true[::50, 2], atol=1e-12)  # on the recorded samples
+    gif = animate(plat, times, poses, tmp_path / "platform.gif", fps=20.0)
+    with Image.open(gif) as img:
+        assert img.n_frames == 10
+        frames = []
+        for k in range(img.n_frames):
+            img.seek(k)
+            rgb = np.asarray(img.convert("RGB"), float)
+            frames.append(rgb[rgb.shape[0] // 8:])  # below the title
+
+    def changed(a, b):  # pixels that changed colour, not only shade (each GIF frame has its own palette)
+        return int((np.abs(frames[a] - frames[b]).max(axis=2) > 60).sum())
+
+    # t = 0 and t = 0.25 s are both home (sin 0 = sin pi); t = 0.1 s is 9.5 mm and 1.9 deg away
+    assert changed(0, 5) <= 20
+    assert changed(0, 2) > 1000
