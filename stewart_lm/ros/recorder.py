@@ -19,6 +19,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
 from ..bag import STORAGES, SegmentedBagWriter
@@ -33,7 +34,8 @@ RECORD_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability
 def stewart_topics() -> dict[str, type]:
     topics = {ifc.POSE_SETPOINT: PoseStamped, ifc.POSE: PoseStamped, ifc.POSE_REFERENCE: PoseStamped,
               ifc.POSE_ESTIMATE: PoseStamped, ifc.REFERENCE: JointState, ifc.CARRIAGES: JointState,
-              ifc.CLOCK: Clock, ifc.DIAGNOSTICS: DiagnosticArray, ifc.MARKERS: MarkerArray}
+              ifc.CLOCK: Clock, ifc.DIAGNOSTICS: DiagnosticArray, ifc.MARKERS: MarkerArray,
+              ifc.RECORDER_PROGRESS: Header}
     for j in range(1, 7):
         for leaf in ("state", "command", "motor"):
             topics[ifc.actuator_topic(j, leaf)] = JointState
