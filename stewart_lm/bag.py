@@ -26,7 +26,11 @@ TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
 
 class SegmentedBagWriter:
-    """Writes serialized (CDR) messages into consecutive rosbag2 segments under ``folder``."""
+    """Writes serialized (CDR) messages into consecutive rosbag2 segments under ``folder``.
+
+    A segment opens with its first message and closes once it is ``segment_seconds`` old (on the write that
+    finds it so, or on ``close_if_due``, which a recorder calls on a timer): every closed segment is a complete
+    bag on disk, none is empty, and a crash loses at most the segment in progress."""
 
     def __init__(self, folder: str | Path, storage: str = "mcap", segment_seconds: float = 1.0,
                  custom_data: dict[str, str] | None = None):
@@ -43,7 +47,6 @@ class SegmentedBagWriter:
         self.connections: dict[str, object] = {}
         self.opened = 0.0
         self.counts: dict[str, int] = {}
-        self._open()
 
     def _open(self) -> None:
         self.index += 1
@@ -58,18 +61,20 @@ class SegmentedBagWriter:
     def add_topic(self, topic: str, msgtype: str) -> None:
         """Register a topic (e.g. 'sensor_msgs/msg/JointState') in this and every later segment."""
         self.topics[topic] = msgtype
-        self.connections[topic] = self.writer.add_connection(topic, msgtype, typestore=TYPESTORE)
+        if self.writer is not None:
+            self.connections[topic] = self.writer.add_connection(topic, msgtype, typestore=TYPESTORE)
 
     def write(self, topic: str, timestamp_ns: int, data: bytes) -> None:
+        if self.writer is None:
+            self._open()
         self.writer.write(self.connections[topic], timestamp_ns, data)
         self.counts[topic] = self.counts.get(topic, 0) + 1
-        if time.monotonic() - self.opened >= self.segment_seconds:
-            self.roll()
+        self.close_if_due()
 
-    def roll(self) -> None:
-        """Close the segment in progress (it is then safe on disk) and open the next."""
-        self.writer.close()
-        self._open()
+    def close_if_due(self) -> None:
+        """Close the segment in progress once it is ``segment_seconds`` old (it is then safe on disk)."""
+        if self.writer is not None and time.monotonic() - self.opened >= self.segment_seconds:
+            self.close()
 
     def close(self) -> None:
         if self.writer is not None:

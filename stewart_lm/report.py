@@ -4,7 +4,8 @@ Per DOF: the true pose against the setpoint and the smoothed reference, and the 
 pose: RMS and max error, and at the manoeuvre frequency the amplitude ratio and phase lag (sine fit). Per
 actuator: position, velocity, force, i_q, i_d, u_q, u_d against their limits, peak and RMS force and current,
 continuous-current (thermal) use, electrical power and energy (eq. 25), stroke used. For a sweep: gain and
-phase per DOF against frequency.
+phase per DOF against frequency. Completeness: the /clock cycles present and missing (a simulated-time
+recording has one per lockstep cycle).
 """
 
 from __future__ import annotations
@@ -37,8 +38,11 @@ def load_recording(folder: str | Path) -> dict:
     poses: dict[str, list] = {role: [] for role in POSE_TOPICS.values()}
     states = {j: [] for j in range(1, 7)}
     motor = {j: [] for j in range(1, 7)}
+    clock: list[int] = []
     for topic, _, msg in read_messages(folder):
-        if topic in POSE_TOPICS:
+        if topic == "/clock":
+            clock.append(int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec))
+        elif topic in POSE_TOPICS:
             o, p = msg.pose.orientation, msg.pose.position
             poses[POSE_TOPICS[topic]].append([_stamp(msg), p.x, p.y, p.z, *quaternion_to_angles(o.x, o.y, o.z, o.w)])
         elif topic.startswith("/actuator_") and topic.endswith("/state"):
@@ -49,7 +53,7 @@ def load_recording(folder: str | Path) -> dict:
     meta = custom_data(folder)
     out = {"poses": {k: _sorted(v) for k, v in poses.items()},
            "states": {j: _sorted(v) for j, v in states.items()}, "motor": {j: _sorted(v) for j, v in motor.items()},
-           "params": None, "manoeuvre": None}
+           "clock_ns": np.unique(np.array(clock, dtype=np.int64)), "params": None, "manoeuvre": None}
     if "parameters" in meta:
         out["params"] = params_from_dict(yaml.safe_load(meta["parameters"])["/**"]["ros__parameters"])
     if "manoeuvre" in meta:
@@ -70,6 +74,20 @@ def _sorted(rows: list) -> np.ndarray:
 def _on(t_target: np.ndarray, series: np.ndarray) -> np.ndarray:
     """Columns of ``series`` (time in column 0) interpolated at ``t_target``."""
     return np.column_stack([np.interp(t_target, series[:, 0], series[:, c]) for c in range(1, series.shape[1])])
+
+
+def completeness(clock_ns: np.ndarray) -> dict | None:
+    """Lockstep cycles in a recording: /clock stamps present, and missing from the grid their most common
+    spacing (the cycle) spans; None without two clock messages (a wall-clock recording)."""
+    if clock_ns.size < 2:
+        return None
+    steps = np.diff(clock_ns)
+    values, counts = np.unique(steps, return_counts=True)
+    period = int(values[np.argmax(counts)])
+    expected = int((clock_ns[-1] - clock_ns[0]) // period) + 1
+    on_grid = int(np.count_nonzero((clock_ns - clock_ns[0]) % period == 0))
+    return {"cycle_s": period * 1e-9, "cycles_recorded": int(clock_ns.size), "cycles_missing": expected - on_grid,
+            "first_s": clock_ns[0] * 1e-9, "last_s": clock_ns[-1] * 1e-9}
 
 
 def tracking_metrics(t: np.ndarray, actual: np.ndarray, wanted: np.ndarray, frequency: float | None) -> dict:
@@ -147,7 +165,7 @@ def analyse(folder: str | Path) -> tuple[dict, dict]:
     man = rec["manoeuvre"]
     freq = man.frequency if man is not None and man.kind == "sine" else None
     metrics: dict = {"recording": str(folder), "samples": int(t.size), "duration_s": float(t[-1] - t[0]),
-                     "manoeuvre": None if man is None else man.name}
+                     "manoeuvre": None if man is None else man.name, "completeness": completeness(rec["clock_ns"])}
     for role, against in (("setpoint", "true_vs_setpoint"), ("reference", "true_vs_reference")):
         series = rec["poses"][role]
         if series.shape[0] >= 2:
@@ -217,6 +235,11 @@ def write_report(folder: str | Path, out: str | Path) -> tuple[Path, Path, list[
     plt.close(fig)
     lines = [f"# Recording {folder}", "", f"Manoeuvre: {metrics['manoeuvre']}, {metrics['duration_s']:.2f} s, "
              f"{metrics['samples']} pose samples.", ""]
+    c = metrics["completeness"]
+    if c is not None:
+        lines += [f"Lockstep cycles ({c['cycle_s'] * 1e6:g} us): {c['cycles_recorded']} recorded from "
+                  f"{c['first_s']:.4f} s to {c['last_s']:.4f} s, "
+                  + ("none missing." if c["cycles_missing"] == 0 else f"**{c['cycles_missing']} missing**."), ""]
     for key in ("true_vs_setpoint", "true_vs_reference", "estimate_vs_true"):
         if key in metrics:
             header = "| DOF | RMS error | max error | amplitude ratio | lag [deg] |"

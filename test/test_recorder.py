@@ -19,6 +19,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 
 from stewart_lm import Platform  # noqa: E402
 from stewart_lm.bag import custom_data, read_messages, segments  # noqa: E402
+from stewart_lm.report import analyse  # noqa: E402
 from stewart_lm.ros import graph  # noqa: E402
 from stewart_lm.ros import interface as ifc  # noqa: E402
 
@@ -177,3 +178,5 @@ def test_a_graph_run_records_every_topic_with_the_expected_counts_and_stamps(tmp
     assert clock[-1] - clock[0] == pytest.approx(0.25e9, abs=250_000)
     meta = custom_data(out)
     assert "parameters" in meta and "manoeuvre" in meta
+    c = analyse(out)[0]["completeness"]  # what `stewart-lm analyze` reports of it
+    assert (c["cycles_recorded"], c["cycles_missing"], c["cycle_s"]) == (cycles, 0, 250e-6)

@@ -11,6 +11,7 @@ import yaml
 
 pytest.importorskip("rclpy")  # the synthetic bag is serialized the way DDS delivers it
 from rclpy.serialization import serialize_message  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
 
 from stewart_lm import PlatformParams  # noqa: E402
 from stewart_lm.bag import SegmentedBagWriter  # noqa: E402
@@ -20,6 +21,7 @@ from stewart_lm.ros import interface as ifc  # noqa: E402
 HOME = np.array([0.0, 0.0, 0.45, 0.0, 0.0, 0.0])
 F, A, RATIO, LAG = 2.0, np.radians(4.0), 0.97, np.radians(6.0)  # pitch sine, response 0.97 x, 6 deg late
 RATE = 1000.0
+MISSING_CYCLES = {10, 11, 2500}  # /clock messages left out of the synthetic recording
 
 
 def synthetic_bag(tmp_path):
@@ -33,6 +35,7 @@ def synthetic_bag(tmp_path):
     for topic, cls in ((ifc.POSE_SETPOINT, pose), (ifc.POSE, pose), (ifc.actuator_topic(1, "state"), joint),
                        (ifc.actuator_topic(1, "motor"), joint)):
         bag.add_topic(topic, cls)
+    bag.add_topic(ifc.CLOCK, "rosgraph_msgs/msg/Clock")
     i_q = 2.0 + 1.5 * np.sin(2 * np.pi * F * t)  # A
     u_q = 50.0 + 20.0 * np.cos(2 * np.pi * F * t)  # V
     x = -0.536 + 0.01 * np.sin(2 * np.pi * F * t)
@@ -42,6 +45,8 @@ def synthetic_bag(tmp_path):
         sp[4] = A * np.sin(2 * np.pi * F * tk)
         true = HOME.copy()
         true[4] = RATIO * A * np.sin(2 * np.pi * F * tk - LAG)
+        if k not in MISSING_CYCLES:
+            bag.write(ifc.CLOCK, ns, serialize_message(Clock(clock=ifc.time_msg(ns))))
         bag.write(ifc.POSE_SETPOINT, ns, serialize_message(ifc.pose_msg(sp, ns)))
         bag.write(ifc.POSE, ns, serialize_message(ifc.pose_msg(true, ns)))
         bag.write(ifc.actuator_topic(1, "state"), ns, serialize_message(
@@ -73,12 +78,16 @@ def test_tracking_and_actuator_numbers_match_the_construction(tmp_path):
     assert a1["mean_power_W"] == pytest.approx(150.0, rel=2e-3)
     assert a1["energy_J"] == pytest.approx(np.trapezoid(1.5 * u_q * i_q, t), rel=1e-9)
     assert a1["limits"]["u_max_V"] == pytest.approx(600 / np.sqrt(3))
+    c = m["completeness"]
+    assert (c["cycles_recorded"], c["cycles_missing"]) == (len(t) - 3, 3)
+    assert c["cycle_s"] == pytest.approx(1 / RATE) and c["last_s"] == pytest.approx(t[-1])
 
 
 def test_report_files(tmp_path):
     folder, *_ = synthetic_bag(tmp_path)
     report, metrics, plots = write_report(folder, tmp_path / "report")
     assert "| theta |" in report.read_text()
+    assert "(1000 us): 2997 recorded from 0.0000 s to 2.9990 s, **3 missing**." in report.read_text()
     assert json.loads(metrics.read_text())["manoeuvre"] == "synthetic"
     assert all(p.stat().st_size > 10_000 for p in plots)
 

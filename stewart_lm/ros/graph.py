@@ -152,13 +152,12 @@ def run_composed(files: list[str], overrides: dict[str, object], node_overrides=
     """Spin all nodes in one process with the EventsExecutor until platform_sim finishes or a signal."""
     import rclpy
 
-    from .node_support import spin
+    from .node_support import init_stoppable, spin
 
-    rclpy.init(args=["stewart_lm_graph", *ros_args(files, {})])
-    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    stop = init_stoppable(["stewart_lm_graph", *ros_args(files, {})])
     nodes = composed_nodes(files, overrides, node_overrides)
     try:
-        spin([*nodes, *extra_nodes], until=lambda: nodes[0].finished)
+        spin([*nodes, *extra_nodes], until=lambda: stop.is_set() or nodes[0].finished)
     finally:
         for node in nodes:
             node.destroy_node()

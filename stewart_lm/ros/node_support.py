@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import signal
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable, Sequence
@@ -17,6 +18,7 @@ from rclpy.clock import ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from ..params import ParameterError, PlatformParams, params_from_dict
 
@@ -126,17 +128,28 @@ def spin(nodes: Sequence[Node], until: Callable[[], bool] = lambda: False, linge
         executor.shutdown()
 
 
+def init_stoppable(args: list[str]) -> threading.Event:
+    """rclpy.init without rclpy's signal handlers; SIGINT and SIGTERM only set the returned event, which the
+    spin loop checks. (Shutting the context down inside a signal handler can deadlock when the signal lands
+    while a callback runs, rclpy issues #944 / #1646; seen here as a recorder hanging on SIGTERM.)"""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    return stop
+
+
 def main_for(factory: Callable[[], Node], argv: list[str] | None = None) -> int:
-    """Console-script body: init, build the node (a parameter error ends it with a message), spin, clean up."""
-    rclpy.init(args=sys.argv if argv is None else argv)
-    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    """Console-script body: init, build the node (a parameter error ends it with a message), spin until the
+    node is finished or SIGINT / SIGTERM, clean up."""
+    stop = init_stoppable(sys.argv if argv is None else argv)
     try:
         node = factory()
     except ParameterError as exc:
         print(f"{factory.__name__}: parameter error: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    spin([node], until=lambda: getattr(node, "finished", False))
+    spin([node], until=lambda: stop.is_set() or getattr(node, "finished", False))
     node.destroy_node()
     rclpy.try_shutdown()
     return 0

@@ -3,7 +3,9 @@
 MCAP by default (``storage: sqlite3`` on request). Messages are taken serialized (no decoding in Python) and
 stamped with the node's clock (simulated time in the simulated graph). The full parameter set and the
 manoeuvre go into every segment's metadata. SIGINT / SIGTERM close the segment in progress; SIGKILL loses at
-most the last ``segment_seconds`` of wall time.
+most the last ``segment_seconds`` of wall time (a segment is closed once it is that old, quiet or not). In
+lockstep it reports its progress (/sim/recorder_progress), and platform_sim never runs so far ahead of it that
+a writer's queue would drop a message (the recording gate, docs/ros_interface.md).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from ..bag import STORAGES, SegmentedBagWriter
 from ..manoeuvre import ManoeuvreError, load_manoeuvre
 from ..params import ParameterError
 from . import interface as ifc
-from .node_support import declare, declare_platform, main_for
+from .node_support import declare, declare_platform, main_for, wall_timer
 
 RECORD_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -72,6 +74,7 @@ class Recorder(Node):
         for topic, cls in stewart_topics().items():
             self.bag.add_topic(topic, msgtype_name(cls))
             self.create_subscription(cls, topic, lambda raw, t=topic: self.on_message(t, raw), RECORD_QOS, raw=True)
+        wall_timer(self, min(seconds / 4, 0.25), self.bag.close_if_due)  # a quiet segment is closed too
         self.progress = ifc.RecorderProgress(self)
         self.diag = ifc.Diagnostics(self, "recorder")
         self.diag.set(DiagnosticStatus.OK, f"recording to {out} ({storage}, {seconds} s segments)")
