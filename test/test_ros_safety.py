@@ -87,11 +87,6 @@ def remap(node: str, topic: str, private: str) -> list[str]:
     return ["-r", f"{node}:{topic}:={private}"]
 
 
-def sim_overrides(duration: float, start_delay: float = 0.5, **values) -> dict:
-    """platform_sim overrides for run_composed (merged over its own)."""
-    return {"duration": duration, "start_delay": start_delay, **values}
-
-
 def write_params(path, text: str) -> str:
     path.write_text(text)
     return str(path)
@@ -361,7 +356,7 @@ def rogue_reference_run():
     dV[0] = LO + 0.005
     pose0 = [float(v) for v in PLAT.forward_kinematics_solve(dV, HOME).pose]
     start = {"initial_pose": pose0}
-    overrides = {**PATIENT_DRIVES, "platform_sim": sim_overrides(0.12, **start), "controller": start,
+    overrides = {**PATIENT_DRIVES, "platform_sim": start, "controller": start,
                  "inverse_kinematics": start, "forward_kinematics": start}
     rec, nodes = run_composed(0.12, ros_args=remap("inverse_kinematics", ifc.REFERENCE, IK_REFERENCE),
                               extra_nodes=lambda: [RogueReference()], node_overrides=overrides)
