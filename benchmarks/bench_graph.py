@@ -1,9 +1,10 @@
-"""ROS graph benchmark: lockstep cycle rate (ten processes, and composed) against a bare rclpy ping-pong
-between two processes measured in the same run, and the wall-clock mode's cycle jitter.
+"""ROS graph benchmark: the lockstep graph's real-time factor (composed and as ten processes) beside its floor
+(benchmarks/graph_floor.py: the same deliveries with no computation) and a bare rclpy round trip measured in
+the same run, and the rate and period deviation the wall-clock mode holds.
 
-    python benchmarks/bench_graph.py [--cycles N]
+    python benchmarks/bench_graph.py [--seconds S] [--wall-seconds S]
 
-Prints a table and a final JSON line. Each measurement runs in its own process on a private ROS_DOMAIN_ID.
+Prints a table and a final JSON line. Each measurement runs in its own processes on a private ROS_DOMAIN_ID.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import subprocess
 import sys
 import tempfile
 import textwrap
+from pathlib import Path
 
 import numpy as np
 
@@ -25,21 +27,23 @@ PING = textwrap.dedent("""
     from rclpy.experimental import EventsExecutor
     from sensor_msgs.msg import JointState
     from stewart_lm.ros import interface as ifc
-    role, n = sys.argv[1], int(sys.argv[2])
+    role, n, raw = sys.argv[1], int(sys.argv[2]), sys.argv[3] == "raw"
     rclpy.init()
     node = rclpy.create_node("ping_" + role)
     ex = EventsExecutor(); ex.add_node(node)
     msg = ifc.joint_state(0, ifc.RAILS, [0.0] * 6, [0.0] * 6)
+    if raw:
+        msg = ifc.CARRIAGES_CDR.encode(0, [0.0] * 12)
     if role == "pong":
         pub = node.create_publisher(JointState, "/bench/pong", ifc.LOCKSTEP_QOS)
-        node.create_subscription(JointState, "/bench/ping", pub.publish, ifc.LOCKSTEP_QOS)
+        node.create_subscription(JointState, "/bench/ping", pub.publish, ifc.LOCKSTEP_QOS, raw=raw)
         t0 = time.monotonic()
         while time.monotonic() - t0 < 120: ex.spin_once(timeout_sec=0.05)
     else:
         pub = node.create_publisher(JointState, "/bench/ping", ifc.LOCKSTEP_QOS)
         count = [0]
         node.create_subscription(JointState, "/bench/pong", lambda m: (count.__setitem__(0, count[0] + 1),
-                                 pub.publish(msg)), ifc.LOCKSTEP_QOS)
+                                 pub.publish(msg)), ifc.LOCKSTEP_QOS, raw=raw)
         while pub.get_subscription_count() == 0 or node.count_publishers("/bench/pong") == 0:
             ex.spin_once(timeout_sec=0.05)
         time.sleep(1.0)
@@ -53,42 +57,50 @@ PING = textwrap.dedent("""
 CYCLES = textwrap.dedent("""
     import sys, time, json, rclpy
     from rclpy.experimental import EventsExecutor
-    from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
-    from stewart_lm.ros import interface as ifc
+    from geometry_msgs.msg import PoseStamped
+    from stewart_lm.ros import cdr, interface as ifc
     mode, seconds = sys.argv[1], float(sys.argv[2])
     rclpy.init()
     node = rclpy.create_node("bench_probe")
     stamps = []
-    if mode == "lockstep":
-        node.create_subscription(Clock, ifc.CLOCK, lambda m: stamps.append((time.perf_counter(), 0)),
-                                 ifc.LOCKSTEP_QOS)
-    else:
-        node.create_subscription(JointState, ifc.CARRIAGES,
-                                 lambda m: stamps.append((time.perf_counter(), ifc.time_ns(m.header.stamp))),
-                                 ifc.LOCKSTEP_QOS)
+    take = lambda raw: stamps.append((time.perf_counter(), cdr.header_stamp(raw)))
+    if mode == "lockstep":  # the true pose, every observation_decimation cycles, stamped with simulated time
+        node.create_subscription(PoseStamped, ifc.POSE, take, ifc.LOCKSTEP_QOS, raw=True)
+    else:  # every cycle, stamped with the wall clock when platform_sim published it
+        node.create_subscription(JointState, ifc.CARRIAGES, take, ifc.LOCKSTEP_QOS, raw=True)
     ex = EventsExecutor(); ex.add_node(node)
     t0 = time.monotonic()
-    while time.monotonic() - t0 < 200 and (len(stamps) < 2 or time.perf_counter() - stamps[0][0] < seconds):
+    while time.monotonic() - t0 < 300 and (len(stamps) < 2 or time.perf_counter() - stamps[0][0] < seconds):
         ex.spin_once(timeout_sec=0.05)
     print(json.dumps(stamps))
 """)
 
 
-def ping_pong(env, n: int) -> float:
-    pong = subprocess.Popen([sys.executable, "-c", PING, "pong", "0"], env=env)
+def ping_pong(env, n: int, raw: bool) -> float:
+    kind = "raw" if raw else "typed"
+    pong = subprocess.Popen([sys.executable, "-c", PING, "pong", "0", kind], env=env)
     try:
-        out = subprocess.run([sys.executable, "-c", PING, "ping", str(n)], env=env, capture_output=True, text=True,
-                             timeout=180, check=True)
+        out = subprocess.run([sys.executable, "-c", PING, "ping", str(n), kind], env=env, capture_output=True,
+                             text=True, timeout=180, check=True)
     finally:
         pong.kill()
         pong.wait()
     return float(out.stdout.strip().splitlines()[-1])
 
 
+def floor(env, how: str, seconds: float) -> float:
+    """Wall time per cycle of benchmarks/graph_floor.py: the cycle's deliveries with no computation."""
+    script = str(Path(__file__).with_name("graph_floor.py"))
+    out = subprocess.run([sys.executable, script, how, str(seconds)], env=env, capture_output=True, text=True,
+                         timeout=300, check=True)
+    line = [x for x in out.stdout.splitlines() if x.startswith("floor:")][-1]
+    return float(line.split()[1]) * 1e-6
+
+
 def probe(env, mode: str, seconds: float) -> list:
     out = subprocess.run([sys.executable, "-c", CYCLES, mode, str(seconds)], env=env, capture_output=True, text=True,
-                         timeout=300, check=True)
+                         timeout=400, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -107,58 +119,67 @@ def probe_sim(env, sim_args: list[str], mode: str, seconds: float) -> list:
 
 
 def lockstep(env, composed: bool, seconds: float) -> float:
-    """Median wall time per lockstep cycle seen by a probe process."""
+    """Real-time factor: simulated time over wall time of the /platform/pose stamps an outside probe takes,
+    after the first fifth (start-up)."""
     args = ["--real-time-factor", "0", "--duration", "0"] + (["--composed"] if composed else [])
-    stamps = np.array([s[0] for s in probe_sim(env, args, "lockstep", seconds)])
-    steady = np.diff(stamps[len(stamps) // 5:])  # skip the start
-    return float(np.median(steady)), float(np.mean(steady))
+    stamps = np.array(probe_sim(env, args, "lockstep", seconds))
+    steady = stamps[len(stamps) // 5:]
+    return float((steady[-1, 1] - steady[0, 1]) * 1e-9 / (steady[-1, 0] - steady[0, 0]))
 
 
-def wall_clock(env, seconds: float, rate: float):
-    """Achieved cycle rate and jitter of platform_sim in wall-clock mode (composed graph)."""
+def wall_clock(env, seconds: float, rate: float, composed: bool):
+    """Mean cycle rate of platform_sim in wall-clock mode, and the 99th percentile of |period - 1/rate|, from
+    the wall-clock stamps of /sim/carriages (taken when platform_sim publishes)."""
     with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as f:
         f.write("/**:\n  ros__parameters:\n    use_sim_time: false\n    mode: wall_clock\n"
                 f"    control:\n      servo_rate: {rate}\n")
     try:
-        stamps = np.array([s[1] for s in probe_sim(env, ["--composed", "--params-file", f.name], "wall", seconds)],
-                          float) * 1e-9
+        args = (["--composed"] if composed else []) + ["--params-file", f.name]
+        stamps = np.array([s[1] for s in probe_sim(env, args, "wall", seconds)], float) * 1e-9
     finally:
         os.unlink(f.name)
     dt = np.diff(stamps[len(stamps) // 5:])
-    return 1.0 / float(np.mean(dt)), float(np.std(dt)), float(np.percentile(np.abs(dt - 1.0 / rate), 99))
+    return 1.0 / float(np.mean(dt)), float(np.percentile(np.abs(dt - 1.0 / rate), 99))
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--pings", type=int, default=2000)
-    parser.add_argument("--seconds", type=float, default=8.0, help="wall seconds per lockstep measurement")
+    parser.add_argument("--seconds", type=float, default=10.0, help="wall seconds per lockstep measurement")
+    parser.add_argument("--wall-seconds", type=float, default=30.0, help="wall seconds of the 1 kHz measurement")
     args = parser.parse_args()
     env = graph.ros_environment(int(os.environ.get("ROS_DOMAIN_ID", 0)) or 150 + os.getpid() % 50)
-    rtt = ping_pong(env, args.pings)
-    multi_med, multi_mean = lockstep(env, False, args.seconds)
-    comp_med, comp_mean = lockstep(env, True, args.seconds)
-    rate_1k, jitter_1k, p99_1k = wall_clock(env, args.seconds / 2, 1000.0)
     servo = 4000.0
-    figures = {
-        "nproc": os.cpu_count(), "bare_round_trip_us": rtt * 1e6,
-        "multiprocess_cycle_us": multi_med * 1e6, "multiprocess_cycles_per_s": 1.0 / multi_mean,
-        "multiprocess_ratio_to_round_trip": multi_med / rtt,
-        "multiprocess_real_time_factor": 1.0 / (multi_mean * servo),
-        "composed_cycle_us": comp_med * 1e6, "composed_cycles_per_s": 1.0 / comp_mean,
-        "composed_ratio_to_round_trip": comp_med / rtt, "composed_real_time_factor": 1.0 / (comp_mean * servo),
-        "wall_clock_1kHz_rate_hz": rate_1k, "wall_clock_1kHz_jitter_std_us": jitter_1k * 1e6,
-        "wall_clock_1kHz_p99_deviation_us": p99_1k * 1e6,
-    }
-    print("stewart_lm graph benchmark (lockstep at the 4 kHz servo cycle, RTF 0 = as fast as possible)")
-    print(f"  machine                       nproc {figures['nproc']}")
-    print(f"  bare rclpy ping-pong          {rtt * 1e6:8.0f} us round trip (2 processes, JointState)")
-    print(f"  ten processes, lockstep       {multi_med * 1e6:8.0f} us per cycle = {multi_med / rtt:.1f}x the round "
-          f"trip, {1 / multi_mean:.0f} cycles/s, RTF {figures['multiprocess_real_time_factor']:.3f}")
-    print(f"  composed (EventsExecutor)     {comp_med * 1e6:8.0f} us per cycle = {comp_med / rtt:.1f}x the round "
-          f"trip, {1 / comp_mean:.0f} cycles/s, RTF {figures['composed_real_time_factor']:.3f}")
-    print(f"  wall-clock mode, 1 kHz asked  {rate_1k:8.0f} Hz held, jitter std {jitter_1k * 1e6:.0f} us, "
-          f"99th percentile deviation {p99_1k * 1e6:.0f} us")
-    print(json.dumps(figures))
+    f = {"nproc": os.cpu_count()}
+    f["round_trip_typed_us"] = ping_pong(env, args.pings, False) * 1e6
+    f["round_trip_raw_us"] = ping_pong(env, args.pings, True) * 1e6
+    f["floor_composed_cycle_us"] = floor(env, "composed", args.seconds) * 1e6
+    f["floor_processes_cycle_us"] = floor(env, "processes", args.seconds) * 1e6
+    f["composed_real_time_factor"] = lockstep(env, True, args.seconds)
+    f["processes_real_time_factor"] = lockstep(env, False, args.seconds)
+    for rate, seconds, composed in ((1000.0, args.wall_seconds, True), (2000.0, args.seconds, True),
+                                    (4000.0, args.seconds, True), (500.0, args.seconds, False),
+                                    (1000.0, args.seconds, False)):
+        key = f"wall_clock_{'composed' if composed else 'processes'}_{rate:.0f}Hz"
+        f[key + "_rate_hz"], f[key + "_p99_deviation_us"] = wall_clock(env, seconds, rate, composed)
+        f[key + "_p99_deviation_us"] *= 1e6
+    for how in ("composed", "processes"):
+        rtf = f[f"{how}_real_time_factor"]
+        f[f"{how}_cycle_us"] = 1e6 / (rtf * servo)
+        f[f"{how}_floor_real_time_factor"] = 1e6 / (f[f"floor_{how}_cycle_us"] * servo)
+    print("stewart_lm graph benchmark (lockstep at the 4 kHz servo cycle, as fast as possible; this machine)")
+    print(f"  machine                                nproc {f['nproc']}")
+    print(f"  bare rclpy round trip, 2 processes     {f['round_trip_typed_us']:6.0f} us typed JointState, "
+          f"{f['round_trip_raw_us']:.0f} us serialized")
+    for how, label in (("composed", "composed (one process)"), ("processes", "ten processes")):
+        print(f"  lockstep, {label:<27s}  RTF {f[f'{how}_real_time_factor']:.3f} = {f[f'{how}_cycle_us']:6.0f} us "
+              f"per cycle; floor {f[f'floor_{how}_cycle_us']:.0f} us (RTF {f[f'{how}_floor_real_time_factor']:.3f})")
+    for rate, composed in ((1000, True), (2000, True), (4000, True), (500, False), (1000, False)):
+        key = f"wall_clock_{'composed' if composed else 'processes'}_{rate}Hz"
+        label = f"wall clock, {'composed' if composed else 'ten processes'}, {rate} Hz asked"
+        print(f"  {label:<38s} {f[key + '_rate_hz']:6.0f} Hz held, 99th percentile period deviation "
+              f"{f[key + '_p99_deviation_us']:.0f} us")
+    print(json.dumps(f))
     return 0
 
 

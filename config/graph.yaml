@@ -6,7 +6,8 @@
   ros__parameters:
     use_sim_time: true        # simulated time from platform_sim's /clock (false in wall_clock mode)
     mode: lockstep            # lockstep (simulated time) | wall_clock (timers, what hardware needs)
-    observation_decimation: 4 # pose, pose reference / estimate and motor values every n cycles (1 kHz)
+    observation_decimation: 4 # pose, pose reference / estimate, actuator states and motor values every n cycles (1 kHz)
+    clock_decimation: 4       # lockstep: /clock every n cycles (1 kHz); the nodes take the cycle from the stamps
 /**/platform_sim:
   ros__parameters:
     # real_time_factor (default 1.0; 0 = as fast as possible) and duration ([s] of simulated time, default 0 =

@@ -158,19 +158,20 @@ def angles_to_quaternion(phi: float, theta: float, psi: float) -> np.ndarray:
     return q if q[3] >= 0.0 else -q
 
 
+@njit
 def twist_from_rates(pose: np.ndarray, rates: np.ndarray, rate_dots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Pose-coordinate rates -> twist [v; omega] and its derivative: omega = E q_a', omega' = E q_a'' + E' q_a'.
 
     E' q_a' = phi' (theta' dE1/dtheta + psi' dE1/dpsi) + theta' psi' dE2/dpsi with the columns E1, E2 of E.
     """
-    _, _, _, _, theta, psi = pose
-    dphi, dtheta, dpsi = rates[3:]
+    theta, psi = pose[4], pose[5]
+    dphi, dtheta, dpsi = rates[3], rates[4], rates[5]
     E = angular_velocity_map(pose[3], theta, psi)
     ct, st, cp, sp = math.cos(theta), math.sin(theta), math.cos(psi), math.sin(psi)
     dE1_dtheta = np.array([-cp * st, -sp * st, -ct])
     dE1_dpsi = np.array([-sp * ct, cp * ct, 0.0])
     dE2_dpsi = np.array([-cp, -sp, 0.0])
     Edot_rates = dphi * (dtheta * dE1_dtheta + dpsi * dE1_dpsi) + dtheta * dpsi * dE2_dpsi
-    twist = np.concatenate([rates[:3], E @ rates[3:]])
-    twist_dot = np.concatenate([rate_dots[:3], E @ rate_dots[3:] + Edot_rates])
+    twist = np.concatenate((rates[:3], E @ np.ascontiguousarray(rates[3:])))
+    twist_dot = np.concatenate((rate_dots[:3], E @ np.ascontiguousarray(rate_dots[3:]) + Edot_rates))
     return twist, twist_dot

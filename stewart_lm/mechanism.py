@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._jit import njit
-from .geometry import Geometry, rotation
+from .geometry import Geometry, rotation, twist_from_rates
 from .kinematics import OK, _raise_unreachable, leg_geometry, leg_points, twist_jacobian_kernel
 from .params import MassParams, MotorParams
 
@@ -192,11 +192,33 @@ def mechanism_step(pose, twist, F, h, n_sub, P1, P0, U, L, m, com, inertia, g, m
 
 
 @njit
+def _motor_forces(M, bias, Jt, kappa, dVdot, twist_dot, m_c, B):
+    """F = J_t^-T (M_t twist' + bias) + B dV' + m_c (J_t twist' + kappa): the chain terms -> motor forces."""
+    lam = np.linalg.solve(Jt.T, M @ twist_dot + bias)
+    return lam + B * dVdot + m_c * (Jt @ twist_dot + kappa)
+
+
+@njit
 def inverse_dynamics_kernel(pose, twist, twist_dot, P1, P0, U, L, m, com, inertia, g, m_c, B):
     """Motor forces F (6,) that produce twist_dot at (pose, twist): the model-based feed-forward."""
     M, bias, Jt, kappa, _, dVdot, _ = chain_terms(pose, twist, P1, P0, U, L, m, com, inertia, g)
-    lam = np.linalg.solve(Jt.T, M @ twist_dot + bias)
-    return lam + B * dVdot + m_c * (Jt @ twist_dot + kappa)
+    return _motor_forces(M, bias, Jt, kappa, dVdot, twist_dot, m_c, B)
+
+
+@njit
+def reference_kernel(pose, rates, rate_dots, full, lo, hi, P1, P0, U, L, m, com, inertia, g, m_c, B):
+    """One reference sample in one call: (dV, inverse-dynamics force, status, inside) with one chain_terms
+    evaluation (``full``: the motion's force from the coordinate rates; else the static force); ``inside``:
+    every leg reachable and within the stroke [lo, hi] (1e-12 m tolerance). The force is zero when not."""
+    if full:
+        twist, twist_dot = twist_from_rates(pose, rates, rate_dots)
+    else:
+        twist, twist_dot = np.zeros(6), np.zeros(6)
+    M, bias, Jt, kappa, dV, dVdot, status = chain_terms(pose, twist, P1, P0, U, L, m, com, inertia, g)
+    for j in range(6):
+        if status[j] != OK or not (lo - 1e-12 <= dV[j] <= hi + 1e-12):
+            return dV, np.zeros(6), status, False
+    return dV, _motor_forces(M, bias, Jt, kappa, dVdot, twist_dot, m_c, B), status, True
 
 
 class Mechanism:

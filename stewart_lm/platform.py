@@ -10,8 +10,9 @@ import numpy as np
 
 from . import kinematics
 from .control import CascadeGains, tune_cascade
-from .geometry import Geometry, twist_from_rates
-from .mechanism import MassModel, Mechanism
+from .geometry import Geometry
+from .kinematics import _raise_unreachable
+from .mechanism import MassModel, Mechanism, reference_kernel
 from .params import PlatformParams, config_dir, load_params
 from .simulation import MechanismResult, SimulationResult, simulate_closed_loop, simulate_mechanism
 
@@ -70,16 +71,15 @@ class Platform:
     def reference_model(self, pose, rates, rate_dots, feedforward: str | None = None):
         """A pose reference sample (pose, coordinate rates and their derivatives) -> (dV [m], model force
         [N]): the inverse-dynamics force for feed-forward 'full', the static force for 'static', else 0.
-        ``control.feedforward`` decides unless ``feedforward`` is given; control.servo_feedforward() finishes it."""
+        ``control.feedforward`` decides unless ``feedforward`` is given; control.servo_feedforward() finishes it.
+        One compiled call (``mechanism.reference_kernel``); raises UnreachablePoseError as inverse_kinematics."""
         mode = self.params.control.feedforward if feedforward is None else feedforward
         pose = np.asarray(pose, float)
-        dV = self.inverse_kinematics(pose)
-        if mode == "full":
-            twist, twist_dot = twist_from_rates(pose, np.asarray(rates, float), np.asarray(rate_dots, float))
-            return dV, self.mechanism.inverse_dynamics(pose, twist, twist_dot)
-        if mode == "static":
-            return dV, self.static_forces(pose)
-        return dV, np.zeros(6)
+        dV, F, status, inside = reference_kernel(pose, np.asarray(rates, float), np.asarray(rate_dots, float),
+                                                 mode == "full", *self.geometry.stroke, *self.mechanism.args)
+        if not inside:
+            _raise_unreachable(self.geometry, dV, status, check_stroke=True)
+        return dV, (F if mode in ("full", "static") else np.zeros(6))
 
     # control
     def nominal_tuning_mass(self) -> float:

@@ -4,8 +4,8 @@ Per DOF: the true pose against the setpoint and the smoothed reference, and the 
 pose: RMS and max error, and at the manoeuvre frequency the amplitude ratio and phase lag (sine fit). Per
 actuator: position, velocity, force, i_q, i_d, u_q, u_d against their limits, peak and RMS force and current,
 continuous-current (thermal) use, electrical power and energy (eq. 25), stroke used. For a sweep: gain and
-phase per DOF against frequency. Completeness: the /clock cycles present and missing (a simulated-time
-recording has one per lockstep cycle).
+phase per DOF against frequency. Completeness: the lockstep cycles present and missing, from the
+/sim/carriages stamps (one per cycle), or from /clock where a recording has no /sim/carriages.
 """
 
 from __future__ import annotations
@@ -39,9 +39,12 @@ def load_recording(folder: str | Path) -> dict:
     states = {j: [] for j in range(1, 7)}
     motor = {j: [] for j in range(1, 7)}
     clock: list[int] = []
+    carriages: list[int] = []
     for topic, _, msg in read_messages(folder):
         if topic == "/clock":
             clock.append(int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec))
+        elif topic == "/sim/carriages":
+            carriages.append(int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec))
         elif topic in POSE_TOPICS:
             o, p = msg.pose.orientation, msg.pose.position
             poses[POSE_TOPICS[topic]].append([_stamp(msg), p.x, p.y, p.z, *quaternion_to_angles(o.x, o.y, o.z, o.w)])
@@ -53,7 +56,7 @@ def load_recording(folder: str | Path) -> dict:
     meta = custom_data(folder)
     out = {"poses": {k: _sorted(v) for k, v in poses.items()},
            "states": {j: _sorted(v) for j, v in states.items()}, "motor": {j: _sorted(v) for j, v in motor.items()},
-           "clock_ns": np.unique(np.array(clock, dtype=np.int64)), "params": None, "manoeuvre": None}
+           "clock_ns": np.unique(np.array(carriages or clock, dtype=np.int64)), "params": None, "manoeuvre": None}
     if "parameters" in meta:
         out["params"] = params_from_dict(yaml.safe_load(meta["parameters"])["/**"]["ros__parameters"])
     if "manoeuvre" in meta:
@@ -77,8 +80,8 @@ def _on(t_target: np.ndarray, series: np.ndarray) -> np.ndarray:
 
 
 def completeness(clock_ns: np.ndarray) -> dict | None:
-    """Lockstep cycles in a recording: /clock stamps present, and missing from the grid their most common
-    spacing (the cycle) spans; None without two clock messages (a wall-clock recording)."""
+    """Lockstep cycles in a recording: the cycle stamps present (/sim/carriages, else /clock), and missing from
+    the grid their most common spacing (the cycle) spans; None without two of them (a wall-clock recording)."""
     if clock_ns.size < 2:
         return None
     steps = np.diff(clock_ns)

@@ -58,6 +58,23 @@ def _chase(x, v, target, v_target, dt, vmax, amax):
     return acc
 
 
+@njit
+def _smooth(x, v, target, v_target, dt, vmax, amax, hist, k, n, out):
+    """One period of both stages: stage 1 (``_chase``), its state into row k of the ring ``hist``
+    (window rows of [x, v, a]), and ``out`` (3, 6) = the mean of each coordinate's last n[c] rows."""
+    acc = _chase(x, v, target, v_target, dt, vmax, amax)
+    window = hist.shape[0]
+    row = k % window
+    for c in range(6):
+        hist[row, c], hist[row, 6 + c], hist[row, 12 + c] = x[c], v[c], acc[c]
+    for c in range(6):
+        for q in range(3):
+            total = 0.0
+            for i in range(n[c]):
+                total += hist[(k - i) % window, 6 * q + c]
+            out[q, c] = total / n[c]
+
+
 class SetpointSmoother:
     """Pose reference generator at a fixed period dt; ``step`` returns (pose, rate, rate derivative)."""
 
@@ -87,13 +104,8 @@ class SetpointSmoother:
         self.target_velocity = np.zeros(6) if velocity is None else np.array(velocity, float)
 
     def step(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        acc = _chase(self._x, self._v, self.target, self.target_velocity, self.dt, self.limits.velocity,
-                     self.limits.acceleration)
-        self._hist[self._k % self._window] = np.concatenate([self._x, self._v, acc])
-        self._k += 1
         out = np.empty((3, 6))
-        for c in range(6):
-            n = self._n[c]
-            rows = [(self._k - 1 - i) % self._window for i in range(n)]
-            out[:, c] = self._hist[rows][:, [c, 6 + c, 12 + c]].mean(axis=0)
+        _smooth(self._x, self._v, self.target, self.target_velocity, self.dt, self.limits.velocity,
+                self.limits.acceleration, self._hist, self._k, self._n, out)
+        self._k += 1
         return out[0], out[1], out[2]

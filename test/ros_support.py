@@ -36,6 +36,7 @@ class Recorder(Node):
         self.poses = defaultdict(dict)  # topic -> {ns: PoseStamped}
         self.diagnostics: list[tuple[str, int, str]] = []
         self.clock_ns = None
+        self.carriages_ns = None
         topics = [ifc.REFERENCE, ifc.CARRIAGES] + [ifc.actuator_topic(j, leaf) for j in range(1, 7)
                                                    for leaf in ("state", "command", "motor")]
         topics += [ifc.force_topic(j) for j in range(1, 7)]
@@ -48,11 +49,16 @@ class Recorder(Node):
         self.setpoints = self.create_publisher(PoseStamped, ifc.POSE_SETPOINT, ifc.SETPOINT_QOS)
         self.setpoint_at = setpoint_at  # callable(clock_ns) -> list of PoseStamped to publish, or None
         self.last_rx = time.monotonic()
-        self.progress = ifc.RecorderProgress(self)
+        self.lockstep_topics = lockstep_topics
+        # without /sim/carriages it reports every /clock it takes (one per clock_decimation = 4 cycles)
+        self.progress = ifc.RecorderProgress(self, ifc.PROGRESS_EVERY if lockstep_topics else 1)
 
     def _on_joint(self, topic, msg):
         self.last_rx = time.monotonic()
         self.joint[topic][ifc.time_ns(msg.header.stamp)] = msg
+        if topic == ifc.CARRIAGES:
+            self.carriages_ns = ifc.time_ns(msg.header.stamp)
+            self.progress.heard(self.carriages_ns)
 
     def _on_pose(self, topic, msg):
         self.last_rx = time.monotonic()
@@ -73,7 +79,8 @@ class Recorder(Node):
         if self.setpoint_at is not None:
             for sp in self.setpoint_at(self.clock_ns):
                 self.setpoints.publish(sp)
-        self.progress.heard(self.clock_ns)  # after the setpoints: the gate bounds their latency too
+        if not self.lockstep_topics:  # no /sim/carriages here: report the clock (after the setpoints, so that
+            self.progress.heard(self.clock_ns)  # the gate bounds their latency too)
 
     def series(self, topic: str, field: str) -> tuple[np.ndarray, np.ndarray]:
         """(stamps [ns], values (n, k)) of a JointState topic, sorted by stamp."""

@@ -165,16 +165,20 @@ def test_a_graph_run_records_every_topic_with_the_expected_counts_and_stamps(tmp
         [k * 250_000 for k in range(len(carriages))]
     assert set(stewart_topics()) <= set(stamps), set(stewart_topics()) - set(stamps)
     cycles = 1001  # 0.25 s at 4 kHz, cycles 0..1000
-    per_cycle = [ifc.CARRIAGES, ifc.CLOCK, ifc.REFERENCE] + [ifc.actuator_topic(j, "state") for j in range(1, 7)]
+    per_cycle = [ifc.CARRIAGES] + [ifc.actuator_topic(j, "state") for j in range(1, 7)]
     for topic in per_cycle:
         assert len(stamps[topic]) == cycles, (topic, len(stamps[topic]))
+    observed = (cycles + 3) // 4  # clock_decimation = observation_decimation = 4
+    for topic in (ifc.CLOCK, ifc.ACTUATORS_STATE, ifc.POSE, ifc.POSE_REFERENCE, ifc.POSE_ESTIMATE):
+        assert len(stamps[topic]) == observed, (topic, len(stamps[topic]))
+    assert len(stamps[ifc.REFERENCE]) == 4 * observed  # each /clock brings the references up to the next
     for j in range(1, 7):
         assert len(stamps[ifc.force_topic(j)]) == cycles
         assert len(stamps[ifc.actuator_topic(j, "command")]) == cycles + 1  # commands run one cycle ahead
         assert len(stamps[ifc.actuator_topic(j, "motor")]) == (cycles + 3) // 4  # observation rate
-    # the bag's timestamps are simulated time: the clock messages are one per 250 us
+    # the bag's timestamps are simulated time: the clock messages are one per 4 cycles of 250 us
     clock = np.array(sorted(stamps[ifc.CLOCK]))
-    np.testing.assert_array_equal(np.diff(clock) % 250_000, 0)
+    np.testing.assert_array_equal(np.diff(clock), 1_000_000)
     assert clock[-1] - clock[0] == pytest.approx(0.25e9, abs=250_000)
     meta = custom_data(out)
     assert "parameters" in meta and "manoeuvre" in meta

@@ -106,9 +106,10 @@ def test_end_to_end_sine_setpoints_tracked(tmp_path):
     assert err[:, 4].max() < 1.5e-4, err.max(axis=0)  # rad, of 17 mrad
     assert err[:, [0, 1, 3, 5]].max() < 1e-5, err.max(axis=0)
     # the smoothed reference follows the setpoints, late by at most the jerk limiter's T_j / 2 and the setpoints'
-    # own latency (the test publishes them when it hears /clock, at most ``window`` + 1 cycles late by the gate)
+    # own latency: the test publishes them when it hears /clock, at most ``window`` + 1 cycles late by the gate,
+    # and inverse_kinematics has made the references up to the next /clock (clock_decimation = 4 cycles) by then
     motion = PLAT.params.motion
-    lag = np.array(motion.acceleration) / np.array(motion.jerk) + (window + 1) * PERIOD_NS * 1e-9  # T_j/2 = a/j
+    lag = np.array(motion.acceleration) / np.array(motion.jerk) + (window + 4 + 1) * PERIOD_NS * 1e-9  # T_j/2 = a/j
     lag_err = np.abs(ref[late] - np.array([target(t * 1e-9) for t in common[late]]))
     print(f"reference vs setpoints: max {lag_err.max(axis=0)}, bound from a lag of {lag * 1e3} ms")
     assert lag_err[:, 2].max() < 2 * np.pi * 4 * amp_z * lag[2], lag_err.max(axis=0)

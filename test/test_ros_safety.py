@@ -182,16 +182,17 @@ def test_bad_setpoints_are_rejected_and_change_nothing():
 
 
 def test_setpoint_flood_newest_wins_and_reference_keeps_the_limits():
-    """Ten good setpoints per cycle for 100 cycles; in each burst nine are random poses around home (phi and psi
-    too) and the newest is one fixed target. Newest wins: the reference goes straight to the target, monotonic,
-    and never rolls or yaws; the flood is reported; the reference keeps the motion limits."""
+    """Ten good setpoints per control cycle, in 50 bursts (the test sends one on every /clock, every 4 cycles);
+    in each burst nine are random poses around home (phi and psi too) and the newest is one fixed target.
+    Newest wins: the reference goes straight to the target, monotonic, and never rolls or yaws; the flood is
+    reported; the reference keeps the motion limits."""
     rng = np.random.default_rng(7)
     target = HOME + np.array([0.003, -0.002, 0.005, 0.0, np.radians(1.0), 0.0])
-    first, bursts, sent = 20, 100, []
+    first, bursts, sent = 20, 50, []
 
     def flood(ns):
         k = ns // PERIOD_NS
-        if not first <= k < first + bursts:
+        if not first <= k < first + 4 * bursts:
             return []
         noise = [HOME + rng.uniform(-1, 1, 6) * [0.005, 0.005, 0.005, 0.01, 0.01, 0.01] for _ in range(9)]
         sent.append(k)
@@ -496,10 +497,10 @@ def lost_drive_run(tmp_path_factory):
         if "kill" not in seen and rec.clock_ns is not None and rec.clock_ns >= kill_ns:
             procs.procs["linear_motor_3"].kill()
             seen["kill"], seen["kill_wall"] = rec.clock_ns, now
-        if "kill" in seen and (not seen["ticks"] or seen["ticks"][-1][0] != rec.clock_ns):
-            seen["ticks"].append((rec.clock_ns, now))
+        if "kill" in seen and (not seen["ticks"] or seen["ticks"][-1][0] != rec.carriages_ns):
+            seen["ticks"].append((rec.carriages_ns, now))  # every cycle (/clock comes every 4)
         if "kill" in seen and "stop" not in seen and now - seen["kill_wall"] > 2.0:
-            seen["stop"], seen["diagnostics"] = rec.clock_ns, list(rec.diagnostics)
+            seen["stop"], seen["diagnostics"] = rec.carriages_ns, list(rec.diagnostics)
             procs.procs["platform_sim"].send_signal(signal.SIGINT)
 
     rec, codes = run_processes(1.0, during=during, log_dir=tmp / "logs", extra_params=[params])

@@ -5,11 +5,14 @@ per servo cycle, as a motion controller commands servo drives over a fieldbus; e
 current loop. With ``control.current_loop: controller`` all three loops run here and the drives get
 [u_d, u_q] [V] every current period. Lockstep: the command computed from the states of cycle k is stamped
 for cycle k + ``control.command_delay``. Feedback missing for ``feedback_timeout`` s: no more commands, the
-drives then fall back to HOLD (their safe state) and /diagnostics says why.
+drives then fall back to HOLD (their safe state) and /diagnostics says why. Every
+``observation_decimation`` cycles it publishes the six synchronized actuator states on /actuators/state
+(what forward_kinematics and a recorder read, as ros2_control's joint_state_broadcaster does).
 """
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -55,77 +58,90 @@ class Controller(Node):
         self.iq_ref = self.F0 / self.K_F
         self.I_dq = np.zeros((6, 2))
         self.refs: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-        self.states: dict[int, np.ndarray] = {}
+        self.states: dict[int, np.ndarray] = {}  # cycle -> (3, 6): encoder positions, speeds, forces
         self.currents: dict[int, np.ndarray] = {}
         self.ref_latest = None
         self.done_cycle = -1
         self.stopped = False
         self.last_feedback = np.full(6, time.monotonic())  # per actuator [s, monotonic]
+        self.observe_every = declare(self, "observation_decimation", 4, 1, 100000)
         self.diag = ifc.Diagnostics(self, "controller")
+        self.state_cdr = [ifc.state_cdr(j) for j in range(1, 7)]
+        self.command_cdr = [ifc.effort_cdr(j, 2 if self.voltage_mode else 1) for j in range(1, 7)]
         self.pubs = [self.create_publisher(JointState, ifc.actuator_topic(j, "command"), ifc.LOCKSTEP_QOS)
                      for j in range(1, 7)]
-        self.create_subscription(JointState, ifc.REFERENCE, self.on_reference, ifc.LOCKSTEP_QOS)
+        self.pub_states = self.create_publisher(JointState, ifc.ACTUATORS_STATE, ifc.LOCKSTEP_QOS)
+        self.create_subscription(JointState, ifc.REFERENCE, self.on_reference, ifc.LOCKSTEP_QOS, raw=True)
         for j in range(1, 7):
             self.create_subscription(JointState, ifc.actuator_topic(j, "state"),
-                                     lambda m, j=j: self.on_state(j, m), ifc.LOCKSTEP_QOS)
+                                     lambda m, j=j: self.on_state(j, m), ifc.LOCKSTEP_QOS, raw=True)
             if self.voltage_mode:
                 self.create_subscription(JointState, ifc.actuator_topic(j, "motor"),
-                                         lambda m, j=j: self.on_motor(j, m), ifc.LOCKSTEP_QOS)
+                                         lambda m, j=j: self.on_motor(j, m), ifc.LOCKSTEP_QOS, raw=True)
         self.started = False
         wall_timer(self, 0.02 if self.mode == "lockstep" else self.period_ns * 1e-9, self.on_timer)
         self.diag.set(DiagnosticStatus.OK, "waiting for the drives")
 
-    def _cycle(self, stamp) -> int | None:
-        ns = ifc.time_ns(stamp)
+    def _cycle(self, ns: int) -> int | None:
         return cycle_of(ns, self.period_ns) if self.mode == "lockstep" else 0
 
-    def on_reference(self, msg: JointState) -> None:
-        k = self._cycle(msg.header.stamp)
-        arrays = [np.asarray(a, float) for a in (msg.position, msg.velocity, msg.effort)]
-        if k is None or list(msg.name) != list(ifc.RAILS) or any(a.shape != (6,) for a in arrays) or \
-                not all(np.all(np.isfinite(a)) for a in arrays):
+    def on_reference(self, raw: bytes) -> None:
+        got = ifc.read(ifc.REFERENCE_CDR, raw)
+        k = None if isinstance(got, str) else self._cycle(got[0])
+        if k is None or not all(math.isfinite(v) for v in got[1]):
             self.diag.reject("reference", "reference rejected: need rail_1..rail_6 with 6 finite positions, "
-                                          "velocities and efforts on the cycle grid")
+                                          f"velocities and efforts on the cycle grid; got {got}")
             return
-        self.refs[k] = tuple(arrays)
+        values = np.array(got[1])
+        self.refs[k] = (values[:6], values[6:12], values[12:])
         self.ref_latest = self.refs[k]
         self.try_step(k)
 
-    def on_state(self, j: int, msg: JointState) -> None:
-        k = self._cycle(msg.header.stamp)
-        if k is None or len(msg.position) != 1 or not np.isfinite(msg.position[0]):
-            self.diag.reject("state", f"state of actuator {j} rejected: one finite position on the cycle grid")
+    def on_state(self, j: int, raw: bytes) -> None:
+        got = ifc.read(self.state_cdr[j - 1], raw)
+        k = None if isinstance(got, str) else self._cycle(got[0])
+        if k is None or not math.isfinite(got[1][0]):
+            self.diag.reject("state", f"state of actuator {j} rejected: one finite position on the cycle grid; "
+                                      f"got {got}")
             return
         if k <= self.done_cycle and self.mode == "lockstep":
             self.diag.reject("state", f"state of actuator {j} for cycle {k} rejected: cycle already done")
             return
-        self.states.setdefault(k, np.full(6, np.nan))[j - 1] = msg.position[0]
+        state = self.states.get(k)
+        if state is None:
+            state = self.states[k] = np.full((3, 6), np.nan)
+        state[:, j - 1] = got[1]
         self.last_feedback[j - 1] = time.monotonic()
         self.try_step(k)
 
-    def on_motor(self, j: int, msg: JointState) -> None:
-        k = self._cycle(msg.header.stamp)
-        if k is None or len(msg.effort) != len(ifc.MOTOR_FIELDS) or not np.all(np.isfinite(msg.effort)):
-            self.diag.reject("motor", f"motor values of actuator {j} rejected")
+    def on_motor(self, j: int, raw: bytes) -> None:
+        got = ifc.read(ifc.MOTOR_CDR, raw)
+        k = None if isinstance(got, str) else self._cycle(got[0])
+        if k is None or not all(math.isfinite(v) for v in got[1]):
+            self.diag.reject("motor", f"motor values of actuator {j} rejected: {got}")
             return
         # motor values of cycle k are the currents at the end of cycle k = the start of cycle k + 1
-        self.currents.setdefault(k + 1, np.full((6, 2), np.nan))[j - 1] = msg.effort[:2]
+        self.currents.setdefault(k + 1, np.full((6, 2), np.nan))[j - 1] = got[1][:2]
         self.try_step(k + 1)
 
     def try_step(self, k: int) -> None:
         if self.stopped or self.mode != "lockstep":
             return
-        x = self.states.get(k)
+        state = self.states.get(k)
         servo_cycle = k % self.servo_every == 0
-        if x is None or np.isnan(x).any() or (servo_cycle and k not in self.refs):
+        if state is None or np.isnan(state[0]).any() or (servo_cycle and k not in self.refs):
             return
         if self.voltage_mode and k > 0 and (k not in self.currents or np.isnan(self.currents[k]).any()):
             return
-        self.step(k, x)
+        self.step(k, state)
 
-    def step(self, k: int, x: np.ndarray) -> None:
+    def step(self, k: int, state: np.ndarray) -> None:
         self.done_cycle = k
         self.states.pop(k, None)
+        x = state[0]
+        if k % self.observe_every == 0:
+            ns_k = k * self.period_ns if self.mode == "lockstep" else self.get_clock().now().nanoseconds
+            self.pub_states.publish(ifc.ACTUATORS_STATE_CDR.encode(ns_k, state.ravel().tolist()))
         ref = self.refs.pop(k, None) if self.mode == "lockstep" else self.ref_latest
         for old in [c for c in self.refs if c < k]:
             del self.refs[old]
@@ -146,10 +162,11 @@ class Controller(Node):
                 u_d, u_q, self.I_dq[j, 0], self.I_dq[j, 1] = current_step(
                     i[j, 0], i[j, 1], min(max(self.iq_ref[j], -self.cg[9]), self.cg[9]), v[j],
                     self.I_dq[j, 0], self.I_dq[j, 1], self.cg)
-                self.pubs[j].publish(ifc.joint_state(ns, [ifc.RAILS[j]], effort=[u_d, u_q]))
+                self.pubs[j].publish(self.command_cdr[j].encode(ns, (u_d, u_q)))
         else:
+            F = (self.iq_ref * self.K_F).tolist()
             for j in range(6):
-                self.pubs[j].publish(ifc.joint_state(ns, [ifc.RAILS[j]], effort=[self.iq_ref[j] * self.K_F]))
+                self.pubs[j].publish(self.command_cdr[j].encode(ns, (F[j],)))
 
     def last_speed(self, x: np.ndarray) -> np.ndarray:
         """Backward-difference carriage speed at the current-loop rate (voltage mode)."""
@@ -168,13 +185,13 @@ class Controller(Node):
                     ns = c * self.period_ns
                     for j in range(6):
                         effort = [0.0, self.cg[3] * self.F0[j] / self.K_F] if self.voltage_mode else [self.F0[j]]
-                        self.pubs[j].publish(ifc.joint_state(ns, [ifc.RAILS[j]], effort=effort))
+                        self.pubs[j].publish(self.command_cdr[j].encode(ns, effort))
                 self.diag.set(DiagnosticStatus.OK, "running")
             return
         if self.mode == "wall_clock":
-            x = self.states.pop(max(self.states), None) if self.states else None
-            if x is not None and not np.isnan(x).any():
-                self.step(0, x)
+            state = self.states.pop(max(self.states), None) if self.states else None
+            if state is not None and not np.isnan(state).any():
+                self.step(0, state)
         silent = [j + 1 for j in range(6) if time.monotonic() - self.last_feedback[j] > self.timeout]
         if self.done_cycle >= 0 and silent:
             self.stopped = True

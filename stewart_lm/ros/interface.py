@@ -14,6 +14,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
 from ..geometry import angles_to_quaternion, quaternion_to_angles
+from . import cdr
 from .node_support import wall_timer
 
 FIXED_FRAME = "world"
@@ -25,6 +26,7 @@ POSE = "/platform/pose"
 POSE_REFERENCE = "/platform/pose_reference"
 POSE_ESTIMATE = "/platform/pose_estimate"
 REFERENCE = "/actuators/reference"
+ACTUATORS_STATE = "/actuators/state"
 CARRIAGES = "/sim/carriages"
 CLOCK = "/clock"
 DIAGNOSTICS = "/diagnostics"
@@ -53,7 +55,43 @@ DIAGNOSTICS_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 # that arrive between two of its callbacks (a keep-last reader keeps the newest n of all writers together).
 PROGRESS_QOS = QoSProfile(depth=64, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
-PROGRESS_EVERY = 10  # /clock messages between a recorder's progress reports (platform_sim's window must be larger)
+PROGRESS_EVERY = 10  # cycles between a recorder's progress reports (platform_sim's window must be larger)
+
+# The CDR layouts of the per-cycle topics (published and taken serialized, stewart_lm/ros/cdr.py).
+CARRIAGES_CDR = cdr.JointStateLayout(RAILS, 6, 6, 0)  # position, velocity
+REFERENCE_CDR = cdr.JointStateLayout(RAILS, 6, 6, 6)  # position, velocity feed-forward, force feed-forward
+ACTUATORS_STATE_CDR = cdr.JointStateLayout(RAILS, 6, 6, 6)  # encoder position, speed, force
+MOTOR_CDR = cdr.JointStateLayout(MOTOR_FIELDS, 0, 0, 6)
+POSE_CDR = cdr.PoseStampedLayout(FIXED_FRAME)
+
+
+def state_cdr(j: int) -> cdr.JointStateLayout:
+    """/actuator_j/state: encoder position [m], speed [m/s], force [N] of rail_j."""
+    return cdr.JointStateLayout([RAILS[j - 1]], 1, 1, 1)
+
+
+def effort_cdr(j: int, n: int = 1) -> cdr.JointStateLayout:
+    """rail_j with n efforts: a force command or force (n = 1), a voltage command [u_d, u_q] (n = 2)."""
+    return cdr.JointStateLayout([RAILS[j - 1]], 0, 0, n)
+
+
+def read(layout: cdr.JointStateLayout, data: bytes) -> tuple[int, tuple[float, ...]] | str:
+    """(stamp [ns], values) of a serialized JointState of ``layout``, or why it is not one."""
+    got = layout.decode(data)
+    if got is not None:
+        return got
+    try:
+        f = cdr.decode_joint_state(data)
+    except cdr.CdrError as exc:
+        return f"not a sensor_msgs/JointState ({exc})"
+    return (f"names {list(f.name)} with {len(f.position)} positions, {len(f.velocity)} velocities, "
+            f"{len(f.effort)} efforts (effort {list(f.effort)}); need names {list(layout.names)} with "
+            "{} positions, {} velocities, {} efforts".format(*layout.counts))
+
+
+def pose_bytes(pose: np.ndarray, ns: int) -> bytes:
+    """Paper pose -> serialized PoseStamped in the fixed frame (what ``pose_msg`` builds, without the object)."""
+    return POSE_CDR.encode(ns, pose[:3].tolist(), angles_to_quaternion(*pose[3:]).tolist())
 
 
 def time_msg(ns: int) -> Time:
@@ -100,18 +138,21 @@ def joint_state(ns: int, names, position=(), velocity=(), effort=()) -> JointSta
 class RecorderProgress:
     """What a recorder tells platform_sim so that the lockstep never outruns it (docs/ros_interface.md):
     a ``std_msgs/Header`` on /sim/recorder_progress, frame_id = the recorder's node name, stamp = the newest
-    /clock it has taken; sent at start-up (stamp 0) and on every ``PROGRESS_EVERY``-th /clock message."""
+    /sim/carriages cycle it has written (the first message of every cycle; /clock comes only every
+    ``clock_decimation`` cycles and so would overstate a recorder that takes its topics in turns); sent at
+    start-up (stamp 0) and on every ``PROGRESS_EVERY``-th /sim/carriages message."""
 
-    def __init__(self, node: Node):
+    def __init__(self, node: Node, every: int = PROGRESS_EVERY):
         self._pub = node.create_publisher(Header, RECORDER_PROGRESS, PROGRESS_QOS)
         self._name = node.get_fully_qualified_name()
-        self._heard = 0
+        self._heard, self._every = 0, every
         self._send(0)
 
-    def heard(self, clock_ns: int) -> None:
+    def heard(self, carriages_ns: int) -> None:
+        """A message of the cycle stamped ``carriages_ns`` is written; report every ``every``-th."""
         self._heard += 1
-        if self._heard % PROGRESS_EVERY == 0:
-            self._send(clock_ns)
+        if self._heard % self._every == 0:
+            self._send(carriages_ns)
 
     def _send(self, ns: int) -> None:
         self._pub.publish(Header(stamp=time_msg(ns), frame_id=self._name))

@@ -6,8 +6,9 @@ cycle the smoothed pose goes through the inverse kinematics and the feed-forward
 to /actuators/reference (position [m], velocity [m/s], effort = force feed-forward [N]). A rejected setpoint
 changes nothing: the platform keeps going to (or stays at) the last good target. More than one setpoint per
 cycle: the newest wins and /diagnostics counts the flood. Stamped setpoints closer than ``stream_gap`` form
-a stream whose velocity the smoother follows (no lag on a feasible stream). Quaternion -> angles:
-docs/ros_interface.md.
+a stream whose velocity the smoother follows (no lag on a feasible stream). Lockstep: /clock comes every
+``clock_decimation`` cycles, and each one makes the references of the servo cycles up to the next (a
+setpoint is taken from the next /clock on). Quaternion -> angles: docs/ros_interface.md.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from .. import kinematics
 from ..control import servo_feedforward
 from ..kinematics import UnreachablePoseError
 from ..trajectory import MotionLimits, SetpointSmoother
+from . import cdr
 from . import interface as ifc
 from .node_support import (
     MODES,
@@ -51,6 +53,7 @@ class InverseKinematics(Node):
         self.min_cond = declare(self, "min_conditioning", 0.05, 0.0, 1.0)
         self.pose_every = declare(self, "observation_decimation", 4, 1, 100000)
         self.stream_gap = declare(self, "stream_gap", 0.05, 0.0, 10.0)
+        self.clock_every = declare(self, "clock_decimation", 4, 1, 1000)
         self.last_setpoint = None  # (pose, stamp ns) of the last accepted setpoint
         self.ticks = 0
         pose0 = np.array(declare(self, "initial_pose", list(self.plat.home)))
@@ -65,7 +68,7 @@ class InverseKinematics(Node):
         self.pub_pose = self.create_publisher(PoseStamped, ifc.POSE_REFERENCE, ifc.LOCKSTEP_QOS)
         self.create_subscription(PoseStamped, ifc.POSE_SETPOINT, self.on_setpoint, ifc.SETPOINT_QOS)
         if self.mode == "lockstep":
-            self.create_subscription(Clock, ifc.CLOCK, self.on_clock, ifc.LOCKSTEP_QOS)
+            self.create_subscription(Clock, ifc.CLOCK, self.on_clock, ifc.LOCKSTEP_QOS, raw=True)
         else:
             wall_timer(self, self.period_ns * 1e-9, lambda: self.tick(self.get_clock().now().nanoseconds))
         self.diag.set(DiagnosticStatus.OK, "holding the initial pose")
@@ -109,12 +112,20 @@ class InverseKinematics(Node):
         if self.per_cycle == 1:
             self.diag.set(DiagnosticStatus.OK, "tracking setpoints")
 
-    def on_clock(self, msg: Clock) -> None:
-        ns = ifc.time_ns(msg.clock)
-        if cycle_of(ns, exchange_period_ns(self.plat.params)) is None:
-            self.diag.reject("clock", f"/clock {ns} ns is off the lockstep grid")
-        elif cycle_of(ns, self.period_ns) is not None:  # in voltage mode /clock ticks 4x per servo cycle
-            self.tick(ns)
+    def on_clock(self, raw: bytes) -> None:
+        """/clock t: the references of the servo cycles in [t, t + clock_decimation exchange periods)."""
+        try:
+            ns = cdr.decode_clock(raw)
+        except cdr.CdrError as exc:
+            self.diag.reject("clock", f"/clock rejected: {exc}")
+            return
+        exchange = exchange_period_ns(self.plat.params)
+        if cycle_of(ns, exchange * self.clock_every) is None:
+            self.diag.reject("clock", f"/clock {ns} ns is off the grid of every {self.clock_every} lockstep cycles")
+            return
+        first = -(-ns // self.period_ns) * self.period_ns  # in voltage mode /clock may fall between servo cycles
+        for tick_ns in range(first, ns + exchange * self.clock_every, self.period_ns):
+            self.tick(tick_ns)
 
     def tick(self, ns: int) -> None:
         self.per_cycle = 0
@@ -136,9 +147,9 @@ class InverseKinematics(Node):
         ctrl = self.plat.params.control
         v, F = servo_feedforward(ctrl.feedforward, self.model[0], previous[0], self.model[1], previous[1],
                                  self.period_ns * 1e-9, self.plat.feedforward_lead)
-        self.pub_ref.publish(ifc.joint_state(ns, ifc.RAILS, self.model[0], v, F))
+        self.pub_ref.publish(ifc.REFERENCE_CDR.encode(ns, self.model[0].tolist() + v.tolist() + F.tolist()))
         if self.ticks % self.pose_every == 0:
-            self.pub_pose.publish(ifc.pose_msg(pose, ns))
+            self.pub_pose.publish(ifc.pose_bytes(pose, ns))
         self.ticks += 1
 
 

@@ -10,6 +10,7 @@ command is invalid; left by the ``reset`` service), DISABLED (no current; ``enab
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -65,41 +66,48 @@ class LinearMotor(Node):
         self.first_cycle_wall: float | None = None
         self.diag = ifc.Diagnostics(self, f"linear_motor {self.j}", hardware_id=f"actuator_{self.j}")
         j = self.j
+        self.state_cdr, self.force_cdr = ifc.state_cdr(j), ifc.effort_cdr(j)
+        self.command_cdr = ifc.effort_cdr(j, 2 if self.voltage_mode else 1)
+        self.dt = self.period_ns * 1e-9
+        self.resolution = float(self.sg[10])
         self.pub_state = self.create_publisher(JointState, ifc.actuator_topic(j, "state"), ifc.LOCKSTEP_QOS)
         self.pub_motor = self.create_publisher(JointState, ifc.actuator_topic(j, "motor"), ifc.LOCKSTEP_QOS)
         self.pub_force = self.create_publisher(JointState, ifc.force_topic(j), ifc.LOCKSTEP_QOS)
-        self.create_subscription(JointState, ifc.CARRIAGES, self.on_carriages, ifc.LOCKSTEP_QOS)
-        self.create_subscription(JointState, ifc.actuator_topic(j, "command"), self.on_command, ifc.LOCKSTEP_QOS)
+        self.create_subscription(JointState, ifc.CARRIAGES, self.on_carriages, ifc.LOCKSTEP_QOS, raw=True)
+        self.create_subscription(JointState, ifc.actuator_topic(j, "command"), self.on_command, ifc.LOCKSTEP_QOS,
+                                 raw=True)
         self.create_service(SetBool, ifc.actuator_topic(j, "enable"), self.on_enable)
         self.create_service(Trigger, ifc.actuator_topic(j, "reset"), self.on_reset)
         wall_timer(self, 0.01 if self.mode == "lockstep" else self.period_ns * 1e-9, self.on_timer)
         self.diag.set(DiagnosticStatus.OK, f"{ENABLED}: waiting for the first command")
 
     # inputs
-    def on_carriages(self, msg: JointState) -> None:
-        ns = ifc.time_ns(msg.header.stamp)
-        k = cycle_of(ns, self.period_ns) if self.mode == "lockstep" else ns
-        if k is None or len(msg.position) != 6 or len(msg.velocity) != 6:
-            self.diag.reject("carriages", "carriage state rejected: stamp off the cycle grid or not 6 values")
+    def on_carriages(self, raw: bytes) -> None:
+        got = ifc.read(ifc.CARRIAGES_CDR, raw)
+        k = None if isinstance(got, str) else cycle_of(got[0], self.period_ns) if self.mode == "lockstep" else got[0]
+        if k is None:
+            self.diag.reject("carriages", f"carriage state rejected: stamp off the cycle grid or {got}")
             return
-        x = float(quantize(np.array([msg.position[self.j - 1]]), self.sg[10])[0])
-        v_meas = 0.0 if self.x_prev is None else (x - self.x_prev) / (self.period_ns * 1e-9)
+        ns, values = got
+        x = float(quantize(values[self.j - 1], self.resolution))
+        v_meas = 0.0 if self.x_prev is None else (x - self.x_prev) / self.dt
         self.x_prev = x
-        self.pub_state.publish(ifc.joint_state(ns, [ifc.RAILS[self.j - 1]], [x], [v_meas], [self.force]))
-        self.pending = (k, x, float(msg.velocity[self.j - 1]))
+        self.pub_state.publish(self.state_cdr.encode(ns, (x, v_meas, self.force)))
+        self.pending = (k, x, values[self.j + 5])
         if self.first_cycle_wall is None:  # the watchdog starts with the first cycle, not at the first command
             self.first_cycle_wall = time.monotonic()
         if self.mode == "lockstep":
             self.try_run()
 
-    def on_command(self, msg: JointState) -> None:
-        ns = ifc.time_ns(msg.header.stamp)
-        k = cycle_of(ns, self.period_ns) if self.mode == "lockstep" else ns
-        want = 2 if self.voltage_mode else 1
-        what = "[u_d, u_q] in V" if self.voltage_mode else "one force in N"
-        if len(msg.effort) != want or not np.all(np.isfinite(msg.effort)):
-            self.to_hold(f"command rejected: effort must be {what}, got {list(msg.effort)}")
+    def on_command(self, raw: bytes) -> None:
+        got = ifc.read(self.command_cdr, raw)
+        if isinstance(got, str) or not all(math.isfinite(v) for v in got[1]):
+            what = "[u_d, u_q] in V" if self.voltage_mode else "one force in N"
+            self.to_hold(f"command rejected: effort must be {what} for {ifc.RAILS[self.j - 1]}, got "
+                         f"{got if isinstance(got, str) else list(got[1])}")
             return
+        ns, effort = got
+        k = cycle_of(ns, self.period_ns) if self.mode == "lockstep" else ns
         if k is None or (self.mode == "lockstep" and k <= self.last_run):
             self.diag.reject("command", f"command for cycle {k} rejected: cycle {self.last_run} already ran")
             return
@@ -108,10 +116,10 @@ class LinearMotor(Node):
             if k in self.commands:
                 self.diag.reject("command", f"second command for cycle {k} rejected: the first one stands")
                 return
-            self.commands[k] = tuple(msg.effort)
+            self.commands[k] = effort
             self.try_run()
         else:
-            self.commands = {0: tuple(msg.effort)}
+            self.commands = {0: effort}
 
     # the cycle
     def try_run(self) -> None:
@@ -152,9 +160,9 @@ class LinearMotor(Node):
             self.x_last = x
             self.force = drive_cycle(self.el, float(iq[0]), v, self.n_c, self.cg)
         ns = k * self.period_ns if self.mode == "lockstep" else self.get_clock().now().nanoseconds
-        self.pub_force.publish(ifc.joint_state(ns, [ifc.RAILS[self.j - 1]], effort=[self.force]))
+        self.pub_force.publish(self.force_cdr.encode(ns, (self.force,)))
         if self.voltage_mode or k % self.motor_every == 0:  # the controller's current loop needs every one
-            self.pub_motor.publish(ifc.joint_state(ns, ifc.MOTOR_FIELDS, effort=self.el[[0, 1, 2, 3, 6, 7]]))
+            self.pub_motor.publish(ifc.MOTOR_CDR.encode(ns, self.el[[0, 1, 2, 3, 6, 7]].tolist()))
 
     def to_hold(self, reason: str) -> None:
         if self.state != HOLD:

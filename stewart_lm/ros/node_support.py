@@ -19,6 +19,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 from ..params import ParameterError, PlatformParams, params_from_dict
 
@@ -32,13 +33,17 @@ def warm_platform(params: PlatformParams):
     from ..drive import drive_cycle, initial_drive_state, voltage_period
     from ..mechanism import mechanism_step
     from ..platform import Platform
+    from ..trajectory import MotionLimits, SetpointSmoother
 
     plat = Platform(params)
     home, zeros = plat.home, np.zeros(6)
+    m = params.motion
+    SetpointSmoother(home, MotionLimits(m.velocity, m.acceleration, m.jerk), 1.0 / params.control.servo_rate).step()
     plat.forward_kinematics(plat.inverse_kinematics(home))
     plat.workspace_violations(home)
     plat.reference_model(home, zeros, zeros, "full")
     quantize(zeros, plat.servo_array[10])
+    quantize(0.0, plat.servo_array[10])
     servo_step(zeros + 0.0, zeros + 0.0, zeros, zeros, zeros, zeros.copy(), zeros.copy(), plat.servo_array)
     state = initial_drive_state(0.0, 0.0, plat.current_array)
     drive_cycle(state, 0.0, 0.0, 1, plat.current_array)
@@ -98,30 +103,37 @@ def exchange_period_ns(params: PlatformParams) -> int:
 
 
 def spin(nodes: Sequence[Node], until: Callable[[], bool] = lambda: False, linger: float = 1.0) -> None:
-    """Spin with the EventsExecutor (always with a finite timeout in this rclpy build) until shutdown or
-    ``until()``; then ``linger`` s more, so that subscribers still get the last messages."""
+    """Spin with the EventsExecutor until shutdown or ``until()`` (checked every 20 ms on a steady timer); then
+    ``linger`` s more, so that subscribers still get the last messages. The executor runs its own loop in C++
+    (``spin_until_future_complete``): no Python round per event. A callback that raises is logged and
+    reported as ERROR on /diagnostics, and spinning goes on."""
     executor = EventsExecutor()
     for node in nodes:
         executor.add_node(node)
-    def once() -> None:
+
+    def spin_until(done: Callable[[], bool]) -> None:
+        future = Future()
+        timer = wall_timer(nodes[0], 0.02, lambda: done() and not future.done() and future.set_result(True))
         try:
-            executor.spin_once(timeout_sec=0.05)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            raise
-        except Exception:  # noqa: BLE001 - a node must not die on one bad callback: log it, report it, go on
-            nodes[0].get_logger().error("callback failed, node carries on:\n" + traceback.format_exc())
-            reason = traceback.format_exc(limit=1).splitlines()[-1]
-            for node in nodes:
-                diag = getattr(node, "diag", None)
-                if diag is not None:
-                    diag.set(DiagnosticStatus.ERROR, f"a callback failed: {reason}")
+            while rclpy.ok() and not future.done():
+                try:
+                    executor.spin_until_future_complete(future, timeout_sec=0.5)  # None would block here
+                except (KeyboardInterrupt, ExternalShutdownException):
+                    raise
+                except Exception:  # noqa: BLE001 - a node must not die on one bad callback: log, report, go on
+                    nodes[0].get_logger().error("callback failed, node carries on:\n" + traceback.format_exc())
+                    reason = traceback.format_exc(limit=1).splitlines()[-1]
+                    for node in nodes:
+                        diag = getattr(node, "diag", None)
+                        if diag is not None:
+                            diag.set(DiagnosticStatus.ERROR, f"a callback failed: {reason}")
+        finally:
+            nodes[0].destroy_timer(timer)
 
     try:
-        while rclpy.ok() and not until():
-            once()
+        spin_until(until)
         end = time.monotonic() + linger
-        while rclpy.ok() and time.monotonic() < end:
-            once()
+        spin_until(lambda: time.monotonic() >= end)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -1,18 +1,20 @@
 """``platform_sim``: the mechanism the six drives push on (closed-chain dynamics of the core).
 
-Lockstep (simulated time, default): publishes cycle k (/clock, the true carriage states on /sim/carriages,
-the true pose), waits for the six drives' mean forces of cycle k, integrates one cycle, paces to the
-real-time factor, publishes cycle k+1. A drive silent for ``drive_timeout`` s (wall) counts as unpowered
-(zero force). Recording gate: with ``recorders`` = n it starts once n recorders have reported on
-/sim/recorder_progress and never runs more than ``recorder_window`` cycles ahead of the slowest one (the
-lockstep queues hold 200), so a recording is complete however slow the recorder is; a recorder silent for
-``recorder_timeout`` s (wall) while the sim waits on it is dropped with a warning. Wall-clock mode:
-integrates on a timer with the latest forces (what hardware-in-the-loop needs); there is no /clock and no
-gate.
+Lockstep (simulated time, default): publishes cycle k (the true carriage states on /sim/carriages; /clock
+every ``clock_decimation`` cycles; the true pose every ``observation_decimation``), waits for the six drives'
+mean forces of cycle k, integrates one cycle, paces to the real-time factor, publishes cycle k+1. The
+per-cycle topics are published and taken serialized (stewart_lm/ros/cdr.py). A drive silent for
+``drive_timeout`` s (wall) counts as unpowered (zero force). Recording gate: with ``recorders`` = n it
+starts once n recorders have reported on /sim/recorder_progress and never runs more than ``recorder_window`` cycles ahead of the
+slowest one (the lockstep queues hold 200), so a recording is complete however slow the recorder is; a
+recorder silent for ``recorder_timeout`` s (wall) while the sim waits on it is dropped with a warning.
+Wall-clock mode: integrates on a timer with the latest forces (what hardware-in-the-loop needs); there is no
+/clock and no gate. A real-time factor it cannot hold is reported once (log and /diagnostics).
 """
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -26,6 +28,7 @@ from visualization_msgs.msg import MarkerArray
 
 from ..kinematics import OK, leg_geometry, twist_jacobian_kernel
 from ..mechanism import mechanism_step
+from . import cdr
 from . import interface as ifc
 from .node_support import (
     MODES,
@@ -48,6 +51,7 @@ class PlatformSim(Node):
         self.duration = declare(self, "duration", 0.0, 0.0, 1e9)
         self.drive_timeout = declare(self, "drive_timeout", 5.0, 0.01, 3600.0)
         self.pose_every = declare(self, "observation_decimation", 4, 1, 100000)
+        self.clock_every = declare(self, "clock_decimation", 4, 1, 1000)
         self.substeps = declare(self, "mechanism_substeps", 1, 1, 1000)
         self.start_delay = declare(self, "start_delay", 0.5, 0.0, 3600.0)
         self.recorders = declare(self, "recorders", 0, 0, 64)
@@ -65,15 +69,17 @@ class PlatformSim(Node):
         self.finished = False
         self.powered = False  # wall-clock mode: all six drives have reported a force
         self.diag = ifc.Diagnostics(self, "platform_sim")
-        self._legs()  # raises on an unreachable initial pose
+        self.legs = self._legs()  # (dV, dV') of the current state; raises on an unreachable initial pose
+        self.slow_reported = False
         self.pub_clock = self.create_publisher(Clock, ifc.CLOCK, ifc.LOCKSTEP_QOS)
         self.pub_carriages = self.create_publisher(JointState, ifc.CARRIAGES, ifc.LOCKSTEP_QOS)
         self.pub_pose = self.create_publisher(PoseStamped, ifc.POSE, ifc.LOCKSTEP_QOS)
         self.pub_markers = self.create_publisher(MarkerArray, ifc.MARKERS, 10)
         self.markers_every = declare(self, "marker_decimation", 100, 1, 1000000)
+        self.force_cdr = [ifc.effort_cdr(j) for j in range(1, 7)]
         for j in range(1, 7):
             self.create_subscription(JointState, ifc.force_topic(j), lambda m, j=j: self.on_force(j, m),
-                                     ifc.LOCKSTEP_QOS)
+                                     ifc.LOCKSTEP_QOS, raw=True)
         if self.mode == "lockstep":
             self.create_subscription(Header, ifc.RECORDER_PROGRESS, self.on_progress, ifc.PROGRESS_QOS)
         self.started = False
@@ -93,27 +99,28 @@ class PlatformSim(Node):
     def publish_cycle(self) -> None:
         lockstep = self.mode == "lockstep"
         ns = self.k * self.period_ns if lockstep else self.get_clock().now().nanoseconds
-        dV, dV_dot = self._legs()
-        if lockstep:
-            self.pub_clock.publish(Clock(clock=ifc.time_msg(ns)))
-        self.pub_carriages.publish(ifc.joint_state(ns, ifc.RAILS, dV, dV_dot))
+        if lockstep and self.k % self.clock_every == 0:
+            self.pub_clock.publish(cdr.encode_clock(ns))
+        dV, dV_dot = self.legs
+        self.pub_carriages.publish(ifc.CARRIAGES_CDR.encode(ns, dV.tolist() + dV_dot.tolist()))
         if self.k % self.pose_every == 0:
-            self.pub_pose.publish(ifc.pose_msg(self.pose, ns))
+            self.pub_pose.publish(ifc.pose_bytes(self.pose, ns))
         if self.k % self.markers_every == 0:
             self.pub_markers.publish(ifc.platform_markers(self.plat.geometry, self.pose, ns))
         self.cycle_wall = time.monotonic()
 
-    def on_force(self, j: int, msg: JointState) -> None:
+    def on_force(self, j: int, raw: bytes) -> None:
         if self.finished:
             return
-        k = cycle_of(ifc.time_ns(msg.header.stamp), self.period_ns)
+        got = ifc.read(self.force_cdr[j - 1], raw)
+        if isinstance(got, str) or not math.isfinite(got[1][0]):
+            self.diag.reject("force", f"force of drive {j} rejected: need one finite effort [N], got {got}")
+            return
+        k = cycle_of(got[0], self.period_ns)
         if self.mode == "lockstep" and k != self.k:
             self.diag.reject("force", f"force of drive {j} for cycle {k} rejected: expected cycle {self.k}")
             return
-        if len(msg.effort) != 1 or not np.isfinite(msg.effort[0]):
-            self.diag.reject("force", f"force of drive {j} rejected: need one finite effort [N], got {msg.effort}")
-            return
-        self.F[j - 1] = msg.effort[0]
+        self.F[j - 1] = got[1][0]
         self.got[j - 1] = True
         if self.mode == "lockstep" and self.got.all():
             self.advance()
@@ -124,7 +131,7 @@ class PlatformSim(Node):
         self.k += 1
         self.got[:] = False
         try:
-            self._legs()
+            self.legs = self._legs()
         except ValueError as exc:
             self.diag.set(DiagnosticStatus.ERROR, str(exc))
             self.get_logger().error(str(exc))
@@ -139,6 +146,13 @@ class PlatformSim(Node):
             delay = self.wall0 + self.k * self.period_ns * 1e-9 / self.rtf - time.monotonic()
             if delay > 0.0:
                 time.sleep(delay)
+            elif delay < -1.0 and not self.slow_reported:  # a second behind the asked pace: say so, once
+                held = self.k * self.period_ns * 1e-9 / (time.monotonic() - self.wall0)
+                self.slow_reported = True
+                message = (f"real_time_factor {self.rtf:g} not held: the graph runs at {held:.2f}x real time "
+                           "here (every cycle is published as soon as the drives have answered)")
+                self.get_logger().warning(message)
+                self.diag.set(DiagnosticStatus.WARN, message)
         self.release()
 
     def lagging_recorders(self) -> list[str]:

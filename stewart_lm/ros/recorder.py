@@ -18,7 +18,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
@@ -27,6 +26,7 @@ from visualization_msgs.msg import MarkerArray
 from ..bag import STORAGES, SegmentedBagWriter
 from ..manoeuvre import ManoeuvreError, load_manoeuvre
 from ..params import ParameterError
+from . import cdr
 from . import interface as ifc
 from .node_support import declare, declare_platform, main_for, wall_timer
 
@@ -36,6 +36,7 @@ RECORD_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability
 def stewart_topics() -> dict[str, type]:
     topics = {ifc.POSE_SETPOINT: PoseStamped, ifc.POSE: PoseStamped, ifc.POSE_REFERENCE: PoseStamped,
               ifc.POSE_ESTIMATE: PoseStamped, ifc.REFERENCE: JointState, ifc.CARRIAGES: JointState,
+              ifc.ACTUATORS_STATE: JointState,
               ifc.CLOCK: Clock, ifc.DIAGNOSTICS: DiagnosticArray, ifc.MARKERS: MarkerArray,
               ifc.RECORDER_PROGRESS: Header}
     for j in range(1, 7):
@@ -82,8 +83,8 @@ class Recorder(Node):
 
     def on_message(self, topic: str, raw: bytes) -> None:
         self.bag.write(topic, self.get_clock().now().nanoseconds, raw)
-        if topic == ifc.CLOCK:
-            self.progress.heard(ifc.time_ns(deserialize_message(raw, Clock).clock))
+        if topic == ifc.CARRIAGES:
+            self.progress.heard(cdr.header_stamp(raw))
 
     def destroy_node(self):
         self.bag.close()
