@@ -1,15 +1,19 @@
 """``platform_sim``: the mechanism the six drives push on (closed-chain dynamics of the core).
 
 Lockstep (simulated time, default): publishes cycle k (the true carriage states on /sim/carriages; /clock
-every ``clock_decimation`` cycles; the true pose every ``observation_decimation``), waits for the six drives'
-mean forces of cycle k, integrates one cycle, paces to the real-time factor, publishes cycle k+1. The
-per-cycle topics are published and taken serialized (stewart_lm/ros/cdr.py). A drive silent for
-``drive_timeout`` s (wall) counts as unpowered (zero force). Recording gate: with ``recorders`` = n it
-starts once n recorders have reported on /sim/recorder_progress and never runs more than ``recorder_window`` cycles ahead of the
-slowest one (the lockstep queues hold 200), so a recording is complete however slow the recorder is; a
-recorder silent for ``recorder_timeout`` s (wall) while the sim waits on it is dropped with a warning.
+every ``clock_decimation`` cycles; the true pose every ``observation_decimation``), waits for the six
+drives' mean forces of cycle k, integrates one cycle, paces to the real-time factor, publishes cycle k+1.
+The per-cycle topics are published and taken serialized (stewart_lm/ros/cdr.py). A drive silent for
+``drive_timeout`` s (wall) counts as unpowered (zero force). A real-time factor it cannot hold is reported
+once (log and /diagnostics).
+
+Recording gate: with ``recorders`` = n it starts once n recorders have reported on /sim/recorder_progress
+and never runs more than ``recorder_window`` cycles ahead of the slowest one (the lockstep queues hold
+200), so a recording is complete however slow the recorder is; a recorder silent for ``recorder_timeout``
+s (wall) while the sim waits on it is dropped with a warning.
+
 Wall-clock mode: integrates on a timer with the latest forces (what hardware-in-the-loop needs); there is no
-/clock and no gate. A real-time factor it cannot hold is reported once (log and /diagnostics).
+/clock and no gate.
 """
 
 from __future__ import annotations
