@@ -92,7 +92,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         from .report import load_recording
 
         run_args = argparse.Namespace(manoeuvre=args.manoeuvre, out=args.out, real_time_factor=0.0,
-                                      no_analyze=False)
+                                      no_analyze=False, processes=args.processes)
         code, bag = run_manoeuvre(run_args)
         if code:
             return code
@@ -140,7 +140,8 @@ def cmd_sim(args: argparse.Namespace) -> int:
           f"real-time factor {args.real_time_factor}, duration {args.duration or 'until Ctrl-C'} s")
     print("  publish geometry_msgs/PoseStamped on /platform/pose_setpoint (frame 'world') to move it")
     if args.composed:
-        return graph.run_composed(files, overrides)
+        graph.run_composed(files, overrides)
+        return 0
     procs = graph.ProcessGraph(files, overrides, env, Path(args.log_dir) if args.log_dir else None)
     stop = {"now": False}
     signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
@@ -243,13 +244,9 @@ def run_manoeuvre(args: argparse.Namespace) -> tuple[int, Path | None]:
     """`stewart-lm run`: (exit code, bag folder)."""
     import datetime
 
-    import rclpy
-    from rosgraph_msgs.msg import Clock
-
     from .manoeuvre import load_manoeuvre
     from .report import write_report
     from .ros import graph
-    from .ros import interface as ifc
     from .sizing import manoeuvre_requirements
 
     plat = Platform.default()
@@ -266,10 +263,49 @@ def run_manoeuvre(args: argparse.Namespace) -> tuple[int, Path | None]:
     env = graph.ros_environment()
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     print(f"stewart-lm run: '{man.name}' ({man.description}), {man.duration} s, checked against every limit")
-    print(f"  starting 12 processes (10 platform nodes, manoeuvre, recorder) on ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}")
     node_overrides = {"platform_sim": {"duration": duration, "start_delay": 1.0, "recorders": 1},
                       "recorder": {"output": str(bag), "manoeuvre": args.manoeuvre},
                       "manoeuvre": {"manoeuvre": args.manoeuvre, "start_delay": 0.05}}
+    t0 = time.monotonic()
+    every = 2.0 if sys.stdout.isatty() else 10.0  # one line per few seconds when the output is a log
+
+    def show(sim_time: float) -> None:
+        frac = min(sim_time / duration, 1.0)
+        print(f"  [{'#' * int(30 * frac):<30}] simulated {sim_time:6.2f} / {duration:.2f} s, "
+              f"wall {time.monotonic() - t0:5.0f} s", flush=True)
+
+    if not args.processes:
+        print(f"  twelve nodes (10 platform nodes, manoeuvre, recorder) composed in one process, ROS_DOMAIN_ID "
+              f"{env['ROS_DOMAIN_ID']}")
+        shown = {"at": 0.0}
+
+        def progress(sim) -> None:
+            if time.monotonic() - shown["at"] >= every - 0.1:
+                shown["at"] = time.monotonic()
+                show(sim.k * sim.period_ns * 1e-9)
+
+        finished = graph.run_composed(graph.param_files(), {"real_time_factor": args.real_time_factor},
+                                      node_overrides, extra=("recorder", "manoeuvre"), progress=progress, linger=1.5)
+        codes = "finished" if finished else "interrupted: the recorder closed its segment"
+    else:
+        codes = run_processes(args, env, out, node_overrides, show, every)
+    print(f"  bag: {bag}  (nodes ended: {codes})")
+    if args.no_analyze:
+        return 0, bag
+    report_md, metrics, plots = write_report(bag, out / "report")
+    print(f"  report: {report_md}\n  metrics: {metrics}\n  plots: {', '.join(str(p) for p in plots)}")
+    return 0, bag
+
+
+def run_processes(args, env, out: Path, node_overrides: dict, show, every: float) -> dict:
+    """`stewart-lm run --processes`: the twelve nodes as processes; returns their exit codes."""
+    import rclpy
+    from rosgraph_msgs.msg import Clock
+
+    from .ros import graph
+    from .ros import interface as ifc
+
+    print(f"  starting 12 processes (10 platform nodes, manoeuvre, recorder) on ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}")
     procs = graph.ProcessGraph(graph.param_files(), {"real_time_factor": args.real_time_factor}, env,
                                out / "logs", node_overrides, extra=("recorder", "manoeuvre"))
     rclpy.init()
@@ -277,28 +313,20 @@ def run_manoeuvre(args: argparse.Namespace) -> tuple[int, Path | None]:
     now = {"t": 0.0}
     node.create_subscription(Clock, ifc.CLOCK, lambda m: now.update(t=ifc.time_ns(m.clock) * 1e-9),
                              ifc.LOCKSTEP_QOS)
-    t0, shown = time.monotonic(), -1.0
+    shown = time.monotonic()
     try:
         while procs.poll()["platform_sim"] is None:
             rclpy.spin_once(node, timeout_sec=0.1)
-            if time.monotonic() - shown > 2.0:
+            if time.monotonic() - shown > every:
                 shown = time.monotonic()
-                frac = min(now["t"] / duration, 1.0)
-                print(f"  [{'#' * int(30 * frac):<30}] simulated {now['t']:6.2f} / {duration:.2f} s, "
-                      f"wall {shown - t0:5.0f} s", flush=True)
+                show(now["t"])
         time.sleep(1.5)  # the recorder (at most recorder_window cycles behind) takes what is still queued
     except KeyboardInterrupt:
         print("  interrupted: stopping (the recorder closes its segment)")
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-        codes = procs.stop()
-    print(f"  bag: {bag}  (nodes ended: {codes})")
-    if args.no_analyze:
-        return 0, bag
-    report_md, metrics, plots = write_report(bag, out / "report")
-    print(f"  report: {report_md}\n  metrics: {metrics}\n  plots: {', '.join(str(p) for p in plots)}")
-    return 0, bag
+    return procs.stop()
 
 
 def cmd_play(args: argparse.Namespace) -> int:
@@ -349,6 +377,7 @@ def build_parser() -> argparse.ArgumentParser:
                                       "run of the paper's Fig. 6 sines instead (seconds, no ROS).")
     demo.add_argument("--manoeuvre", default="pitch_oscillation", help="manoeuvre name or file")
     demo.add_argument("--in-process", action="store_true", help="core-only Fig. 6 run with plots (no ROS)")
+    demo.add_argument("--processes", action="store_true", help="every node in its own process (default: composed)")
     demo.add_argument("--frequency", type=float, default=1.0, help="--in-process: sine frequency [Hz] (default 1)")
     demo.add_argument("--duration", type=float, default=3.0, help="--in-process: simulated time [s] (default 3)")
     demo.add_argument("--scale", type=float, default=1.0,
@@ -399,6 +428,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--real-time-factor", type=float, default=0.0,
                      help="pace simulated time (default 0 = as fast as possible)")
     run.add_argument("--no-analyze", action="store_true", help="record only")
+    run.add_argument("--processes", action="store_true",
+                     help="every node in its own process (default: all composed in one process, faster here)")
     run.set_defaults(func=cmd_run)
 
     analyze = sub.add_parser("analyze", help="report and metrics.json of a recorded bag (no ROS needed)",

@@ -21,6 +21,7 @@ import yaml
 from ..params import config_dir
 
 NODE_MODULES = ("platform_sim", "inverse_kinematics", "controller", "forward_kinematics")
+EXTRA_NODES = {"recorder": "Recorder", "manoeuvre": "ManoeuvrePlayer", "player": "Player"}  # module: node class
 
 
 def _die_with_parent() -> None:
@@ -123,8 +124,11 @@ class ProcessGraph:
         return {name: p.returncode for name, p in self.procs.items()}
 
 
-def composed_nodes(files: list[str], overrides: dict[str, object], node_overrides=None):
-    """All ten nodes in this process (rclpy must be initialised with the same parameter files)."""
+def composed_nodes(files: list[str], overrides: dict[str, object], node_overrides=None, extra: tuple[str, ...] = ()):
+    """All ten nodes in this process (rclpy must be initialised with the same parameter files); ``extra`` adds
+    more node modules after them, as in ``ProcessGraph`` (e.g. recorder, manoeuvre)."""
+    import importlib
+
     from rclpy.parameter import Parameter
 
     from .controller import Controller
@@ -145,21 +149,29 @@ def composed_nodes(files: list[str], overrides: dict[str, object], node_override
              ForwardKinematics(parameter_overrides=params("forward_kinematics"))]
     nodes += [LinearMotor(namespace=f"/actuator_{j}", parameter_overrides=params("linear_motor", actuator=j))
               for j in range(1, 7)]
+    for module in extra:
+        factory = getattr(importlib.import_module(f"stewart_lm.ros.{module}"), EXTRA_NODES[module])
+        nodes.append(factory(parameter_overrides=params(module)))
     return nodes
 
 
-def run_composed(files: list[str], overrides: dict[str, object], node_overrides=None, extra_nodes=()) -> int:
-    """Spin all nodes in one process with the EventsExecutor until platform_sim finishes or a signal."""
+def run_composed(files: list[str], overrides: dict[str, object], node_overrides=None, extra: tuple[str, ...] = (),
+                 progress=None, linger: float = 1.0) -> bool:
+    """Spin all nodes (and the ``extra`` node modules) in one process with the EventsExecutor until
+    platform_sim finishes or SIGINT / SIGTERM; ``progress(sim)`` is called every 2 s of wall time. Returns
+    whether the simulation finished (False: stopped by a signal)."""
     import rclpy
 
-    from .node_support import init_stoppable, spin
+    from .node_support import init_stoppable, spin, wall_timer
 
     stop = init_stoppable(["stewart_lm_graph", *ros_args(files, {})])
-    nodes = composed_nodes(files, overrides, node_overrides)
+    nodes = composed_nodes(files, overrides, node_overrides, extra)
+    if progress is not None:
+        wall_timer(nodes[0], 2.0, lambda: progress(nodes[0]))
     try:
-        spin([*nodes, *extra_nodes], until=lambda: stop.is_set() or nodes[0].finished)
+        spin(nodes, until=lambda: stop.is_set() or nodes[0].finished, linger=linger)
     finally:
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return nodes[0].finished
