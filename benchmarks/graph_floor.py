@@ -22,7 +22,7 @@ from sensor_msgs.msg import JointState
 
 from stewart_lm.ros import cdr
 from stewart_lm.ros import interface as ifc
-from stewart_lm.ros.node_support import spin
+from stewart_lm.ros.node_support import spin, wall_timer
 
 PERIOD = 250_000  # ns, the 4 kHz servo cycle
 CLOCK_EVERY = OBSERVE_EVERY = 4
@@ -38,7 +38,7 @@ class Sim(Node):
             self.create_subscription(JointState, ifc.force_topic(j), self.on_force, ifc.LOCKSTEP_QOS, raw=True)
         self.values = [0.0] * 12
         self.finished = False
-        self.timer = self.create_timer(0.05, self.start)
+        self.timer = wall_timer(self, 0.05, self.start)
 
     def start(self) -> None:
         if self.pub_car.get_subscription_count() >= 6 and self.count_publishers(ifc.REFERENCE) and \
@@ -112,7 +112,7 @@ class Controller(Node):
             self.create_subscription(JointState, ifc.actuator_topic(j, "state"), self.on_state, ifc.LOCKSTEP_QOS,
                                      raw=True)
         self.states, self.refs = {}, set()
-        self.timer = self.create_timer(0.05, self.start)
+        self.timer = wall_timer(self, 0.05, self.start)
 
     def start(self) -> None:
         if all(p.get_subscription_count() for p in self.pubs):

@@ -25,3 +25,29 @@ def test_bad_config_is_a_clear_error(tmp_path, capsys):
     assert main(["demo", "--in-process", "--config", str(bad), "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "motor.K_F" in err and "allowed" in err
+
+
+def test_run_flies_a_manoeuvre_composed_records_and_analyses_it(tmp_path):
+    """`stewart-lm run` (the twelve nodes composed in one process): the bag holds every cycle, the report is
+    written, and the progress lines are few when the output is not a terminal."""
+    import os
+    import subprocess
+    import sys
+
+    import pytest
+
+    pytest.importorskip("rclpy")
+    man = tmp_path / "short_pitch.yaml"
+    man.write_text("/**:\n  ros__parameters:\n    manoeuvre:\n      name: short_pitch\n      description: test\n"
+                   "      kind: sine\n      amplitude: [0.0, 0.0, 0.0, 0.0, 0.02, 0.0]\n      frequency: 5.0\n"
+                   "      duration: 0.4\n      fade: 0.1\n")
+    out = subprocess.run([sys.executable, "-m", "stewart_lm.cli", "run", str(man), "--out", str(tmp_path / "runs")],
+                         capture_output=True, text=True, timeout=240, env=dict(os.environ))
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "composed in one process" in out.stdout and "finished" in out.stdout
+    assert out.stdout.count("simulated") <= 3  # one line per 10 s of wall time at most, into a pipe
+    (run,) = (tmp_path / "runs").iterdir()
+    metrics = json.loads((run / "report" / "metrics.json").read_text())
+    c = metrics["completeness"]
+    cycles = round((0.4 + 0.25) * 4000) + 1  # the manoeuvre, 0.25 s after it, cycle 0
+    assert (c["cycles_recorded"], c["cycles_missing"], c["cycle_s"]) == (cycles, 0, 250e-6)

@@ -132,3 +132,14 @@ def test_a_silent_recorder_stops_being_waited_for():
     assert "recorder /dead_recorder silent for 0.3 s: no longer waited for" in rec.messages("platform_sim")
     t_car, _ = rec.series(ifc.CARRIAGES, "position")
     check_complete(t_car, int(round(duration * 1e9 / PERIOD_NS)) + 1)
+
+
+def test_a_real_time_factor_it_cannot_hold_is_reported_once():
+    """Asked for 1000x real time, the simulation says once (log and /diagnostics) what it holds instead."""
+    rec, nodes = run_composed(1.0, node_overrides={"platform_sim": {"real_time_factor": 1000.0}})
+    assert nodes[0].finished
+    said = [m for m in rec.messages("platform_sim") if "not held" in m]
+    assert len(set(said)) == 1, said
+    held = float(said[0].split("runs at ")[1].split("x")[0])
+    print(said[0])
+    assert 0.0 < held < 1000.0
