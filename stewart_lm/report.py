@@ -40,7 +40,9 @@ def load_recording(folder: str | Path) -> dict:
     motor = {j: [] for j in range(1, 7)}
     clock: list[int] = []
     carriages: list[int] = []
-    for topic, _, msg in read_messages(folder):
+    wanted = {"/clock", "/sim/carriages", *POSE_TOPICS} | {f"/actuator_{j}/{leaf}" for j in range(1, 7)
+                                                          for leaf in ("state", "motor")}
+    for topic, _, msg in read_messages(folder, wanted):  # not the commands, forces, references: never used here
         if topic == "/clock":
             clock.append(int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec))
         elif topic == "/sim/carriages":
