@@ -105,58 +105,86 @@ def decode_joint_state(data: bytes) -> JointStateFields:
 class JointStateLayout:
     """sensor_msgs/JointState with fixed names, frame_id and array lengths, laid out once.
 
-    The constant bytes (header, frame_id, names, counts, padding) sit in a template; ``encode(ns, values)``
-    writes the stamp and the positions, velocities and efforts (concatenated) into a copy of it;
-    ``decode(data)`` returns (ns, values) or None when the bytes are not of this layout (then
-    ``decode_joint_state`` says why)."""
+    ``encode(ns, values)`` packs the stamp and the positions, velocities and efforts (concatenated) between
+    the constant bytes (frame_id, names, counts, zero padding) with one ``struct.Struct``; ``decode(data)``
+    returns (ns, values), or None when the bytes are not of this layout (then ``decode_joint_state`` says
+    why). Fast path: the constant bytes are ours exactly (one comparison); else each field is compared
+    without its padding, which other writers leave unwritten."""
 
     def __init__(self, names, n_position: int, n_velocity: int, n_effort: int, frame_id: str = ""):
         self.names, self.counts = tuple(names), (n_position, n_velocity, n_effort)
         template = bytearray(ENCAPSULATION + bytes(8))
         self._fixed = []  # (offset, bytes) that a message of this layout must hold (padding excluded)
 
-        def put(raw: bytes, align: int) -> int:
+        def put(raw: bytes, align: int) -> None:
             template.extend(bytes(_align(len(template), align) - len(template)))
             self._fixed.append((len(template), raw))
             template.extend(raw)
-            return len(template)
 
-        for text in (frame_id, None, *self.names):
-            if text is None:
-                put(_U32.pack(len(self.names)), 4)
-            else:
-                put(_U32.pack(len(text.encode()) + 1) + text.encode() + b"\x00", 4)
-        self._blocks, i = [], 0
+        put(_U32.pack(len(frame_id.encode()) + 1) + frame_id.encode() + b"\x00", 4)
+        put(_U32.pack(len(self.names)), 4)
+        for name in self.names:
+            put(_U32.pack(len(name.encode()) + 1) + name.encode() + b"\x00", 4)
+        pieces, fmt, start = [], ["<4siI"], 12  # constant runs between the value blocks, and the format
         for n in self.counts:
             put(_U32.pack(n), 4)
             if n:
                 template.extend(bytes(_align(len(template), 8) - len(template)))
-                self._blocks.append((len(template), struct.Struct(f"<{n}d"), i, i + n))
+                pieces.append(bytes(template[start:]))
+                fmt += [f"{len(template) - start}s", f"{n}d"]
                 template.extend(bytes(8 * n))
-                i += n
-        self.template, self.size, self.n_values = bytes(template), len(template), i
+                start = len(template)
+        if len(template) > start:
+            pieces.append(bytes(template[start:]))
+            fmt.append(f"{len(template) - start}s")
+        self.template, self.size, self.n_values = bytes(template), len(template), sum(self.counts)
+        self.struct = struct.Struct("".join(fmt))
         self._fixed = [(at, raw, at + len(raw)) for at, raw in self._fixed]
+        # where the constant runs and the values sit among the fields struct.unpack returns
+        self._plan, field = [], 3
+        for part in fmt[1:]:
+            self._plan.append(("c" if part.endswith("s") else "v", field, field + (1 if part.endswith("s") else
+                                                                                    int(part[:-1]))))
+            field = self._plan[-1][2]
+        self._pieces = pieces
+        self._value_fields = [(a, b) for kind, a, b in self._plan if kind == "v"]
+        self._const_fields = [(a, self._pieces[i]) for i, (a, _) in
+                              enumerate((a, b) for kind, a, b in self._plan if kind == "c")]
+        self._blocks = []  # (first value, last value + 1) of each block, in order
+        first = 0
+        for n in self.counts:
+            if n:
+                self._blocks.append((first, first + n))
+                first += n
 
     def encode(self, ns: int, values) -> bytes:
-        buf = bytearray(self.template)
-        _STAMP.pack_into(buf, 4, *split_ns(ns))
-        for at, fmt, i, j in self._blocks:
-            fmt.pack_into(buf, at, *values[i:j])
-        return bytes(buf)
+        sec, nsec = split_ns(ns)
+        args, pieces, values = [ENCAPSULATION, sec, nsec], iter(self._pieces), list(values)
+        blocks = iter(self._blocks)
+        for kind, _, _ in self._plan:
+            if kind == "c":
+                args.append(next(pieces))
+            else:
+                a, b = next(blocks)
+                args.extend(values[a:b])
+        return self.struct.pack(*args)
 
     def decode(self, data: bytes) -> tuple[int, tuple[float, ...]] | None:
         if len(data) < self.size:
             return None
-        for at, raw, end in self._fixed:
-            if data[at:end] != raw:
-                return None
-        if data[:2] != ENCAPSULATION[:2]:
+        fields = self.struct.unpack_from(data)
+        if fields[0][:2] != ENCAPSULATION[:2]:
             return None
-        sec, nsec = _STAMP.unpack_from(data, 4)
+        for at, const in self._const_fields:
+            if fields[at] != const:  # not ours byte for byte: compare the fields without the padding
+                for offset, raw, end in self._fixed:
+                    if data[offset:end] != raw:
+                        return None
+                break
         values = ()
-        for at, fmt, _, _ in self._blocks:
-            values += fmt.unpack_from(data, at)
-        return sec * 1_000_000_000 + nsec, values
+        for a, b in self._value_fields:
+            values += fields[a:b]
+        return fields[1] * 1_000_000_000 + fields[2], values
 
 
 def header_stamp(data: bytes) -> int:

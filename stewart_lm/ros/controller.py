@@ -58,7 +58,7 @@ class Controller(Node):
         self.iq_ref = self.F0 / self.K_F
         self.I_dq = np.zeros((6, 2))
         self.refs: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-        self.states: dict[int, np.ndarray] = {}  # cycle -> (3, 6): encoder positions, speeds, forces
+        self.states: dict[int, list] = {}  # cycle -> six (encoder position, speed, force), None until heard
         self.currents: dict[int, np.ndarray] = {}
         self.ref_latest = None
         self.done_cycle = -1
@@ -109,8 +109,8 @@ class Controller(Node):
             return
         state = self.states.get(k)
         if state is None:
-            state = self.states[k] = np.full((3, 6), np.nan)
-        state[:, j - 1] = got[1]
+            state = self.states[k] = [None] * 6
+        state[j - 1] = got[1]
         self.last_feedback[j - 1] = time.monotonic()
         self.try_step(k)
 
@@ -129,15 +129,16 @@ class Controller(Node):
             return
         state = self.states.get(k)
         servo_cycle = k % self.servo_every == 0
-        if state is None or np.isnan(state[0]).any() or (servo_cycle and k not in self.refs):
+        if state is None or None in state or (servo_cycle and k not in self.refs):
             return
         if self.voltage_mode and k > 0 and (k not in self.currents or np.isnan(self.currents[k]).any()):
             return
         self.step(k, state)
 
-    def step(self, k: int, state: np.ndarray) -> None:
+    def step(self, k: int, heard: list) -> None:
         self.done_cycle = k
         self.states.pop(k, None)
+        state = np.array(heard).T.copy()  # (3, 6): positions, speeds, forces (rows contiguous for the kernels)
         x = state[0]
         if k % self.observe_every == 0:
             ns_k = k * self.period_ns if self.mode == "lockstep" else self.get_clock().now().nanoseconds
@@ -190,7 +191,7 @@ class Controller(Node):
             return
         if self.mode == "wall_clock":
             state = self.states.pop(max(self.states), None) if self.states else None
-            if state is not None and not np.isnan(state).any():
+            if state is not None and None not in state:
                 self.step(0, state)
         silent = [j + 1 for j in range(6) if time.monotonic() - self.last_feedback[j] > self.timeout]
         if self.done_cycle >= 0 and silent:
