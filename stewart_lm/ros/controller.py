@@ -65,6 +65,7 @@ class Controller(Node):
         self.stopped = False
         self.last_feedback = np.full(6, time.monotonic())  # per actuator [s, monotonic]
         self.observe_every = declare(self, "observation_decimation", 4, 1, 100000)
+        self.steps = 0  # cycles stepped (the observation decimation on the wall clock, where every cycle is 0)
         self.diag = ifc.Diagnostics(self, "controller")
         self.state_cdr = [ifc.state_cdr(j) for j in range(1, 7)]
         self.command_cdr = [ifc.effort_cdr(j, 2 if self.voltage_mode else 1) for j in range(1, 7)]
@@ -140,7 +141,9 @@ class Controller(Node):
         self.states.pop(k, None)
         state = np.array(heard).T.copy()  # (3, 6): positions, speeds, forces (rows contiguous for the kernels)
         x = state[0]
-        if k % self.observe_every == 0:
+        n = k if self.mode == "lockstep" else self.steps
+        self.steps += 1
+        if n % self.observe_every == 0:
             ns_k = k * self.period_ns if self.mode == "lockstep" else self.get_clock().now().nanoseconds
             self.pub_states.publish(ifc.ACTUATORS_STATE_CDR.encode(ns_k, state.ravel().tolist()))
         ref = self.refs.pop(k, None) if self.mode == "lockstep" else self.ref_latest

@@ -5,7 +5,9 @@ It offers the topics a hardware drive node would (docs/ros_interface.md, "Drive 
 [u_d, u_q] [V] when the controller runs the current loop); the simulation coupling is /sim/carriages in and
 /sim/actuator_j/force out. States: ENABLED (follows commands), HOLD (safe state: the drive's own position
 and speed loops hold the carriage where it was; entered when commands stop for ``command_timeout`` s or a
-command is invalid; left by the ``reset`` service), DISABLED (no current; ``enable`` service).
+command is invalid; left by the ``reset`` service), DISABLED (no current; ``enable`` service). A cycle runs
+when the drive has the carriage state and its command: in lockstep the command stamped for that cycle, on the
+wall clock the newest one, applied on arrival (as a fieldbus drive applies the command of each bus cycle).
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ class LinearMotor(Node):
         self.mode = declare(self, "mode", "lockstep", choices=MODES)
         self.timeout = declare(self, "command_timeout", 3.0, 0.001, 3600.0)
         self.motor_every = declare(self, "observation_decimation", 4, 1, 100000)
+        self.runs = 0  # cycles run (the observation decimation on the wall clock, where k is a time)
         ctrl = self.plat.params.control
         self.voltage_mode = ctrl.current_loop == "controller"
         self.n_c = 1 if self.voltage_mode else ctrl.current_steps_per_servo
@@ -78,7 +81,7 @@ class LinearMotor(Node):
                                  raw=True)
         self.create_service(SetBool, ifc.actuator_topic(j, "enable"), self.on_enable)
         self.create_service(Trigger, ifc.actuator_topic(j, "reset"), self.on_reset)
-        wall_timer(self, 0.01 if self.mode == "lockstep" else self.period_ns * 1e-9, self.on_timer)
+        wall_timer(self, 0.01, self.on_timer)  # the watchdog
         self.diag.set(DiagnosticStatus.OK, f"{ENABLED}: waiting for the first command")
 
     # inputs
@@ -96,8 +99,7 @@ class LinearMotor(Node):
         self.pending = (k, x, values[self.j + 5])
         if self.first_cycle_wall is None:  # the watchdog starts with the first cycle, not at the first command
             self.first_cycle_wall = time.monotonic()
-        if self.mode == "lockstep":
-            self.try_run()
+        self.try_run()
 
     def on_command(self, raw: bytes) -> None:
         got = ifc.read(self.command_cdr, raw)
@@ -117,16 +119,18 @@ class LinearMotor(Node):
                 self.diag.reject("command", f"second command for cycle {k} rejected: the first one stands")
                 return
             self.commands[k] = effort
-            self.try_run()
         else:
-            self.commands = {0: effort}
+            self.commands = {0: effort}  # the newest command
+        self.try_run()
 
     # the cycle
     def try_run(self) -> None:
+        """Run the pending cycle once its command is there (lockstep: the command for that cycle; wall clock:
+        the newest one, as a drive applies a command on arrival); in HOLD and DISABLED at once."""
         if self.pending is None:
             return
         k = self.pending[0]
-        if self.state == ENABLED and k not in self.commands:
+        if self.state == ENABLED and (k if self.mode == "lockstep" else 0) not in self.commands:
             return
         self.run(k)
 
@@ -161,7 +165,9 @@ class LinearMotor(Node):
             self.force = drive_cycle(self.el, float(iq[0]), v, self.n_c, self.cg)
         ns = k * self.period_ns if self.mode == "lockstep" else self.get_clock().now().nanoseconds
         self.pub_force.publish(self.force_cdr.encode(ns, (self.force,)))
-        if self.voltage_mode or k % self.motor_every == 0:  # the controller's current loop needs every one
+        n = k if self.mode == "lockstep" else self.runs
+        self.runs += 1
+        if self.voltage_mode or n % self.motor_every == 0:  # the controller's current loop needs every one
             self.pub_motor.publish(ifc.MOTOR_CDR.encode(ns, self.el[[0, 1, 2, 3, 6, 7]].tolist()))
 
     def to_hold(self, reason: str) -> None:
@@ -175,12 +181,10 @@ class LinearMotor(Node):
         self.try_run()
 
     def on_timer(self) -> None:
-        if self.mode == "wall_clock":
-            if self.pending is not None and self.state == ENABLED and \
+        if self.mode == "wall_clock":  # supervision only: the cycles run on the carriage states and commands
+            if self.pending is not None and self.state == ENABLED and self.el is not None and \
                     time.monotonic() - self.last_command_wall > self.timeout:
                 self.to_hold(f"no command for {self.timeout} s")  # runs the pending cycle in HOLD
-            if self.pending is not None:
-                self.run(self.pending[0])
             return
         if self.pending is not None and self.state == ENABLED and self.el is not None and \
                 time.monotonic() - max(self.last_command_wall, self.first_cycle_wall) > self.timeout:
