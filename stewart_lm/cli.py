@@ -18,6 +18,7 @@ from .platform import Platform
 from .reference import DOF_NAMES, FIG6_AMPLITUDES, sine_reference
 
 UNITS = ("m", "m", "m", "rad", "rad", "rad")
+ROS_VARIABLES = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "FASTDDS_BUILTIN_TRANSPORTS")  # ros_environment()
 
 
 def fig6_summary(result, frequency: float, settle: float) -> dict:
@@ -134,7 +135,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
     files = graph.param_files(args.params_file)
     overrides = {"real_time_factor": args.real_time_factor, "duration": args.duration}
     env = graph.ros_environment()
-    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    os.environ.update({k: env[k] for k in ROS_VARIABLES})
     how = "composed in one process" if args.composed else "as ten processes"
     print(f"stewart-lm sim: platform graph {how}, ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']} (localhost only), "
           f"real-time factor {args.real_time_factor}, duration {args.duration or 'until Ctrl-C'} s")
@@ -261,7 +262,7 @@ def run_manoeuvre(args: argparse.Namespace) -> tuple[int, Path | None]:
     bag = out / "bag"
     duration = man.duration + 0.25
     env = graph.ros_environment()
-    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    os.environ.update({k: env[k] for k in ROS_VARIABLES})
     print(f"stewart-lm run: '{man.name}' ({man.description}), {man.duration} s, checked against every limit")
     node_overrides = {"platform_sim": {"duration": duration, "start_delay": 1.0, "recorders": 1},
                       "recorder": {"output": str(bag), "manoeuvre": args.manoeuvre},

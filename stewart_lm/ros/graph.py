@@ -33,13 +33,17 @@ def _die_with_parent() -> None:
 
 
 def ros_environment(domain_id: int | None = None) -> dict[str, str]:
-    """This environment with a private ROS_DOMAIN_ID (kept if already set) and localhost-only discovery."""
+    """This environment with a private ROS_DOMAIN_ID (kept if already set), localhost-only discovery and Fast
+    DDS on its UDP loopback transport (kept if FASTDDS_BUILTIN_TRANSPORTS is set): a process killed while it
+    holds a shared-memory port's lock stalls every writer to that port for ~2 s (seen when a test kills the
+    controller), and between processes on this machine UDP loopback costs no more than shared memory."""
     env = dict(os.environ)
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(domain_id)
     elif "ROS_DOMAIN_ID" not in env:
         env["ROS_DOMAIN_ID"] = str(random.Random(os.getpid()).randint(1, 200))
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
     return env
 
 
