@@ -4,8 +4,9 @@ A typed rclpy delivery in one process costs ~50 µs here (message construction, 
 one ~17 µs: the per-cycle topics are published and taken serialized (``publish(bytes)``, ``raw=True``).
 This module writes and reads those bytes: plain little-endian CDR (XCDR1, encapsulation ``00 01 00 00``),
 alignment relative to the byte after the encapsulation header, as Fast CDR writes them. What it writes is
-rclpy's own serialization byte for byte (rclpy's buffer has a few slack bytes after the data, which no reader
-reads) and decodes with rclpy, rosbags and mcap-ros2-support alike (``test/test_cdr.py``).
+rclpy's own serialization byte for byte, but for the alignment padding, which it zeroes and Fast CDR leaves
+unwritten (and rclpy's buffer has a few slack bytes after the data, which no reader reads); rclpy, rosbags and
+mcap-ros2-support decode it alike (``test/test_cdr.py``).
 
 For a topic whose layout is fixed (the joint names and the array lengths), ``JointStateLayout`` packs and
 unpacks with one precompiled ``struct.Struct``; any other JointState (a bad message, another publisher's)
@@ -32,12 +33,10 @@ def _align(offset: int, size: int) -> int:
     return offset + (-(offset - 4) % size)
 
 
-def _string(text: str, offset: int) -> tuple[bytes, int]:
-    """A CDR string at ``offset``: alignment padding, uint32 length with NUL, bytes, NUL."""
+def _string(text: str) -> bytes:
+    """A CDR string (after its 4-byte alignment): uint32 length with the NUL, the bytes, NUL."""
     raw = text.encode()
-    pad = _align(offset, 4) - offset
-    out = b"\x00" * pad + _U32.pack(len(raw) + 1) + raw + b"\x00"
-    return out, offset + len(out)
+    return _U32.pack(len(raw) + 1) + raw + b"\x00"
 
 
 def split_ns(ns: int) -> tuple[int, int]:
@@ -113,59 +112,49 @@ class JointStateLayout:
 
     def __init__(self, names, n_position: int, n_velocity: int, n_effort: int, frame_id: str = ""):
         self.names, self.counts = tuple(names), (n_position, n_velocity, n_effort)
-        template = bytearray(ENCAPSULATION + bytes(8))
-        self._fixed = []  # (offset, bytes) that a message of this layout must hold (padding excluded)
+        template = bytearray(ENCAPSULATION + bytes(8))  # up to the stamp
+        fixed = []  # (offset, bytes) that a message of this layout must hold, padding excluded
 
         def put(raw: bytes, align: int) -> None:
             template.extend(bytes(_align(len(template), align) - len(template)))
-            self._fixed.append((len(template), raw))
+            fixed.append((len(template), raw, len(template) + len(raw)))
             template.extend(raw)
 
-        put(_U32.pack(len(frame_id.encode()) + 1) + frame_id.encode() + b"\x00", 4)
+        put(_string(frame_id), 4)
         put(_U32.pack(len(self.names)), 4)
         for name in self.names:
-            put(_U32.pack(len(name.encode()) + 1) + name.encode() + b"\x00", 4)
-        pieces, fmt, start = [], ["<4siI"], 12  # constant runs between the value blocks, and the format
+            put(_string(name), 4)
+        # one struct: stamp, then constant runs ('s') and value blocks ('d') in turn
+        fmt, start, first = ["<4siI"], 12, 0
+        self._segments = []  # (constant run, None, None) or (None, first value, last value + 1)
         for n in self.counts:
             put(_U32.pack(n), 4)
             if n:
                 template.extend(bytes(_align(len(template), 8) - len(template)))
-                pieces.append(bytes(template[start:]))
+                self._segments += [(bytes(template[start:]), None, None), (None, first, first + n)]
                 fmt += [f"{len(template) - start}s", f"{n}d"]
                 template.extend(bytes(8 * n))
-                start = len(template)
+                start, first = len(template), first + n
         if len(template) > start:
-            pieces.append(bytes(template[start:]))
+            self._segments.append((bytes(template[start:]), None, None))
             fmt.append(f"{len(template) - start}s")
-        self.template, self.size, self.n_values = bytes(template), len(template), sum(self.counts)
-        self.struct = struct.Struct("".join(fmt))
-        self._fixed = [(at, raw, at + len(raw)) for at, raw in self._fixed]
-        # where the constant runs and the values sit among the fields struct.unpack returns
-        self._plan, field = [], 3
-        for part in fmt[1:]:
-            self._plan.append(("c" if part.endswith("s") else "v", field, field + (1 if part.endswith("s") else
-                                                                                    int(part[:-1]))))
-            field = self._plan[-1][2]
-        self._pieces = pieces
-        self._value_fields = [(a, b) for kind, a, b in self._plan if kind == "v"]
-        self._const_fields = [(a, self._pieces[i]) for i, (a, _) in
-                              enumerate((a, b) for kind, a, b in self._plan if kind == "c")]
-        self._blocks = []  # (first value, last value + 1) of each block, in order
-        first = 0
-        for n in self.counts:
-            if n:
-                self._blocks.append((first, first + n))
-                first += n
+        self.struct, self.size, self._fixed = struct.Struct("".join(fmt)), len(template), fixed
+        # where each constant run and each value block sits among the fields unpack returns
+        self._const_fields, self._value_fields, field = [], [], 3
+        for const, a, b in self._segments:
+            if const is not None:
+                self._const_fields.append((field, const))
+                field += 1
+            else:
+                self._value_fields.append((field, field + b - a))
+                field += b - a
 
     def encode(self, ns: int, values) -> bytes:
-        sec, nsec = split_ns(ns)
-        args, pieces, values = [ENCAPSULATION, sec, nsec], iter(self._pieces), list(values)
-        blocks = iter(self._blocks)
-        for kind, _, _ in self._plan:
-            if kind == "c":
-                args.append(next(pieces))
+        args, values = [ENCAPSULATION, *split_ns(ns)], list(values)
+        for const, a, b in self._segments:
+            if const is not None:
+                args.append(const)
             else:
-                a, b = next(blocks)
                 args.extend(values[a:b])
         return self.struct.pack(*args)
 
@@ -209,8 +198,8 @@ class PoseStampedLayout:
     """geometry_msgs/PoseStamped with a fixed frame_id: stamp, position (x, y, z), orientation (x, y, z, w)."""
 
     def __init__(self, frame_id: str):
-        text, offset = _string(frame_id, 12)
-        pad = _align(offset, 8) - offset
+        text = _string(frame_id)  # at offset 12, already 4-aligned
+        pad = _align(12 + len(text), 8) - (12 + len(text))
         self.struct = struct.Struct(f"<4siI{len(text) + pad}s7d")
         self.frame = text + b"\x00" * pad
 
