@@ -17,13 +17,16 @@ if os.environ.get("STEWART_LM_NO_JIT", "") not in ("1", "true", "yes"):
         HAVE_NUMBA = True
         if not os.environ.get("NUMBA_CACHE_DIR"):
             # numba checks a cached function against its own file only; a change in a callee of another module
-            # would load a stale binary. So the cache folder is keyed by a hash of all the package's sources.
+            # would load a stale binary. So the cache folder is keyed by a hash of the sources of every module
+            # that compiles kernels (a kernel calls only kernels; keep the constants it reads in those modules).
             import hashlib
             from pathlib import Path
 
             digest = hashlib.sha1()
             for source in sorted(Path(__file__).parent.glob("*.py")):
-                digest.update(source.read_bytes())
+                text = source.read_bytes()
+                if b"njit" in text:
+                    digest.update(text)
             base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
             numba.config.CACHE_DIR = str(base / "stewart_lm" / f"numba-{digest.hexdigest()[:16]}")
     except ImportError:  # numba is optional: fall back to Python

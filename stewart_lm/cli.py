@@ -93,7 +93,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         from .report import load_recording
 
         run_args = argparse.Namespace(manoeuvre=args.manoeuvre, out=args.out, real_time_factor=0.0,
-                                      no_analyze=False, processes=args.processes)
+                                      no_analyze=False, processes=args.processes, profile="analysis")
         code, bag = run_manoeuvre(run_args)
         if code:
             return code
@@ -265,7 +265,7 @@ def run_manoeuvre(args: argparse.Namespace) -> tuple[int, Path | None]:
     os.environ.update({k: env[k] for k in ROS_VARIABLES})
     print(f"stewart-lm run: '{man.name}' ({man.description}), {man.duration} s, checked against every limit")
     node_overrides = {"platform_sim": {"duration": duration, "start_delay": 1.0, "recorders": 1},
-                      "recorder": {"output": str(bag), "manoeuvre": args.manoeuvre},
+                      "recorder": {"output": str(bag), "manoeuvre": args.manoeuvre, "profile": args.profile},
                       "manoeuvre": {"manoeuvre": args.manoeuvre, "start_delay": 0.05}}
     t0 = time.monotonic()
     every = 2.0 if sys.stdout.isatty() else 10.0  # one line per few seconds when the output is a log
@@ -421,14 +421,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="fly a manoeuvre through the ROS graph and record it (then analyse)",
                          description="Checks a manoeuvre against every limit, starts the simulated platform as "
-                                     "separate processes with a manoeuvre node and a recorder, records every "
-                                     "stewart_lm topic to a rosbag2 bag (MCAP), analyses it, and prints where the "
-                                     "bag, the report and the plots are.")
+                                     "nodes with a manoeuvre node and a recorder, records it to a rosbag2 bag "
+                                     "(MCAP), analyses it, and prints where the bag, the report and the plots are.")
     run.add_argument("manoeuvre", help="a manoeuvre YAML file or a shipped name, e.g. pitch_oscillation")
     run.add_argument("--out", default="out/runs", help="output folder (default out/runs)")
     run.add_argument("--real-time-factor", type=float, default=0.0,
                      help="pace simulated time (default 0 = as fast as possible)")
     run.add_argument("--no-analyze", action="store_true", help="record only")
+    run.add_argument("--profile", choices=("analysis", "all"), default="analysis",
+                     help="what is recorded: analysis (default: setpoints, poses, actuator states and motor values "
+                          "at the observation rate, /clock, diagnostics, markers) or all (every lockstep topic of "
+                          "every cycle too, for debugging the graph)")
     run.add_argument("--processes", action="store_true",
                      help="every node in its own process (default: all composed in one process, faster here)")
     run.set_defaults(func=cmd_run)

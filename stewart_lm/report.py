@@ -5,7 +5,9 @@ pose: RMS and max error, and at the manoeuvre frequency the amplitude ratio and 
 actuator: position, velocity, force, i_q, i_d, u_q, u_d against their limits, peak and RMS force and current,
 continuous-current (thermal) use, electrical power and energy (eq. 25), stroke used. For a sweep: gain and
 phase per DOF against frequency. Completeness: the lockstep cycles present and missing, from the
-/sim/carriages stamps (one per cycle), or from /clock where a recording has no /sim/carriages.
+/sim/carriages stamps (one per cycle), or from /clock where a recording has no /sim/carriages (the recorder's
+``analysis`` profile: one per ``clock_decimation`` cycles). Actuator states from the per-drive topics, or from
+/actuators/state (all six together) where those are not recorded.
 """
 
 from __future__ import annotations
@@ -40,8 +42,9 @@ def load_recording(folder: str | Path) -> dict:
     motor = {j: [] for j in range(1, 7)}
     clock: list[int] = []
     carriages: list[int] = []
-    wanted = {"/clock", "/sim/carriages", *POSE_TOPICS} | {f"/actuator_{j}/{leaf}" for j in range(1, 7)
-                                                          for leaf in ("state", "motor")}
+    joint_states: dict[int, list] = {j: [] for j in range(1, 7)}  # from /actuators/state (all six together)
+    wanted = {"/clock", "/sim/carriages", "/actuators/state", *POSE_TOPICS} | {
+        f"/actuator_{j}/{leaf}" for j in range(1, 7) for leaf in ("state", "motor")}
     for topic, _, msg in read_messages(folder, wanted):  # not the commands, forces, references: never used here
         if topic == "/clock":
             clock.append(int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec))
@@ -50,6 +53,9 @@ def load_recording(folder: str | Path) -> dict:
         elif topic in POSE_TOPICS:
             o, p = msg.pose.orientation, msg.pose.position
             poses[POSE_TOPICS[topic]].append([_stamp(msg), p.x, p.y, p.z, *quaternion_to_angles(o.x, o.y, o.z, o.w)])
+        elif topic == "/actuators/state":
+            for j in range(1, 7):
+                joint_states[j].append([_stamp(msg), msg.position[j - 1], msg.velocity[j - 1], msg.effort[j - 1]])
         elif topic.startswith("/actuator_") and topic.endswith("/state"):
             states[int(topic.split("_")[1][0])].append([_stamp(msg), msg.position[0], msg.velocity[0],
                                                          msg.effort[0]])
@@ -57,7 +63,8 @@ def load_recording(folder: str | Path) -> dict:
             motor[int(topic.split("_")[1][0])].append([_stamp(msg), *msg.effort])
     meta = custom_data(folder)
     out = {"poses": {k: _sorted(v) for k, v in poses.items()},
-           "states": {j: _sorted(v) for j, v in states.items()}, "motor": {j: _sorted(v) for j, v in motor.items()},
+           "states": {j: _sorted(v or joint_states[j]) for j, v in states.items()},
+           "motor": {j: _sorted(v) for j, v in motor.items()},
            "clock_ns": np.unique(np.array(carriages or clock, dtype=np.int64)), "params": None, "manoeuvre": None}
     if "parameters" in meta:
         out["params"] = params_from_dict(yaml.safe_load(meta["parameters"])["/**"]["ros__parameters"])

@@ -49,5 +49,5 @@ def test_run_flies_a_manoeuvre_composed_records_and_analyses_it(tmp_path):
     (run,) = (tmp_path / "runs").iterdir()
     metrics = json.loads((run / "report" / "metrics.json").read_text())
     c = metrics["completeness"]
-    cycles = round((0.4 + 0.25) * 4000) + 1  # the manoeuvre, 0.25 s after it, cycle 0
-    assert (c["cycles_recorded"], c["cycles_missing"], c["cycle_s"]) == (cycles, 0, 250e-6)
+    ticks = round((0.4 + 0.25) * 1000) + 1  # the manoeuvre, 0.25 s after it, cycle 0: on /clock (1 kHz)
+    assert (c["cycles_recorded"], c["cycles_missing"], c["cycle_s"]) == (ticks, 0, 1e-3)

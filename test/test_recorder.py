@@ -34,7 +34,7 @@ def record(tmp_path, sig, storage="mcap", seconds=3.0):
     env = graph.ros_environment()
     proc = subprocess.Popen([sys.executable, "-m", "stewart_lm.ros.recorder", "--ros-args", "-p", f"output:={out}",
                              "-p", f"storage:={storage}", "-p", f"segment_seconds:={SEGMENT}", "-p",
-                             "manoeuvre:=pitch_oscillation"], env=env, stdout=subprocess.PIPE,
+                             "manoeuvre:=pitch_oscillation", "-p", "profile:=all"], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     rclpy.init()
     node = rclpy.create_node("test_publisher")
@@ -111,9 +111,11 @@ def test_sqlite3_storage(tmp_path):
     np.testing.assert_array_equal(numbers(out), np.arange(n))
 
 
-def test_a_graph_run_records_every_topic_with_the_expected_counts_and_stamps(tmp_path):
-    """Composed graph + manoeuvre + recorder: read back with the mcap library, every stewart_lm topic is
-    there, each lockstep topic once per cycle on the cycle grid."""
+@pytest.mark.parametrize("profile", ["all", "analysis"])
+def test_a_graph_run_records_its_profile_with_the_expected_counts_and_stamps(tmp_path, profile):
+    """Composed graph + manoeuvre + recorder: read back with the mcap library, every topic of the profile is
+    there and no other; with ``all`` each lockstep topic once per cycle on the cycle grid; the observation-rate
+    topics every fourth cycle in both."""
     from rclpy.parameter import Parameter
 
     from stewart_lm.ros.manoeuvre import ManoeuvrePlayer
@@ -131,7 +133,8 @@ def test_a_graph_run_records_every_topic_with_the_expected_counts_and_stamps(tmp
                                  {"platform_sim": {"duration": 0.25, "start_delay": 1.0, "recorders": 1}})
     out = tmp_path / "bag"
     recorder = BagRecorder(parameter_overrides=[Parameter("output", value=str(out)),
-                                                Parameter("manoeuvre", value=str(man))])
+                                                Parameter("manoeuvre", value=str(man)),
+                                                Parameter("profile", value=profile)])
     player = ManoeuvrePlayer(parameter_overrides=[Parameter("manoeuvre", value=str(man))])
     t0 = time.monotonic()
     try:
@@ -153,9 +156,27 @@ def test_a_graph_run_records_every_topic_with_the_expected_counts_and_stamps(tmp
                 for schema, channel, _, msg in make_reader(stream, decoder_factories=[DecoderFactory()]
                                                            ).iter_decoded_messages():
                     assert (schema.encoding, channel.message_encoding) == ("ros2msg", "cdr"), channel.topic
-                    assert schema.name == msgtype_name(stewart_topics()[channel.topic])
+                    assert schema.name == msgtype_name(stewart_topics(profile)[channel.topic])
                     decoded.setdefault(channel.topic, []).append(msg)
     assert {t: len(v) for t, v in decoded.items()} == {t: len(v) for t, v in stamps.items()}
+    assert set(stamps) == set(stewart_topics(profile)), set(stewart_topics(profile)) ^ set(stamps)
+    cycles = 1001  # 0.25 s at 4 kHz, cycles 0..1000
+    observed = (cycles + 3) // 4  # clock_decimation = observation_decimation = 4
+    for topic in (ifc.CLOCK, ifc.ACTUATORS_STATE, ifc.POSE, ifc.POSE_REFERENCE, ifc.POSE_ESTIMATE,
+                  *(ifc.actuator_topic(j, "motor") for j in range(1, 7))):
+        assert len(stamps[topic]) == observed, (topic, len(stamps[topic]))
+    # the bag's timestamps are simulated time: the clock messages are one per 4 cycles of 250 us
+    clock = np.array(sorted(stamps[ifc.CLOCK]))
+    np.testing.assert_array_equal(np.diff(clock), 1_000_000)
+    assert clock[-1] - clock[0] == pytest.approx(0.25e9, abs=250_000)
+    meta = custom_data(out)
+    assert "parameters" in meta and "manoeuvre" in meta
+    metrics = analyse(out)[0]  # what `stewart-lm analyze` reports of it
+    c = metrics["completeness"]
+    assert sorted(metrics["actuators"]) == [f"actuator_{j}" for j in range(1, 7)]
+    if profile == "analysis":  # the cycles seen on /clock: every fourth
+        assert (c["cycles_recorded"], c["cycles_missing"], c["cycle_s"]) == (observed, 0, 1e-3)
+        return
     # the schema-decoded values are those rclpy published: carriage positions within the stroke, cycle stamps
     carriages = decoded[ifc.CARRIAGES]
     assert [list(m.name) for m in carriages[:1]] == [list(ifc.RAILS)]
@@ -163,24 +184,11 @@ def test_a_graph_run_records_every_topic_with_the_expected_counts_and_stamps(tmp
     assert all(lo <= v <= hi for m in carriages for v in m.position)
     assert sorted(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in carriages) == \
         [k * 250_000 for k in range(len(carriages))]
-    assert set(stewart_topics()) <= set(stamps), set(stewart_topics()) - set(stamps)
-    cycles = 1001  # 0.25 s at 4 kHz, cycles 0..1000
     per_cycle = [ifc.CARRIAGES] + [ifc.actuator_topic(j, "state") for j in range(1, 7)]
     for topic in per_cycle:
         assert len(stamps[topic]) == cycles, (topic, len(stamps[topic]))
-    observed = (cycles + 3) // 4  # clock_decimation = observation_decimation = 4
-    for topic in (ifc.CLOCK, ifc.ACTUATORS_STATE, ifc.POSE, ifc.POSE_REFERENCE, ifc.POSE_ESTIMATE):
-        assert len(stamps[topic]) == observed, (topic, len(stamps[topic]))
     assert len(stamps[ifc.REFERENCE]) == 4 * observed  # each /clock brings the references up to the next
     for j in range(1, 7):
         assert len(stamps[ifc.force_topic(j)]) == cycles
         assert len(stamps[ifc.actuator_topic(j, "command")]) == cycles + 1  # commands run one cycle ahead
-        assert len(stamps[ifc.actuator_topic(j, "motor")]) == (cycles + 3) // 4  # observation rate
-    # the bag's timestamps are simulated time: the clock messages are one per 4 cycles of 250 us
-    clock = np.array(sorted(stamps[ifc.CLOCK]))
-    np.testing.assert_array_equal(np.diff(clock), 1_000_000)
-    assert clock[-1] - clock[0] == pytest.approx(0.25e9, abs=250_000)
-    meta = custom_data(out)
-    assert "parameters" in meta and "manoeuvre" in meta
-    c = analyse(out)[0]["completeness"]  # what `stewart-lm analyze` reports of it
     assert (c["cycles_recorded"], c["cycles_missing"], c["cycle_s"]) == (cycles, 0, 250e-6)

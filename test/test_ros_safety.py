@@ -581,7 +581,10 @@ def test_process_overrides_reach_per_node_parameters():
     ("platform_sim", ["-p", "mode:=fast"], ["'mode'", "allowed: lockstep, wall_clock"], False),
     ("platform_sim", ["-p", "mode:=fast"], ["'mode'", "allowed: lockstep, wall_clock"], True),  # over graph.yaml
     ("platform_sim", ["-p", "recorder_window:=150"], ["'recorder_window'", "allowed [20, 100]"], False),
-], ids=["actuator", "K_F", "mode", "mode-over-config", "recorder-window"])
+    ("platform_sim", ["-p", "clock_decimation:=20"], ["recorder_window = 50", "at least 4 x clock_decimation = 80"],
+     False),
+    ("recorder", ["-p", "profile:=everything"], ["'profile'", "allowed: analysis, all"], False),
+], ids=["actuator", "K_F", "mode", "mode-over-config", "recorder-window", "window-vs-clock", "recorder-profile"])
 def test_parameter_out_of_range_stops_the_node(tmp_path, module, args, names, with_config):
     bad_kf = write_params(tmp_path / "bad.yaml", "/**:\n  ros__parameters:\n    motor:\n      K_F: -1.0\n")
     args = [bad_kf if a == "K_F" else a for a in args]

@@ -138,9 +138,10 @@ def joint_state(ns: int, names, position=(), velocity=(), effort=()) -> JointSta
 class RecorderProgress:
     """What a recorder tells platform_sim so that the lockstep never outruns it (docs/ros_interface.md):
     a ``std_msgs/Header`` on /sim/recorder_progress, frame_id = the recorder's node name, stamp = the newest
-    /sim/carriages cycle it has written (the first message of every cycle; /clock comes only every
-    ``clock_decimation`` cycles and so would overstate a recorder that takes its topics in turns); sent at
-    start-up (stamp 0) and on every ``PROGRESS_EVERY``-th /sim/carriages message."""
+    cycle it has written of its densest topic (/sim/carriages, the first message of every cycle, for a recorder
+    of every topic: /clock, every ``clock_decimation`` cycles, would overstate one that takes its topics in
+    turns; /clock for one that records only observation-rate topics); sent at start-up (stamp 0) and on every
+    ``every``-th message of that topic."""
 
     def __init__(self, node: Node, every: int = PROGRESS_EVERY):
         self._pub = node.create_publisher(Header, RECORDER_PROGRESS, PROGRESS_QOS)
@@ -148,11 +149,11 @@ class RecorderProgress:
         self._heard, self._every = 0, every
         self._send(0)
 
-    def heard(self, carriages_ns: int) -> None:
-        """A message of the cycle stamped ``carriages_ns`` is written; report every ``every``-th."""
+    def heard(self, stamp_ns: int) -> None:
+        """A message of the cycle stamped ``stamp_ns`` is written; report every ``every``-th."""
         self._heard += 1
         if self._heard % self._every == 0:
-            self._send(carriages_ns)
+            self._send(stamp_ns)
 
     def _send(self, ns: int) -> None:
         self._pub.publish(Header(stamp=time_msg(ns), frame_id=self._name))

@@ -32,6 +32,7 @@ from visualization_msgs.msg import MarkerArray
 
 from ..kinematics import OK, leg_geometry, twist_jacobian_kernel
 from ..mechanism import mechanism_step
+from ..params import ParameterError
 from . import cdr
 from . import interface as ifc
 from .node_support import (
@@ -61,6 +62,9 @@ class PlatformSim(Node):
         self.recorders = declare(self, "recorders", 0, 0, 64)
         self.window = declare(self, "recorder_window", 50, 2 * ifc.PROGRESS_EVERY, ifc.LOCKSTEP_QOS.depth // 2)
         self.recorder_timeout = declare(self, "recorder_timeout", 5.0, 0.01, 3600.0)
+        if self.window < 4 * self.clock_every:  # a recorder of the analysis profile reports on /clock
+            raise ParameterError(f"recorder_window = {self.window} cycles must be at least 4 x clock_decimation "
+                                 f"= {4 * self.clock_every}: a recorder reports its progress on /clock")
         self.progress: dict[str, tuple[int, float]] = {}  # recorder -> (newest clock it took [ns], wall time)
         self.gated = False  # cycle k is integrated and waits for a recorder before it is published
         self.ready_since = None

@@ -1,4 +1,9 @@
-"""``recorder``: every stewart_lm topic into a rosbag2 recording (segments; `stewart_lm/bag.py`).
+"""``recorder``: the stewart_lm topics of a recording profile into a rosbag2 recording (`stewart_lm/bag.py`).
+
+Profiles: ``analysis`` (default) keeps what an engineer analyses, all at the observation rate or slower:
+setpoints, the true, reference and estimated poses, the six actuator states together (/actuators/state), each
+drive's motor values, /clock, diagnostics and markers; ``all`` adds every lockstep topic of every cycle
+(carriage states, references, per-drive states, commands and forces: for debugging the graph).
 
 MCAP by default (``storage: sqlite3`` on request). Messages are taken serialized (no decoding in Python) and
 stamped with the node's clock (simulated time in the simulated graph). The full parameter set and the
@@ -32,17 +37,25 @@ from .node_support import declare, declare_platform, main_for, wall_timer
 
 RECORD_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
 
+PROFILES = ("analysis", "all")
+# the recording gate's progress (interface.RecorderProgress): the densest recorded topic that names the cycle,
+# and every how many of its messages a report goes out (about every 8-10 cycles)
+PROGRESS_TOPIC = {"analysis": (ifc.CLOCK, 2), "all": (ifc.CARRIAGES, ifc.PROGRESS_EVERY)}
 
-def stewart_topics() -> dict[str, type]:
+
+def stewart_topics(profile: str = "all") -> dict[str, type]:
+    """Topic -> message class of a recording profile (``PROFILES``)."""
+    if profile not in PROFILES:
+        raise ValueError(f"recording profile {profile!r}; allowed: {', '.join(PROFILES)}")
     topics = {ifc.POSE_SETPOINT: PoseStamped, ifc.POSE: PoseStamped, ifc.POSE_REFERENCE: PoseStamped,
-              ifc.POSE_ESTIMATE: PoseStamped, ifc.REFERENCE: JointState, ifc.CARRIAGES: JointState,
-              ifc.ACTUATORS_STATE: JointState,
-              ifc.CLOCK: Clock, ifc.DIAGNOSTICS: DiagnosticArray, ifc.MARKERS: MarkerArray,
-              ifc.RECORDER_PROGRESS: Header}
-    for j in range(1, 7):
-        for leaf in ("state", "command", "motor"):
-            topics[ifc.actuator_topic(j, leaf)] = JointState
-        topics[ifc.force_topic(j)] = JointState
+              ifc.POSE_ESTIMATE: PoseStamped, ifc.ACTUATORS_STATE: JointState, ifc.CLOCK: Clock,
+              ifc.DIAGNOSTICS: DiagnosticArray, ifc.MARKERS: MarkerArray}
+    topics.update({ifc.actuator_topic(j, "motor"): JointState for j in range(1, 7)})
+    if profile == "all":
+        topics.update({ifc.REFERENCE: JointState, ifc.CARRIAGES: JointState, ifc.RECORDER_PROGRESS: Header})
+        for j in range(1, 7):
+            topics.update({ifc.actuator_topic(j, "state"): JointState, ifc.actuator_topic(j, "command"): JointState,
+                           ifc.force_topic(j): JointState})
     return topics
 
 
@@ -60,6 +73,7 @@ class Recorder(Node):
         storage = declare(self, "storage", "mcap", choices=tuple(STORAGES))
         seconds = declare(self, "segment_seconds", 1.0, 0.05, 3600.0)
         manoeuvre = declare(self, "manoeuvre", "")
+        self.profile = declare(self, "profile", "analysis", choices=PROFILES)
         info = {"parameters": yaml.safe_dump({"/**": {"ros__parameters": params.as_ros_parameters()}})}
         if manoeuvre:
             try:
@@ -72,19 +86,20 @@ class Recorder(Node):
             raise ParameterError(f"parameter 'output' = {out!r} exists already; a recording never overwrites")
         self.bag = SegmentedBagWriter(out, storage, seconds, info)
         self.finished = False
-        for topic, cls in stewart_topics().items():
+        for topic, cls in stewart_topics(self.profile).items():
             self.bag.add_topic(topic, msgtype_name(cls))
             self.create_subscription(cls, topic, lambda raw, t=topic: self.on_message(t, raw), RECORD_QOS, raw=True)
         wall_timer(self, min(seconds / 4, 0.25), self.bag.close_if_due)  # a quiet segment is closed too
-        self.progress = ifc.RecorderProgress(self)
+        self.progress_topic, every = PROGRESS_TOPIC[self.profile]
+        self.progress = ifc.RecorderProgress(self, every)
         self.diag = ifc.Diagnostics(self, "recorder")
-        self.diag.set(DiagnosticStatus.OK, f"recording to {out} ({storage}, {seconds} s segments)")
+        self.diag.set(DiagnosticStatus.OK, f"recording ({self.profile}) to {out} ({storage}, {seconds} s segments)")
         self.get_logger().info(f"recording to {Path(out).resolve()}")
 
     def on_message(self, topic: str, raw: bytes) -> None:
         self.bag.write(topic, self.get_clock().now().nanoseconds, raw)
-        if topic == ifc.CARRIAGES:
-            self.progress.heard(cdr.header_stamp(raw))
+        if topic == self.progress_topic:
+            self.progress.heard(cdr.header_stamp(raw))  # a Clock's stamp sits where a Header's does
 
     def destroy_node(self):
         self.bag.close()
