@@ -287,7 +287,7 @@ def run_manoeuvre(args: argparse.Namespace) -> tuple[int, Path | None]:
 
         finished = graph.run_composed(graph.param_files(), {"real_time_factor": args.real_time_factor},
                                       node_overrides, extra=("recorder", "manoeuvre"), progress=progress, linger=1.5)
-        codes = "finished" if finished else "interrupted: the recorder closed its segment"
+        codes = "finished" if finished else "interrupted: the recorder closed the bag"
     else:
         codes = run_processes(args, env, out, node_overrides, show, every)
     print(f"  bag: {bag}  (nodes ended: {codes})")
@@ -323,7 +323,7 @@ def run_processes(args, env, out: Path, node_overrides: dict, show, every: float
                 show(now["t"])
         time.sleep(1.5)  # the recorder (at most recorder_window cycles behind) takes what is still queued
     except KeyboardInterrupt:
-        print("  interrupted: stopping (the recorder closes its segment)")
+        print("  interrupted: stopping (the recorder closes the bag)")
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -361,8 +361,31 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     from .report import write_report
 
     out = Path(args.out) if args.out else Path(args.bag).parent / "report"
-    report_md, metrics, plots = write_report(args.bag, out)
+    report_md, metrics, plots = write_report(args.bag, out, args.frequency)
+    for note in json.loads(metrics.read_text())["notes"]:
+        print(f"note: {note}")
     print(f"report: {report_md}\nmetrics: {metrics}\nplots: {', '.join(str(p) for p in plots)}")
+    return 0
+
+
+def cmd_bag(args: argparse.Namespace) -> int:
+    from .bag import StorageFile, read_messages, repair
+
+    if args.action == "repair":
+        print(repair(args.bag).format())
+        return 0
+    files: list[StorageFile] = []
+    counts: dict[str, int] = {}
+    stamps = []
+    for topic, ns, _ in read_messages(args.bag, report=files):
+        counts[topic] = counts.get(topic, 0) + 1
+        stamps.append(ns)
+    print(f"bag {args.bag}: {len(files)} storage files, {sum(counts.values())} messages"
+          + (f" from {min(stamps) * 1e-9:.6f} s over {(max(stamps) - min(stamps)) * 1e-9:.3f} s" if stamps else ""))
+    for f in files:
+        print(f"  {f.path.name}: {f.messages} messages" + (f" ({f.cut})" if f.cut else ""))
+    for topic, n in sorted(counts.items()):
+        print(f"  {n:8d}  {topic}")
     return 0
 
 
@@ -372,7 +395,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="the main demo: a wind-tunnel manoeuvre through the ROS graph, recorded, "
                                        "analysed, animated",
                           description="Flies config/manoeuvres/pitch_oscillation.yaml (or --manoeuvre) through the "
-                                      "simulated platform as separate ROS 2 processes over DDS, records every topic "
+                                      "simulated platform (ROS 2 nodes over DDS), records it "
                                       "to a rosbag2 bag, analyses it (report, metrics.json, plots) and renders a 3D "
                                       "animation; prints where everything is. --in-process: the core-only closed-loop "
                                       "run of the paper's Fig. 6 sines instead (seconds, no ROS).")
@@ -441,9 +464,21 @@ def build_parser() -> argparse.ArgumentParser:
                                          "plots: pose tracking per DOF (RMS, max, amplitude ratio, phase lag), "
                                          "actuator forces, currents, voltages, power, energy, stroke, and for a "
                                          "sweep the measured frequency response.")
-    analyze.add_argument("bag", help="a recording folder written by the recorder (or one rosbag2 bag)")
+    analyze.add_argument("bag", help="a rosbag2 bag (folder, or one .mcap / .db3 file): ours, or a rig's "
+                                     "`ros2 bag record` with any subset of the platform's topics")
     analyze.add_argument("--out", help="output folder (default: <bag>/../report)")
+    analyze.add_argument("--frequency", type=float,
+                         help="excitation frequency [Hz] (default: the manoeuvre's, else found in the data)")
     analyze.set_defaults(func=cmd_analyze)
+
+    bag = sub.add_parser("bag", help="inspect or repair a recording",
+                         description="info: storage files, messages per topic, time span (what `ros2 bag info` "
+                                     "shows, read from the files). repair: turn a crashed recording into a clean "
+                                     "bag (the cut file rewritten from its complete records, metadata.yaml "
+                                     "rewritten from the files) and print what was lost.")
+    bag.add_argument("action", choices=("info", "repair"))
+    bag.add_argument("bag", help="a rosbag2 bag folder")
+    bag.set_defaults(func=cmd_bag)
 
     play = sub.add_parser("play", help="play a recording's setpoints back onto the graph",
                           description="Publishes the /platform/pose_setpoint stream of a recording again, at its "
@@ -462,7 +497,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, FileNotFoundError) as exc:
+    except (ValueError, OSError) as exc:  # bad input (a path, a bag, a manoeuvre): one line, no traceback
         print(f"stewart-lm {args.command}: error: {exc}", file=sys.stderr)
         return 2
 

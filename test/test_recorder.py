@@ -1,5 +1,6 @@
-"""The recorder: real rosbag2 files that an independent reader (the mcap library) opens, the run's parameters
-in the metadata, and what survives SIGINT, SIGTERM and SIGKILL."""
+"""The recorder: one rosbag2 bag of split MCAP files that three independent readers open (rosbags' AnyReader on
+the bag, the mcap library file by file with schema decoding, metadata.yaml against the files' own counts),
+the run's parameters in the metadata, and what survives SIGINT, SIGTERM and SIGKILL (and `bag repair`)."""
 
 from __future__ import annotations
 
@@ -15,25 +16,26 @@ import yaml
 rclpy = pytest.importorskip("rclpy")
 from mcap.reader import make_reader  # noqa: E402
 from mcap_ros2.decoder import DecoderFactory  # noqa: E402
+from rosbags.highlevel import AnyReader  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from stewart_lm import Platform  # noqa: E402
-from stewart_lm.bag import custom_data, read_messages, segments  # noqa: E402
+from stewart_lm.bag import custom_data, deserialize, read_messages, repair, storage_files  # noqa: E402
 from stewart_lm.report import analyse  # noqa: E402
 from stewart_lm.ros import graph  # noqa: E402
 from stewart_lm.ros import interface as ifc  # noqa: E402
 
 TOPIC = ifc.actuator_topic(1, "state")
 RATE = 400.0  # Hz
-SEGMENT = 0.5  # s
+SPLIT = 0.5  # s
 
 
-def record(tmp_path, sig, storage="mcap", seconds=3.0):
+def record(tmp_path, sig, seconds=3.0):
     """Recorder process; this test publishes a numbered JointState stream for ``seconds``, then ``sig``."""
     out = tmp_path / "rec"
     env = graph.ros_environment()
     proc = subprocess.Popen([sys.executable, "-m", "stewart_lm.ros.recorder", "--ros-args", "-p", f"output:={out}",
-                             "-p", f"storage:={storage}", "-p", f"segment_seconds:={SEGMENT}", "-p",
+                             "-p", f"split_seconds:={SPLIT}", "-p",
                              "manoeuvre:=pitch_oscillation", "-p", "profile:=all"], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     rclpy.init()
@@ -66,20 +68,36 @@ def numbers(out):
 
 
 def mcap_numbers(out):
-    """The same messages through the mcap library's own reader (no rosbags involved)."""
+    """The same messages through the mcap library's own reader, file by file in the order metadata.yaml lists
+    them, decoded by rclpy (no rosbags, no stewart_lm reader involved); checks each file's count against the
+    metadata."""
     from rclpy.serialization import deserialize_message
 
+    info = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["relative_file_paths"] == [f"{out.name}_{n}.mcap" for n in range(len(info["files"]))]
     values = []
-    for seg in segments(out):
-        for path in sorted(seg.glob("*.mcap")):
-            with open(path, "rb") as stream:
-                reader = make_reader(stream)
-                summary = reader.get_summary()
-                assert summary is not None and summary.statistics.message_count > 0
-                for _, channel, message in reader.iter_messages(topics=[TOPIC]):
-                    assert channel.message_encoding == "cdr"
-                    values.append(deserialize_message(message.data, JointState).position[0])
+    for entry in info["files"]:
+        with open(out / entry["path"], "rb") as stream:
+            reader = make_reader(stream)
+            summary = reader.get_summary()
+            assert summary.statistics.message_count == entry["message_count"] > 0
+            assert {c.compression for c in summary.chunk_indexes} == {"zstd"}
+            for _, channel, message in reader.iter_messages(topics=[TOPIC]):
+                assert channel.message_encoding == "cdr"
+                values.append(deserialize_message(message.data, JointState).position[0])
     return np.array(values)
+
+
+def anyreader_numbers(out):
+    """The same messages through rosbags' AnyReader on the bag directory (all files, in order)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    with AnyReader([out], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        conns = [c for c in reader.connections if c.topic == TOPIC]
+        qos = conns[0].ext.offered_qos_profiles
+        # the publisher's, as discovery tells it and rosbag2 records it (history and depth are not on the wire)
+        assert len(qos) == 1 and (qos[0].reliability.name, qos[0].durability.name) == ("RELIABLE", "TRANSIENT_LOCAL")
+        return np.array([deserialize(raw, c.msgtype).position[0] for c, _, raw in reader.messages(conns)])
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
@@ -88,27 +106,37 @@ def test_a_clean_stop_keeps_everything(tmp_path, sig):
     got = numbers(out)
     np.testing.assert_array_equal(got, np.arange(n))  # every message, in order, none twice
     np.testing.assert_array_equal(mcap_numbers(out), got)
-    assert len(segments(out)) >= int(3.0 / SEGMENT) - 1
+    np.testing.assert_array_equal(anyreader_numbers(out), got)
+    assert sorted(p.name for p in out.iterdir()) == sorted(["metadata.yaml", *(f.name for f in storage_files(out))])
+    assert len(storage_files(out)) >= int(3.0 / SPLIT) - 1
+    info = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert (info["version"], info["ros_distro"], info["storage_identifier"]) == (9, "jazzy", "mcap")
+    (topic,) = [t for t in info["topics_with_message_count"] if t["topic_metadata"]["name"] == TOPIC]
+    assert topic["message_count"] == n
+    assert info["message_count"] == sum(f["message_count"] for f in info["files"]) == \
+        sum(t["message_count"] for t in info["topics_with_message_count"])
+    assert topic["topic_metadata"]["type_description_hash"].startswith("RIHS01_")
     meta = custom_data(out)
     params = yaml.safe_load(meta["parameters"])["/**"]["ros__parameters"]
     assert params["motor.K_F"] == 145.5 and params["control.servo_rate"] == 4000.0
     assert yaml.safe_load(meta["manoeuvre"])["name"] == "pitch_oscillation"
 
 
-def test_sigkill_loses_at_most_the_segment_in_progress(tmp_path):
+def test_sigkill_loses_at_most_the_file_in_progress_and_repair_salvages_it(tmp_path):
     out, n, log = record(tmp_path, signal.SIGKILL)
-    got = numbers(out)
-    assert len(got) > 0
-    np.testing.assert_array_equal(got, np.arange(len(got)))  # what is kept is a gap-free prefix
-    lost = n - len(got)
-    assert lost <= (SEGMENT + 0.3 + 0.2) * RATE, (n, len(got))  # the open segment + the last 0.3 s + slack
-    np.testing.assert_array_equal(mcap_numbers(out), got)
-
-
-def test_sqlite3_storage(tmp_path):
-    out, n, log = record(tmp_path, signal.SIGTERM, storage="sqlite3", seconds=1.5)
-    assert list(segments(out)[0].glob("*.db3"))
-    np.testing.assert_array_equal(numbers(out), np.arange(n))
+    listed = mcap_numbers(out)  # the closed files, as metadata.yaml lists them
+    assert len(listed) > 0
+    np.testing.assert_array_equal(listed, np.arange(len(listed)))  # a gap-free prefix
+    assert n - len(listed) <= (SPLIT + 0.3 + 0.2) * RATE, (n, len(listed))  # the open file + 0.3 s + slack
+    np.testing.assert_array_equal(anyreader_numbers(out), listed)
+    got = numbers(out)  # the analysis reads the cut file too, up to the cut
+    np.testing.assert_array_equal(got, np.arange(len(got)))
+    assert len(got) >= len(listed)
+    report = repair(out)
+    assert len(report.salvaged) <= 1 and report.files == [f.name for f in storage_files(out)]
+    repaired = mcap_numbers(out)  # every file is now listed, with its true count, and complete
+    np.testing.assert_array_equal(repaired, got)
+    np.testing.assert_array_equal(anyreader_numbers(out), got)
 
 
 @pytest.mark.parametrize("profile", ["all", "analysis"])
@@ -146,18 +174,17 @@ def test_a_graph_run_records_its_profile_with_the_expected_counts_and_stamps(tmp
         rclpy.try_shutdown()
     stamps: dict[str, list[int]] = {}
     decoded: dict[str, list] = {}
-    for seg in segments(out):
-        for path in seg.glob("*.mcap"):
-            with open(path, "rb") as stream:
-                for _, channel, message in make_reader(stream).iter_messages():
-                    stamps.setdefault(channel.topic, []).append(message.log_time)
-            # as Foxglove and rosbag2 read it: each message decoded from the ros2msg schema in the file itself
-            with open(path, "rb") as stream:
-                for schema, channel, _, msg in make_reader(stream, decoder_factories=[DecoderFactory()]
-                                                           ).iter_decoded_messages():
-                    assert (schema.encoding, channel.message_encoding) == ("ros2msg", "cdr"), channel.topic
-                    assert schema.name == msgtype_name(stewart_topics(profile)[channel.topic])
-                    decoded.setdefault(channel.topic, []).append(msg)
+    for path in storage_files(out):
+        with open(path, "rb") as stream:
+            for _, channel, message in make_reader(stream).iter_messages():
+                stamps.setdefault(channel.topic, []).append(message.log_time)
+        # as Foxglove and rosbag2 read it: each message decoded from the ros2msg schema in the file itself
+        with open(path, "rb") as stream:
+            for schema, channel, _, msg in make_reader(stream, decoder_factories=[DecoderFactory()]
+                                                       ).iter_decoded_messages():
+                assert (schema.encoding, channel.message_encoding) == ("ros2msg", "cdr"), channel.topic
+                assert schema.name == msgtype_name(stewart_topics(profile)[channel.topic])
+                decoded.setdefault(channel.topic, []).append(msg)
     assert {t: len(v) for t, v in decoded.items()} == {t: len(v) for t, v in stamps.items()}
     assert set(stamps) == set(stewart_topics(profile)), set(stewart_topics(profile)) ^ set(stamps)
     cycles = 1001  # 0.25 s at 4 kHz, cycles 0..1000

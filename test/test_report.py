@@ -14,7 +14,7 @@ from rclpy.serialization import serialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
 from stewart_lm import PlatformParams  # noqa: E402
-from stewart_lm.bag import SegmentedBagWriter  # noqa: E402
+from stewart_lm.bag import BagWriter  # noqa: E402
 from stewart_lm.report import analyse, write_report  # noqa: E402
 from stewart_lm.ros import interface as ifc  # noqa: E402
 
@@ -29,7 +29,7 @@ def synthetic_bag(tmp_path):
     manoeuvre = {"name": "synthetic", "kind": "sine", "amplitude": [0, 0, 0, 0, float(A), 0], "frequency": F,
                  "duration": 3.0, "fade": 0.0, "offset": [0.0] * 6, "phase": [0.0] * 6}
     params = {"/**": {"ros__parameters": PlatformParams().as_ros_parameters()}}
-    bag = SegmentedBagWriter(tmp_path / "rec", "mcap", 0.2, {"parameters": yaml.safe_dump(params),
+    bag = BagWriter(tmp_path / "rec", 0.2, {"parameters": yaml.safe_dump(params),
                                                                "manoeuvre": yaml.safe_dump(manoeuvre)})
     pose, joint = "geometry_msgs/msg/PoseStamped", "sensor_msgs/msg/JointState"
     for topic, cls in ((ifc.POSE_SETPOINT, pose), (ifc.POSE, pose), (ifc.actuator_topic(1, "state"), joint),
@@ -106,7 +106,7 @@ def test_sweep_frequency_response_of_a_known_first_order_lag(tmp_path):
     t = np.arange(0, man.duration, 1 / 500.0)
     sp = man.poses(HOME, t)
     lag = signal.lsim(signal.lti([1.0], [1 / (2 * np.pi * fc), 1.0]), sp[:, 4], t)[1]
-    bag = SegmentedBagWriter(tmp_path / "rec", "mcap", 5.0, {"manoeuvre": yaml.safe_dump(manoeuvre)})
+    bag = BagWriter(tmp_path / "rec", 5.0, {"manoeuvre": yaml.safe_dump(manoeuvre)})
     bag.add_topic(ifc.POSE_SETPOINT, "geometry_msgs/msg/PoseStamped")
     bag.add_topic(ifc.POSE, "geometry_msgs/msg/PoseStamped")
     for k, tk in enumerate(t):

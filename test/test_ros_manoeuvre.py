@@ -77,12 +77,12 @@ def test_recorded_setpoints_are_played_back_onto_the_graph(tmp_path):
     from rclpy.parameter import Parameter
     from rclpy.serialization import serialize_message
 
-    from stewart_lm.bag import SegmentedBagWriter
+    from stewart_lm.bag import BagWriter
     from stewart_lm.ros.player import Player, recorded_setpoints
 
     targets = [(0.0, PLAT.home), (0.05, PLAT.home + [0, 0, 0.003, 0, 0, 0]),
                (0.15, PLAT.home + [0, 0, 0.003, 0, 0.01, 0])]
-    bag = SegmentedBagWriter(tmp_path / "rec", "mcap", 10.0)
+    bag = BagWriter(tmp_path / "rec", 10.0)
     bag.add_topic(ifc.POSE_SETPOINT, "geometry_msgs/msg/PoseStamped")
     for t, pose in targets:
         ns = int(5e9 + t * 1e9)  # recorded at some other time: only the offsets matter

@@ -29,7 +29,7 @@ def recorded_setpoints(folder) -> tuple[np.ndarray, np.ndarray]:
         rows.append([msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9, p.x, p.y, p.z,
                      *quaternion_to_angles(o.x, o.y, o.z, o.w)])
     if not rows:
-        raise ValueError(f"{folder}: no {ifc.POSE_SETPOINT} messages in its complete segments")
+        raise ValueError(f"{folder}: no {ifc.POSE_SETPOINT} messages in the recording")
     arr = np.array(rows)[np.argsort(np.array(rows)[:, 0], kind="stable")]
     return arr[:, 0] - arr[0, 0], arr[:, 1:]
 

@@ -1,14 +1,17 @@
-"""``recorder``: the stewart_lm topics of a recording profile into a rosbag2 recording (`stewart_lm/bag.py`).
+"""``recorder``: the stewart_lm topics of a recording profile into one rosbag2 bag (`stewart_lm/bag.py`).
 
 Profiles: ``analysis`` (default) keeps what an engineer analyses, all at the observation rate or slower:
 setpoints, the true, reference and estimated poses, the six actuator states together (/actuators/state), each
 drive's motor values, /clock, diagnostics and markers; ``all`` adds every lockstep topic of every cycle
 (carriage states, references, per-drive states, commands and forces: for debugging the graph).
 
-MCAP by default (``storage: sqlite3`` on request). Messages are taken serialized (no decoding in Python) and
-stamped with the node's clock (simulated time in the simulated graph). The full parameter set and the
-manoeuvre go into every segment's metadata. SIGINT / SIGTERM close the segment in progress; SIGKILL loses at
-most the last ``segment_seconds`` of wall time (a segment is closed once it is that old, quiet or not). In
+The bag is ``output/`` with split MCAP files ``output/<name>_N.mcap`` (zstd chunks) and one metadata.yaml,
+rewritten after every split. Messages are taken serialized (no decoding in Python) and stamped with the
+node's clock (simulated time in the simulated graph); each topic's offered QoS is that of its publishers when
+its first message arrives, as rosbag2 records it. The full parameter set and the manoeuvre go into the
+metadata (``custom_data``). SIGINT / SIGTERM close the file in progress; SIGKILL loses at most the last
+``split_seconds`` of wall time (a file is closed once it is that old, quiet or not; ``stewart-lm bag repair``
+salvages the cut file). In
 lockstep it reports its progress (/sim/recorder_progress), and platform_sim never runs so far ahead of it that
 a writer's queue would drop a message (the recording gate, docs/ros_interface.md).
 """
@@ -23,12 +26,13 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
-from ..bag import STORAGES, SegmentedBagWriter
+from ..bag import BagWriter
 from ..manoeuvre import ManoeuvreError, load_manoeuvre
 from ..params import ParameterError
 from . import cdr
@@ -59,6 +63,18 @@ def stewart_topics(profile: str = "all") -> dict[str, type]:
     return topics
 
 
+def offered_qos(node: Node, topic: str) -> list[Qos]:
+    """The QoS profiles the publishers of ``topic`` offer (what rosbag2 records as offered_qos_profiles)."""
+    def span(d) -> QosTime:
+        return QosTime(*divmod(d.nanoseconds, 1_000_000_000))
+
+    return [Qos(QosHistory(int(q.history)), q.depth, QosReliability(int(q.reliability)),
+                QosDurability(int(q.durability)), span(q.deadline), span(q.lifespan),
+                QosLiveliness(int(q.liveliness)), span(q.liveliness_lease_duration),
+                q.avoid_ros_namespace_conventions)
+            for q in (info.qos_profile for info in node.get_publishers_info_by_topic(topic))]
+
+
 def msgtype_name(cls: type) -> str:
     module = cls.__module__.split(".")[0]
     return f"{module}/msg/{cls.__name__}"
@@ -70,8 +86,7 @@ class Recorder(Node):
         params = declare_platform(self)
         stamp = datetime.datetime.now().strftime("%Y%m%d_%H%M%S")
         out = declare(self, "output", f"out/bags/stewart_lm_{stamp}")
-        storage = declare(self, "storage", "mcap", choices=tuple(STORAGES))
-        seconds = declare(self, "segment_seconds", 1.0, 0.05, 3600.0)
+        seconds = declare(self, "split_seconds", 1.0, 0.05, 3600.0)
         manoeuvre = declare(self, "manoeuvre", "")
         self.profile = declare(self, "profile", "analysis", choices=PROFILES)
         info = {"parameters": yaml.safe_dump({"/**": {"ros__parameters": params.as_ros_parameters()}})}
@@ -84,19 +99,21 @@ class Recorder(Node):
                                                 for k, v in path.__dict__.items()})
         if Path(out).exists():
             raise ParameterError(f"parameter 'output' = {out!r} exists already; a recording never overwrites")
-        self.bag = SegmentedBagWriter(out, storage, seconds, info)
+        self.bag = BagWriter(out, seconds, info)
         self.finished = False
+        self.msgtypes = {topic: msgtype_name(cls) for topic, cls in stewart_topics(self.profile).items()}
         for topic, cls in stewart_topics(self.profile).items():
-            self.bag.add_topic(topic, msgtype_name(cls))
             self.create_subscription(cls, topic, lambda raw, t=topic: self.on_message(t, raw), RECORD_QOS, raw=True)
-        wall_timer(self, min(seconds / 4, 0.25), self.bag.close_if_due)  # a quiet segment is closed too
+        wall_timer(self, min(seconds / 4, 0.25), self.bag.close_if_due)  # a quiet file is closed too
         self.progress_topic, every = PROGRESS_TOPIC[self.profile]
         self.progress = ifc.RecorderProgress(self, every)
         self.diag = ifc.Diagnostics(self, "recorder")
-        self.diag.set(DiagnosticStatus.OK, f"recording ({self.profile}) to {out} ({storage}, {seconds} s segments)")
+        self.diag.set(DiagnosticStatus.OK, f"recording ({self.profile}) to {out} (MCAP, split every {seconds} s)")
         self.get_logger().info(f"recording to {Path(out).resolve()}")
 
     def on_message(self, topic: str, raw: bytes) -> None:
+        if topic not in self.bag.topics:
+            self.bag.add_topic(topic, self.msgtypes[topic], offered_qos(self, topic))
         self.bag.write(topic, self.get_clock().now().nanoseconds, raw)
         if topic == self.progress_topic:
             self.progress.heard(cdr.header_stamp(raw))  # a Clock's stamp sits where a Header's does
