@@ -1,0 +1,148 @@
+"""Analysis of any rig's bag (no ROS needed): bags written by rosbags' own Writer the way a rig's
+`ros2 bag record` leaves them (wall-clock stamps, no /clock, no /sim topics, no manoeuvre in the metadata, a
+namespace, MCAP or sqlite3), a known gain, delay and noise recovered; and every kind of bad input answered
+with one line and an exit code, never a traceback."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from stewart_lm.analysis import dominant_frequency
+from stewart_lm.bag import BagError, read_messages, repair, storage_files
+from stewart_lm.geometry import angles_to_quaternion
+from stewart_lm.report import analyse
+
+TS = get_typestore(Stores.ROS2_JAZZY)
+POSE_T = "geometry_msgs/msg/PoseStamped"
+HOME = np.array([0.0, 0.0, 0.45, 0.0, 0.0, 0.0])
+F, A = 1.37, math.radians(4.0)  # a pitch oscillation at a frequency no manoeuvre file names
+GAIN, DELAY, NOISE = 0.962, 0.0081, math.radians(0.05)  # the "rig": 0.962 x, 8.1 ms late, 0.05 deg noise
+RATE, SECONDS, T0 = 500.0, 6.0, 1_765_000_000.0  # wall-clock stamps, as on the rig
+
+
+def pose_cdr(ns: int, pose: np.ndarray) -> bytes:
+    Pose, Header, Time = TS.types["geometry_msgs/msg/Pose"], TS.types["std_msgs/msg/Header"], \
+        TS.types["builtin_interfaces/msg/Time"]
+    qx, qy, qz, qw = angles_to_quaternion(*pose[3:])
+    msg = TS.types[POSE_T](
+        header=Header(stamp=Time(sec=ns // 10**9, nanosec=ns % 10**9), frame_id="world"),
+        pose=Pose(position=TS.types["geometry_msgs/msg/Point"](x=pose[0], y=pose[1], z=pose[2]),
+                  orientation=TS.types["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw)))
+    return TS.serialize_cdr(msg, POSE_T)
+
+
+def rig_bag(path: Path, storage: StoragePlugin = StoragePlugin.MCAP, namespace: str = "/rig_a",
+            seconds: float = SECONDS) -> Path:
+    """Setpoint and measured pose of a forced pitch oscillation, as the rig's `ros2 bag record` would leave
+    them: stamps from the wall clock, nothing else."""
+    rng = np.random.default_rng(7)
+    t = np.arange(0.0, seconds, 1.0 / RATE)
+    with Writer(path, version=9, storage_plugin=storage) as bag:
+        sp_c = bag.add_connection(f"{namespace}/platform/pose_setpoint", POSE_T, typestore=TS)
+        pose_c = bag.add_connection(f"{namespace}/platform/pose", POSE_T, typestore=TS)
+        for tk in t:
+            ns = int(round((T0 + tk) * 1e9))
+            sp, true = HOME.copy(), HOME.copy()
+            sp[4] = A * math.sin(2 * math.pi * F * tk)
+            true[4] = GAIN * A * math.sin(2 * math.pi * F * (tk - DELAY)) + NOISE * rng.standard_normal()
+            bag.write(sp_c, ns, pose_cdr(ns, sp))
+            bag.write(pose_c, ns + 2_000_000, pose_cdr(ns, true))  # received 2 ms later; the stamp counts
+    return path
+
+
+# The noise sets the tolerances: a sine fit over N samples of noise sigma estimates the amplitude to
+# sigma sqrt(2/N) and the phase to sigma/A sqrt(2/N); N = 3000 whole-period samples here.
+N_FIT = int(math.floor(SECONDS * F) / F * RATE)
+GAIN_TOL = 5 * NOISE * math.sqrt(2 / N_FIT) / A  # 5 sigma: 2.3e-3
+LAG_TOL = math.degrees(5 * NOISE / (GAIN * A) * math.sqrt(2 / N_FIT))  # 5 sigma: 0.14 deg
+
+
+@pytest.mark.parametrize("storage", [StoragePlugin.MCAP, StoragePlugin.SQLITE3], ids=["mcap", "sqlite3"])
+def test_a_rig_bag_without_metadata_gives_frequency_gain_and_lag(tmp_path, storage):
+    m, _ = analyse(rig_bag(tmp_path / "rig", storage))
+    exc = m["excitation"]
+    assert exc["source"] == "dominant line of the setpoint in theta"
+    assert exc["frequency_Hz"] == pytest.approx(F, abs=1e-6)  # the setpoint is noise-free
+    assert exc["whole_periods"] == math.floor(SECONDS * F) == 8
+    theta = m["true_vs_setpoint"]["theta"]
+    assert theta["amplitude_ratio"] == pytest.approx(GAIN, abs=GAIN_TOL)
+    assert theta["phase_lag_deg"] == pytest.approx(360 * F * DELAY, abs=LAG_TOL)  # 4.00 deg
+    assert "amplitude_ratio" not in m["true_vs_setpoint"]["z"]  # a DOF that does not move has no gain
+    assert m["start_stamp_s"] == pytest.approx(T0)
+    assert m["completeness"] is None and m["actuators"] == {}
+    assert m["notes"] == ["no actuator states or motor values: the actuator table is not computed"]
+
+
+def test_the_frequency_from_the_measured_pose_alone_and_given(tmp_path):
+    """Without a setpoint the frequency comes from the measured motion; --frequency overrides the data."""
+    bag = rig_bag(tmp_path / "rig")
+    times, values = [], []
+    for _, _, msg in read_messages(bag, lambda name: name.endswith("/platform/pose")):
+        times.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9 - T0)
+        o = msg.pose.orientation
+        values.append(math.asin(2 * (o.w * o.y - o.z * o.x)))
+    # noise 0.05 deg on 3.85 deg over 3000 samples: the frequency to ~1e-4 Hz (1/(T sqrt(N)) x noise ratio)
+    assert dominant_frequency(np.array(times), np.array(values)) == pytest.approx(F, abs=2e-4)
+    m, _ = analyse(bag, frequency=1.0)
+    assert m["excitation"] == {"frequency_Hz": 1.0, "source": "given (--frequency)", "whole_periods": 5}
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "stewart_lm.cli", *args], capture_output=True, text=True,
+                          timeout=120)
+
+
+def test_bad_input_is_one_line_and_a_nonzero_exit(tmp_path):
+    (tmp_path / "not_a_bag").mkdir()
+    (tmp_path / "not_a_bag" / "notes.txt").write_text("hello")
+    no_pose = tmp_path / "no_pose"
+    with Writer(no_pose, version=9, storage_plugin=StoragePlugin.MCAP) as bag:
+        c = bag.add_connection("/chatter", "std_msgs/msg/String", typestore=TS)
+        bag.write(c, 1, TS.serialize_cdr(TS.types["std_msgs/msg/String"](data="hi"), "std_msgs/msg/String"))
+    crashed_sqlite = tmp_path / "crashed_sqlite"
+    crashed_sqlite.mkdir()
+    (crashed_sqlite / "crashed_sqlite_0.db3").write_bytes(b"SQLite format 3\x00" + b"\x00" * 84)  # cut header
+    cases = {
+        tmp_path / "missing": "no such file or folder",
+        tmp_path / "not_a_bag": "not a rosbag2 bag",
+        no_pose: "nothing to analyse: no platform pose or actuator topic with two messages (topics found: /chatter)",
+        crashed_sqlite: "nothing to analyse",
+    }
+    for path, message in cases.items():
+        out = run_cli("analyze", str(path), "--out", str(tmp_path / "report"))
+        assert out.returncode == 2, (path, out.stdout, out.stderr)
+        assert out.stderr.startswith("stewart-lm analyze: error: ") and message in out.stderr, out.stderr
+        assert "Traceback" not in out.stderr and len(out.stderr.strip().splitlines()) == 1, out.stderr
+        assert out.stdout == ""
+
+
+def test_a_cut_file_is_analysed_up_to_the_cut_and_repaired(tmp_path):
+    """rosbags writes 1 MB chunks: 24 s of the two poses is three of them; cut in the middle, one is whole."""
+    bag = rig_bag(tmp_path / "rig", seconds=24.0)
+    (file,) = storage_files(bag)
+    data = file.read_bytes()
+    file.write_bytes(data[: len(data) // 2])  # power lost half-way through the file
+    full = analyse(rig_bag(tmp_path / "intact", seconds=24.0))[0]
+    out = run_cli("analyze", str(bag), "--out", str(tmp_path / "report"))
+    assert out.returncode == 0, out.stderr
+    assert "Traceback" not in out.stderr and "Warning" not in out.stderr, out.stderr
+    notes = [line for line in out.stdout.splitlines() if line.startswith("note: ")]
+    assert len(notes) == 2 and "no actuator states" in notes[1], notes
+    assert "rig.mcap: cut off after" in notes[0] and f"of {len(data) // 2} bytes" in notes[0], notes
+    m, _ = analyse(bag)
+    assert 0.25 * full["samples"] < m["samples"] < 0.5 * full["samples"]  # the whole chunks before the cut
+    assert m["true_vs_setpoint"]["theta"]["amplitude_ratio"] == pytest.approx(GAIN, abs=3 * GAIN_TOL)
+    report = repair(bag)
+    assert list(report.salvaged) == ["rig.mcap"] and report.lost_bytes["rig.mcap"] > 0
+    again, _ = analyse(bag)
+    assert again["samples"] == m["samples"] and again["notes"] == m["notes"][1:]  # clean now, same data
+    with pytest.raises(BagError, match="no such file or folder"):
+        repair(tmp_path / "missing")
