@@ -43,3 +43,30 @@
       velocity: [0.5, 0.5, 0.5, 1.0, 1.0, 1.0]               # [m/s, rad/s] x y z phi theta psi
       acceleration: [10.0, 10.0, 10.0, 20.0, 20.0, 20.0]     # [m/s^2, rad/s^2]
       jerk: [5000.0, 5000.0, 5000.0, 10000.0, 10000.0, 10000.0]  # [m/s^3, rad/s^3]
+    aero:                     # the wind-tunnel model on the sting and its air: none here; a file in config/aero/
+      airspeed: 0.0           # [m/s]                     given after this one sets them (docs/model.md)
+      air_density: 1.225      # [kg/m^3]
+      reference_area: 0.0     # [m^2]
+      reference_chord: 0.0    # [m]
+      reference_span: 0.0     # [m]
+      moment_reference: [0.0, 0.0, 0.0]   # [m] platform frame
+      model_mass: 0.0         # [kg]
+      model_inertia: [0.0, 0.0, 0.0]      # [kg m^2] body axes, about the moment reference
+      CX_0: 0.0
+      CZ_0: 0.0
+      Cm_0: 0.0
+      CZ_alpha: 0.0
+      Cm_alpha: 0.0
+      Cm_q: 0.0
+      Cm_alpha_dot: 0.0
+      CY_beta: 0.0
+      Cl_beta: 0.0
+      Cn_beta: 0.0
+      Cl_p: 0.0
+      Cl_r: 0.0
+      Cn_p: 0.0
+      Cn_r: 0.0
+      balance_force_noise: 0.0
+      balance_moment_noise: 0.0
+      balance_force_resolution: 0.0
+      balance_moment_resolution: 0.0

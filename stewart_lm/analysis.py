@@ -37,7 +37,8 @@ def gain_and_lag(t: np.ndarray, reference: np.ndarray, response: np.ndarray, fre
 def dominant_frequency(t: np.ndarray, y: np.ndarray) -> float:
     """The frequency [Hz] of the strongest sinusoid in ``y(t)`` (samples in time order, not necessarily
     uniform): the peak of the Hann-windowed spectrum of ``y`` resampled uniformly, refined by the
-    frequency that minimises the residual of a sine fit within one bin of the peak (golden section)."""
+    frequency that minimises the residual of a sine fit within one bin of the peak (bounded search), then by
+    Gauss-Newton on the sine's frequency (the search alone stops at ~sqrt(eps) of a flat minimum)."""
     from scipy.optimize import minimize_scalar
 
     if t.size < 8 or np.ptp(t) <= 0.0:
@@ -53,12 +54,42 @@ def dominant_frequency(t: np.ndarray, y: np.ndarray) -> float:
     if k == 0 or spectrum[k] == 0.0:
         raise ValueError("no oscillation in the signal")
     lo, hi = max(k - 1, 0.5) * df, (k + 1) * df
-    best = minimize_scalar(lambda f: fit_sine(t, y, f).residual_rms, bounds=(lo, hi), method="bounded",
-                           options={"xatol": 1e-9 * hi})
-    return float(best.x)
+    f = float(minimize_scalar(lambda f: fit_sine(t, y, f).residual_rms, bounds=(lo, hi), method="bounded",
+                              options={"xatol": 1e-9 * hi}).x)
+    tc = t - t.mean()  # centred: the frequency step decouples from the phase
+    for _ in range(3):  # y ~ c + a sin(w t) + b cos(w t) + dw t (a cos(w t) - b sin(w t))
+        w = 2.0 * math.pi * f
+        sn, cs = np.sin(w * tc), np.cos(w * tc)
+        (c, a, b), *_ = np.linalg.lstsq(np.column_stack([np.ones_like(tc), sn, cs]), y, rcond=None)
+        resid = y - (c + a * sn + b * cs)
+        dw = float(np.linalg.lstsq((tc * (a * cs - b * sn))[:, None], resid, rcond=None)[0][0])
+        f += dw / (2.0 * math.pi)
+    return f
 
 
 def whole_cycles(t: np.ndarray, frequency: float) -> np.ndarray:
     """Mask of the samples in the longest span from the first sample that holds a whole number of periods."""
     periods = math.floor((t[-1] - t[0]) * frequency + 1e-9)
     return t <= t[0] + periods / frequency + 1e-12 if periods >= 1 else np.zeros(t.shape, bool)
+
+
+def motion_onset(t: np.ndarray, y: np.ndarray) -> float:
+    """First time the motion reaches half its largest excursion from the start value."""
+    dev = np.abs(y - y[0])
+    return float(t[np.argmax(dev >= 0.5 * dev.max())])
+
+
+def full_amplitude_cycles(t: np.ndarray, y: np.ndarray, f: float, start: float) -> list[tuple[float, float]]:
+    """Whole periods [a, b) from ``start`` at full amplitude: a period's fitted amplitude within 0.1 % of the
+    largest, or within three standard errors of it where noise makes that larger (fades are left out)."""
+    period = 1.0 / f
+    edges = start + period * np.arange(int((t[-1] - start) * f) + 1)
+    windows = [(a, b) for a, b in zip(edges[:-1], edges[1:], strict=True) if np.count_nonzero((t >= a) & (t < b)) >= 8]
+    fits = [fit_sine(t[(t >= a) & (t < b)], y[(t >= a) & (t < b)], f) for a, b in windows]
+    if not fits:
+        return []
+    top = max(fit.amplitude for fit in fits)
+    counts = [np.count_nonzero((t >= a) & (t < b)) for a, b in windows]
+    noise = max(3.0 * fit.residual_rms * math.sqrt(2.0 / n) for fit, n in zip(fits, counts, strict=True))
+    floor = top - max(1e-3 * top, noise)
+    return [w for w, fit in zip(windows, fits, strict=True) if fit.amplitude >= floor]

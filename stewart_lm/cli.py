@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -14,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .analysis import gain_and_lag
+from .params import config_dir, load_params
 from .platform import Platform
 from .reference import DOF_NAMES, FIG6_AMPLITUDES, sine_reference
 
@@ -87,13 +89,33 @@ def plot_demo(result, out: Path) -> list[Path]:
     return paths
 
 
+def platform_of(args: argparse.Namespace) -> Platform:
+    """The platform of ``--config`` (default config/platform.yaml) with the model and air of ``--aero`` (config/
+    aero/) and, with ``--wind-off``, the same model without air (the tare)."""
+    files = [getattr(args, "config", None) or config_dir() / "platform.yaml"]
+    if getattr(args, "aero", None):
+        files.append(args.aero)
+    params = load_params(*files)
+    if getattr(args, "wind_off", False):
+        params = dataclasses.replace(params, aero=dataclasses.replace(params.aero, airspeed=0.0))
+    return Platform(params)
+
+
+def add_aero_arguments(parser: argparse.ArgumentParser, wind_off: bool = True) -> None:
+    parser.add_argument("--aero", help="a wind-tunnel model and its air (e.g. config/aero/generic_transport.yaml)")
+    if wind_off:
+        parser.add_argument("--wind-off", action="store_true",
+                            help="with --aero: the model on the balance, no air (the inertial tare run)")
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     if not args.in_process:
         from .animation import animate, frames_from_recording
         from .report import load_recording
 
         run_args = argparse.Namespace(manoeuvre=args.manoeuvre, out=args.out, real_time_factor=0.0,
-                                      no_analyze=False, processes=args.processes, profile="analysis")
+                                      no_analyze=False, processes=args.processes, profile="analysis", aero=None,
+                                      wind_off=False)
         code, bag = run_manoeuvre(run_args)
         if code:
             return code
@@ -103,7 +125,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         gif = animate(plat, times, poses, bag.parent / "report" / "platform.gif")
         print(f"  animation: {gif}")
         return 0
-    plat = Platform.from_yaml(args.config) if args.config else Platform.default()
+    plat = platform_of(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     reference = sine_reference(plat.home, FIG6_AMPLITUDES * args.scale, args.frequency)
@@ -164,7 +186,7 @@ def cmd_sizing(args: argparse.Namespace) -> int:
     from .manoeuvre import load_manoeuvre
     from .sizing import manoeuvre_requirements
 
-    plat = Platform.from_yaml(args.config) if args.config else Platform.default()
+    plat = platform_of(args)
     report = manoeuvre_requirements(plat, load_manoeuvre(args.manoeuvre))
     print(report.format())
     return 1 if report.violations else 0
@@ -178,7 +200,7 @@ def cmd_bode(args: argparse.Namespace) -> int:
 
     from .frequency import bandwidth, linear_response, reference_actuators, sweep_response
 
-    plat = Platform.from_yaml(args.config) if args.config else Platform.default()
+    plat = platform_of(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     f = np.logspace(-1, np.log10(500.0), 300)
@@ -250,7 +272,7 @@ def run_manoeuvre(args: argparse.Namespace) -> tuple[int, Path | None]:
     from .ros import graph
     from .sizing import manoeuvre_requirements
 
-    plat = Platform.default()
+    plat = platform_of(args)
     man = load_manoeuvre(args.manoeuvre)
     report = manoeuvre_requirements(plat, man)
     if report.violations:
@@ -264,6 +286,13 @@ def run_manoeuvre(args: argparse.Namespace) -> tuple[int, Path | None]:
     env = graph.ros_environment()
     os.environ.update({k: env[k] for k in ROS_VARIABLES})
     print(f"stewart-lm run: '{man.name}' ({man.description}), {man.duration} s, checked against every limit")
+    files = graph.param_files([args.aero] if args.aero else [])
+    overrides = {"real_time_factor": args.real_time_factor}
+    if args.aero:
+        a = plat.params.aero
+        overrides["aero.airspeed"] = a.airspeed  # 0 with --wind-off
+        print(f"  model {args.aero}: {a.model_mass} kg on the balance at {list(a.moment_reference)} m, "
+              + (f"wind on, {a.airspeed} m/s" if a.airspeed > 0 else "wind off (the tare)"))
     node_overrides = {"platform_sim": {"duration": duration, "start_delay": 1.0, "recorders": 1},
                       "recorder": {"output": str(bag), "manoeuvre": args.manoeuvre, "profile": args.profile},
                       "manoeuvre": {"manoeuvre": args.manoeuvre, "start_delay": 0.05}}
@@ -285,11 +314,11 @@ def run_manoeuvre(args: argparse.Namespace) -> tuple[int, Path | None]:
                 shown["at"] = time.monotonic()
                 show(sim.k * sim.period_ns * 1e-9)
 
-        finished = graph.run_composed(graph.param_files(), {"real_time_factor": args.real_time_factor},
-                                      node_overrides, extra=("recorder", "manoeuvre"), progress=progress, linger=1.5)
+        finished = graph.run_composed(files, overrides, node_overrides, extra=("recorder", "manoeuvre"),
+                                      progress=progress, linger=1.5)
         codes = "finished" if finished else "interrupted: the recorder closed the bag"
     else:
-        codes = run_processes(args, env, out, node_overrides, show, every)
+        codes = run_processes(files, overrides, env, out, node_overrides, show, every)
     print(f"  bag: {bag}  (nodes ended: {codes})")
     if args.no_analyze:
         return 0, bag
@@ -298,7 +327,8 @@ def run_manoeuvre(args: argparse.Namespace) -> tuple[int, Path | None]:
     return 0, bag
 
 
-def run_processes(args, env, out: Path, node_overrides: dict, show, every: float) -> dict:
+def run_processes(files: list[str], overrides: dict, env, out: Path, node_overrides: dict, show, every: float
+                  ) -> dict:
     """`stewart-lm run --processes`: the twelve nodes as processes; returns their exit codes."""
     import rclpy
     from rosgraph_msgs.msg import Clock
@@ -307,8 +337,7 @@ def run_processes(args, env, out: Path, node_overrides: dict, show, every: float
     from .ros import interface as ifc
 
     print(f"  starting 12 processes (10 platform nodes, manoeuvre, recorder) on ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}")
-    procs = graph.ProcessGraph(graph.param_files(), {"real_time_factor": args.real_time_factor}, env,
-                               out / "logs", node_overrides, extra=("recorder", "manoeuvre"))
+    procs = graph.ProcessGraph(files, overrides, env, out / "logs", node_overrides, extra=("recorder", "manoeuvre"))
     rclpy.init()
     node = rclpy.create_node("stewart_lm_run_progress")
     now = {"t": 0.0}
@@ -365,6 +394,40 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     for note in json.loads(metrics.read_text())["notes"]:
         print(f"note: {note}")
     print(f"report: {report_md}\nmetrics: {metrics}\nplots: {', '.join(str(p) for p in plots)}")
+    return 0
+
+
+def cmd_derivatives(args: argparse.Namespace) -> int:
+    from .derivatives import hysteresis, load_run, reduce, tracking_beside
+
+    if args.wind_off is None and not args.no_tare:
+        raise ValueError("give the wind-off recording of the same manoeuvre (the tare), or --no-tare")
+    on = load_run(args.wind_on)
+    off = None if args.no_tare else load_run(args.wind_off)
+    aero = load_params(config_dir() / "platform.yaml", args.aero).aero if args.aero else None
+    result = reduce(on, off, aero)
+    tracking = tracking_beside(args.wind_on, None if args.no_tare else args.wind_off)
+    for r in result.values():
+        r["tracking_rms_error"] = tracking
+    out = Path(args.out) if args.out else Path(args.wind_on).parent / "derivatives"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "derivatives.json").write_text(json.dumps(result, indent=2))
+    plot = hysteresis(on, off, result, out)
+    lines = []
+    for axis, r in result.items():
+        lines += [f"{axis} oscillation: {r['amplitude_deg']:.3f} deg at {r['frequency_Hz']:.4g} Hz, k = "
+                  f"{r['reduced_frequency']:.5f}, {r['cycles']} whole cycles, V = {r['airspeed_m_s']} m/s, "
+                  + (f"tare {r['tare']}" if r["tare"] else "NO TARE (inertial and gravity loads included)"),
+                  f"  in-phase     {r['in_phase_is']:<40} {r['in_phase']:+.5f}  (spread {r['spread']['in_phase']:.5f})",
+                  f"  out-of-phase {r['out_of_phase_is']:<40} {r['out_of_phase']:+.5f}  "
+                  f"(spread {r['spread']['out_of_phase']:.5f})",
+                  "  tracking (rms, true against reference; m, rad):"]
+        for run, errors in tracking.items():
+            lines.append(f"    {run:<9}" + "  ".join(f"{dof} {e:.2e}" for dof, e in errors.items()))
+    (out / "report.md").write_text("# Dynamic derivatives\n\n```\n" + "\n".join(lines) + "\n```\n\n"
+                                   f"![hysteresis]({plot.name})\n")
+    print("\n".join(lines))
+    print(f"derivatives: {out / 'derivatives.json'}\nreport: {out / 'report.md'}\nplot: {plot}")
     return 0
 
 
@@ -430,6 +493,7 @@ def build_parser() -> argparse.ArgumentParser:
                                         "would break with the actuator and the time. Exit code 1 if any.")
     sizing.add_argument("manoeuvre", help="a manoeuvre YAML file or a shipped name, e.g. pitch_oscillation")
     sizing.add_argument("--config", help="platform parameter file (default: the shipped config/platform.yaml)")
+    add_aero_arguments(sizing)
     sizing.set_defaults(func=cmd_sizing)
 
     bode = sub.add_parser("bode", help="closed-loop frequency response per DOF, linear model and sine sweeps",
@@ -440,6 +504,7 @@ def build_parser() -> argparse.ArgumentParser:
                                       "prints the -3 dB bandwidths, the phase lag at 1 Hz and the bandwidth ratio.")
     bode.add_argument("--out", default="out/bode", help="output folder (default out/bode)")
     bode.add_argument("--config", help="platform parameter file (default: the shipped config/platform.yaml)")
+    add_aero_arguments(bode)
     bode.set_defaults(func=cmd_bode)
 
     run = sub.add_parser("run", help="fly a manoeuvre through the ROS graph and record it (then analyse)",
@@ -451,6 +516,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--real-time-factor", type=float, default=0.0,
                      help="pace simulated time (default 0 = as fast as possible)")
     run.add_argument("--no-analyze", action="store_true", help="record only")
+    add_aero_arguments(run)
     run.add_argument("--profile", choices=("analysis", "all"), default="analysis",
                      help="what is recorded: analysis (default: setpoints, poses, actuator states and motor values "
                           "at the observation rate, /clock, diagnostics, markers) or all (every lockstep topic of "
@@ -470,6 +536,19 @@ def build_parser() -> argparse.ArgumentParser:
     analyze.add_argument("--frequency", type=float,
                          help="excitation frequency [Hz] (default: the manoeuvre's, else found in the data)")
     analyze.set_defaults(func=cmd_analyze)
+
+    der = sub.add_parser("derivatives", help="dynamic derivatives from a wind-on and a wind-off recording",
+                         description="Reduces a forced-oscillation test: aligns the wind-off (tare) recording to the "
+                                     "wind-on one by the motion, subtracts its balance loads, keeps whole cycles and "
+                                     "projects the air moment onto the in-phase and out-of-phase parts of the "
+                                     "measured motion; prints the derivatives and writes derivatives.json, a report "
+                                     "and the hysteresis loop. Needs only /platform/pose and /balance/wrench.")
+    der.add_argument("wind_on", help="the wind-on recording (a rosbag2 bag)")
+    der.add_argument("wind_off", nargs="?", help="the wind-off recording of the same manoeuvre (the tare)")
+    der.add_argument("--out", help="output folder (default: <wind_on>/../derivatives)")
+    der.add_argument("--aero", help="airspeed and reference values (default: the recording's own parameters)")
+    der.add_argument("--no-tare", action="store_true", help="no wind-off subtraction (to see what the tare does)")
+    der.set_defaults(func=cmd_derivatives)
 
     bag = sub.add_parser("bag", help="inspect or repair a recording",
                          description="info: storage files, messages per topic, time span (what `ros2 bag info` "

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .aero import linearised_wrench
 from .analysis import gain_and_lag
 from .reference import DOF_NAMES, sine_reference, single_dof
 
@@ -28,8 +29,10 @@ def linear_response(plat, freqs: np.ndarray, feedforward: str = "none") -> np.nd
     """(len(freqs), 6) complex closed-loop response pose / pose_ref per DOF from the linearised model.
 
     Per actuator, with D = (1 - 1/z)/T the backward difference, lag = z^-d ZOH / (1 + 2 T_sigma_i s):
-    force = lag [C_v (C_x (r - x) + f_v D r - D x) + f_F M_a s^2 e^(s lead T) r] and M_a s^2 x = force, so
-    (M_a s^2 + K I) x = B r with K = lag C_v (C_x + D), B = lag C_v (C_x + f_v D) I + f_F lag M_a s^2 e^(s lead T).
+    force = lag [C_v (C_x (r - x) + f_v D r - D x) + f_F M_a s^2 e^(s lead T) r] and M_a s^2 x = force + air, so
+    (M_a s^2 + K I - A_air) x = B r with K = lag C_v (C_x + D), B = lag C_v (C_x + f_v D) I + f_F lag M_a s^2
+    e^(s lead T), and with a wind-tunnel model the air's stiffness and damping in actuator space,
+    A_air = J^-T (K_air + s C_air) J^-1 (``aero.linearised_wrench``; the feed-forward does not know the air).
     """
     if feedforward not in ("none", "velocity", "full"):
         raise ValueError(f"feedforward {feedforward!r}; allowed none, velocity, full")
@@ -39,6 +42,7 @@ def linear_response(plat, freqs: np.ndarray, feedforward: str = "none") -> np.nd
     Ma = plat.reduced_mass(plat.home)
     J = plat.jacobian(plat.home)
     Jinv = np.linalg.inv(J)
+    K_air, C_air = linearised_wrench(plat.params.aero, plat.home)
     I6 = np.eye(6)
     H = np.empty((len(freqs), 6), complex)
     for i, f in enumerate(np.asarray(freqs, float)):
@@ -47,7 +51,7 @@ def linear_response(plat, freqs: np.ndarray, feedforward: str = "none") -> np.nd
         integ = T / (1 - 1 / z)
         Cx, Cv, D = g.kp_x + g.ki_x * integ, g.kp_v + g.ki_v * integ, (1 - 1 / z) / T
         lag = z ** (-d) * (1 - np.exp(-s * T)) / (s * T) / (1 + 2 * g.T_sigma_i * s)
-        A = Ma * s ** 2 + lag * Cv * (Cx + D) * I6
+        A = Ma * s ** 2 + lag * Cv * (Cx + D) * I6 - Jinv.T @ (K_air + s * C_air) @ Jinv
         B = lag * Cv * (Cx + f_v * D) * I6
         if feedforward == "full":
             B = B + lag * Ma * s ** 2 * np.exp(s * plat.feedforward_lead * T)

@@ -10,6 +10,8 @@ A manoeuvre file is a ROS 2 parameter file (``/**: ros__parameters: manoeuvre: {
 - ``chirp``: A sin(phi(t)), frequency swept logarithmically from ``frequency`` to ``f_end``.
 
 w(t) is a raised-cosine fade-in over ``fade`` seconds from home and fade-out back to home at the end.
+``centre`` (platform frame, default the origin) is the point the rotations turn about: a forced oscillation of
+a wind-tunnel model turns about its moment reference (``aero.moment_reference``).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from .geometry import rotation
 from .params import config_dir
 from .reference import DOF_NAMES
 
@@ -44,6 +47,7 @@ class Manoeuvre:
     frequencies: tuple[float, ...] = ()  # multisine components [Hz]
     f_end: float = 0.0  # chirp end frequency [Hz]
     description: str = ""
+    centre: np.ndarray = field(default_factory=lambda: np.zeros(3))  # [m] platform frame: rotations about it
 
     def envelope(self, t: np.ndarray) -> np.ndarray:
         """Raised-cosine fade-in and fade-out, 0 outside [0, duration]."""
@@ -81,9 +85,17 @@ class Manoeuvre:
         return self.frequency * (self.f_end / self.frequency) ** (np.clip(t - self.fade, 0, T) / T)
 
     def poses(self, home: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """Pose reference (len(t), 6) at times t [s]: home + offset + w(t) signal(t)."""
+        """Pose reference (len(t), 6) at times t [s]: home + offset + w(t) signal(t), the rotations about
+        ``centre`` (a point of the platform frame, e.g. the model's moment reference, that then moves only with
+        the translations): position p = p_raw + c - R(angles) c, with R = Rz Ry Rx at home level."""
         t = np.asarray(t, float)
-        return np.asarray(home, float) + self.envelope(t)[..., None] * (self.offset + self.signal(t))
+        poses = np.asarray(home, float) + self.envelope(t)[..., None] * (self.offset + self.signal(t))
+        if np.any(self.centre):
+            c = self.centre
+            flat = poses.reshape(-1, 6)
+            for row in flat:
+                row[:3] += c - rotation(row[3], row[4], row[5]) @ c
+        return poses
 
     def reference(self, home: np.ndarray):
         """Callable t -> pose for ``Platform.simulate``."""
@@ -119,7 +131,7 @@ def _number(source: str, data: dict, key: str, low: float, high: float, default=
 
 
 ALLOWED = {"name", "description", "kind", "amplitude", "frequency", "frequencies", "f_end", "duration", "fade",
-           "offset", "phase"}
+           "offset", "phase", "centre"}
 
 
 def manoeuvre_from_dict(data: dict, source: str = "manoeuvre") -> Manoeuvre:
@@ -153,7 +165,18 @@ def manoeuvre_from_dict(data: dict, source: str = "manoeuvre") -> Manoeuvre:
     return Manoeuvre(
         name=str(data.get("name", source)), kind=kind, amplitude=amplitude, frequency=frequency, duration=duration,
         fade=fade, offset=_vector(source, data, "offset", [0.0] * 6), phase=_vector(source, data, "phase", [0.0] * 6),
-        frequencies=frequencies, f_end=f_end, description=str(data.get("description", "")))
+        frequencies=frequencies, f_end=f_end, description=str(data.get("description", "")),
+        centre=_centre(source, data.get("centre", [0.0, 0.0, 0.0])))
+
+
+def _centre(source: str, value) -> np.ndarray:
+    try:
+        arr = np.asarray(value, float)
+    except (TypeError, ValueError):
+        arr = np.zeros(0)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)) or np.any(np.abs(arr) > 10.0):
+        raise ManoeuvreError(f"{source}: 'centre' = {value!r} must be 3 numbers [m] (platform frame, |x| <= 10)")
+    return arr
 
 
 def load_manoeuvre(path: str | Path) -> Manoeuvre:

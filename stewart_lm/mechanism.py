@@ -19,7 +19,7 @@ import numpy as np
 from ._jit import njit
 from .geometry import Geometry, rotation, twist_from_rates
 from .kinematics import OK, _raise_unreachable, leg_geometry, leg_points, twist_jacobian_kernel
-from .params import MassParams, MotorParams
+from .params import AeroParams, MassParams, MotorParams
 
 
 @dataclass(frozen=True)
@@ -34,12 +34,18 @@ class MassModel:
     g: np.ndarray  # (3,) gravity vector [m/s^2]
 
     @classmethod
-    def from_params(cls, p: MassParams, geom: Geometry) -> MassModel:
+    def from_params(cls, p: MassParams, geom: Geometry, aero: AeroParams | None = None) -> MassModel:
+        """The platform body with half arm masses and, with ``aero``, the wind-tunnel model (its mass at the
+        moment reference, its diagonal inertia there: body and platform axes differ by a turn about x)."""
         masses = [p.platform_mass] + [p.arm_mass / 2.0] * 6
         points = [np.asarray(p.com_offset, float)] + list(geom.P1)
+        inertia = np.diag(np.asarray(p.platform_inertia, float))
+        if aero is not None and aero.model_mass > 0.0:
+            masses.append(aero.model_mass)
+            points.append(np.asarray(aero.moment_reference, float))
+            inertia = inertia + np.diag(np.asarray(aero.model_inertia, float))
         m = float(sum(masses))
         com = sum(mi * pi for mi, pi in zip(masses, points, strict=True)) / m
-        inertia = np.diag(np.asarray(p.platform_inertia, float))
         for mi, pi in zip(masses, points, strict=True):
             s = pi - com
             inertia = inertia + mi * (s @ s * np.eye(3) - np.outer(s, s))
@@ -140,12 +146,13 @@ def _solve_spd(A, b):
 
 
 @njit
-def state_derivative(pose, twist, F, P1, P0, U, L, m, com, inertia, g, m_c, B):
-    """(pose', twist') of the closed chain under motor forces F (6,) [N]."""
+def state_derivative(pose, twist, F, wext, P1, P0, U, L, m, com, inertia, g, m_c, B):
+    """(pose', twist') of the closed chain under motor forces F (6,) [N] and an external wrench ``wext`` (6,)
+    [f; m] on the platform about its origin, fixed axes (the air loads of a wind-tunnel model)."""
     M, bias, Jt, kappa, _, dVdot, _ = chain_terms(pose, twist, P1, P0, U, L, m, com, inertia, g)
     lam = F - B * dVdot - m_c * kappa
     A = M
-    rhs = -bias
+    rhs = wext - bias
     for i in range(6):
         for k in range(6):
             rhs[i] += Jt[k, i] * lam[k]
@@ -164,27 +171,27 @@ def state_derivative(pose, twist, F, P1, P0, U, L, m, com, inertia, g, m_c, B):
 
 
 @njit
-def mechanism_step(pose, twist, F, h, n_sub, P1, P0, U, L, m, com, inertia, g, m_c, B):
-    """Classical RK4 over h in n_sub equal steps with F held constant; returns the new (pose, twist)."""
+def mechanism_step(pose, twist, F, wext, h, n_sub, P1, P0, U, L, m, com, inertia, g, m_c, B):
+    """Classical RK4 over h in n_sub equal steps with F and wext held constant; returns the new (pose, twist)."""
     dt = h / n_sub
     q = pose.copy()
     t = twist.copy()
     qs = np.empty(6)
     ts = np.empty(6)
     for _ in range(n_sub):
-        k1q, k1t = state_derivative(q, t, F, P1, P0, U, L, m, com, inertia, g, m_c, B)
+        k1q, k1t = state_derivative(q, t, F, wext, P1, P0, U, L, m, com, inertia, g, m_c, B)
         for i in range(6):
             qs[i] = q[i] + 0.5 * dt * k1q[i]
             ts[i] = t[i] + 0.5 * dt * k1t[i]
-        k2q, k2t = state_derivative(qs, ts, F, P1, P0, U, L, m, com, inertia, g, m_c, B)
+        k2q, k2t = state_derivative(qs, ts, F, wext, P1, P0, U, L, m, com, inertia, g, m_c, B)
         for i in range(6):
             qs[i] = q[i] + 0.5 * dt * k2q[i]
             ts[i] = t[i] + 0.5 * dt * k2t[i]
-        k3q, k3t = state_derivative(qs, ts, F, P1, P0, U, L, m, com, inertia, g, m_c, B)
+        k3q, k3t = state_derivative(qs, ts, F, wext, P1, P0, U, L, m, com, inertia, g, m_c, B)
         for i in range(6):
             qs[i] = q[i] + dt * k3q[i]
             ts[i] = t[i] + dt * k3t[i]
-        k4q, k4t = state_derivative(qs, ts, F, P1, P0, U, L, m, com, inertia, g, m_c, B)
+        k4q, k4t = state_derivative(qs, ts, F, wext, P1, P0, U, L, m, com, inertia, g, m_c, B)
         for i in range(6):
             q[i] += dt / 6.0 * (k1q[i] + 2.0 * k2q[i] + 2.0 * k3q[i] + k4q[i])
             t[i] += dt / 6.0 * (k1t[i] + 2.0 * k2t[i] + 2.0 * k3t[i] + k4t[i])
@@ -192,17 +199,17 @@ def mechanism_step(pose, twist, F, h, n_sub, P1, P0, U, L, m, com, inertia, g, m
 
 
 @njit
-def _motor_forces(M, bias, Jt, kappa, dVdot, twist_dot, m_c, B):
-    """F = J_t^-T (M_t twist' + bias) + B dV' + m_c (J_t twist' + kappa): the chain terms -> motor forces."""
-    lam = np.linalg.solve(Jt.T, M @ twist_dot + bias)
+def _motor_forces(M, bias, Jt, kappa, dVdot, twist_dot, wext, m_c, B):
+    """F = J_t^-T (M_t twist' + bias - wext) + B dV' + m_c (J_t twist' + kappa): chain terms -> motor forces."""
+    lam = np.linalg.solve(Jt.T, M @ twist_dot + bias - wext)
     return lam + B * dVdot + m_c * (Jt @ twist_dot + kappa)
 
 
 @njit
-def inverse_dynamics_kernel(pose, twist, twist_dot, P1, P0, U, L, m, com, inertia, g, m_c, B):
-    """Motor forces F (6,) that produce twist_dot at (pose, twist): the model-based feed-forward."""
+def inverse_dynamics_kernel(pose, twist, twist_dot, wext, P1, P0, U, L, m, com, inertia, g, m_c, B):
+    """Motor forces F (6,) that produce twist_dot at (pose, twist) under the external wrench ``wext``."""
     M, bias, Jt, kappa, _, dVdot, _ = chain_terms(pose, twist, P1, P0, U, L, m, com, inertia, g)
-    return _motor_forces(M, bias, Jt, kappa, dVdot, twist_dot, m_c, B)
+    return _motor_forces(M, bias, Jt, kappa, dVdot, twist_dot, wext, m_c, B)
 
 
 @njit
@@ -218,7 +225,7 @@ def reference_kernel(pose, rates, rate_dots, full, lo, hi, P1, P0, U, L, m, com,
     for j in range(6):
         if status[j] != OK or not (lo - 1e-12 <= dV[j] <= hi + 1e-12):
             return dV, np.zeros(6), status, False
-    return dV, _motor_forces(M, bias, Jt, kappa, dVdot, twist_dot, m_c, B), status, True
+    return dV, _motor_forces(M, bias, Jt, kappa, dVdot, twist_dot, np.zeros(6), m_c, B), status, True
 
 
 class Mechanism:
@@ -238,13 +245,15 @@ class Mechanism:
             _raise_unreachable(self.geom, dV, status, check_stroke=False)
         return M, bias, Jt, kappa, dVdot
 
-    def inverse_dynamics(self, pose, twist=None, twist_dot=None) -> np.ndarray:
-        """Motor forces [N] for a motion; with twist = twist_dot = 0 the static forces."""
+    def inverse_dynamics(self, pose, twist=None, twist_dot=None, wext=None) -> np.ndarray:
+        """Motor forces [N] for a motion (under an external wrench ``wext``); with twist = twist_dot = 0 the
+        static forces."""
         q = np.asarray(pose, float)
         t = np.zeros(6) if twist is None else np.asarray(twist, float)
         a = np.zeros(6) if twist_dot is None else np.asarray(twist_dot, float)
+        w = np.zeros(6) if wext is None else np.asarray(wext, float)
         self._terms(q, t)  # raises on an unreachable pose
-        return inverse_dynamics_kernel(q, t, a, *self.args)
+        return inverse_dynamics_kernel(q, t, a, w, *self.args)
 
     def static_forces(self, pose) -> np.ndarray:
         """Motor forces [N] that hold the platform at rest under gravity (virtual work: J_t^T F = -W_g)."""
@@ -266,11 +275,14 @@ class Mechanism:
         potential = -self.mass.m * self.mass.g @ com - self.mass.m_c * float(np.sum(carriages @ self.mass.g))
         return 0.5 * t @ M @ t + 0.5 * self.mass.m_c * dVdot @ dVdot + potential
 
-    def derivative(self, pose, twist, F):
-        return state_derivative(np.asarray(pose, float), np.asarray(twist, float), np.asarray(F, float), *self.args)
+    def derivative(self, pose, twist, F, wext=None):
+        w = np.zeros(6) if wext is None else np.asarray(wext, float)
+        return state_derivative(np.asarray(pose, float), np.asarray(twist, float), np.asarray(F, float), w,
+                                *self.args)
 
-    def step(self, pose, twist, F, h: float, n_sub: int = 1):
-        return mechanism_step(np.asarray(pose, float), np.asarray(twist, float), np.asarray(F, float), h, n_sub,
+    def step(self, pose, twist, F, h: float, n_sub: int = 1, wext=None):
+        w = np.zeros(6) if wext is None else np.asarray(wext, float)
+        return mechanism_step(np.asarray(pose, float), np.asarray(twist, float), np.asarray(F, float), w, h, n_sub,
                               *self.args)
 
 

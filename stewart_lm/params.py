@@ -179,15 +179,76 @@ class MotionParams:
 
 
 @dataclass(frozen=True)
+class AeroParams:
+    """The wind-tunnel model on its sting and the air (docs/model.md, "The model in the wind tunnel"): the
+    model's mass and inertia ride on the platform, its quasi-steady air loads act on it at the moment reference,
+    and a six-component balance there measures both. Defaults: no model, no air (a file in config/aero/ sets
+    them; ``airspeed`` 0 is the wind-off tare run). Coefficients per radian, rate terms with c/2V (pitch) and
+    b/2V (roll, yaw); body axes x forward into the wind, y right, z down."""
+
+    airspeed: float = 0.0  # [m/s]
+    air_density: float = 1.225  # [kg/m^3]
+    reference_area: float = 0.0  # S [m^2]
+    reference_chord: float = 0.0  # c [m]
+    reference_span: float = 0.0  # b [m]
+    moment_reference: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [m] platform frame; the model's CG too
+    model_mass: float = 0.0  # [kg]
+    model_inertia: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [kg m^2] Ixx, Iyy, Izz about the reference, body
+    CX_0: float = 0.0
+    CZ_0: float = 0.0
+    Cm_0: float = 0.0
+    CZ_alpha: float = 0.0
+    Cm_alpha: float = 0.0
+    Cm_q: float = 0.0
+    Cm_alpha_dot: float = 0.0
+    CY_beta: float = 0.0
+    Cl_beta: float = 0.0
+    Cn_beta: float = 0.0
+    Cl_p: float = 0.0
+    Cl_r: float = 0.0
+    Cn_p: float = 0.0
+    Cn_r: float = 0.0
+    balance_force_noise: float = 0.0  # [N] rms, per component
+    balance_moment_noise: float = 0.0  # [N m] rms, per component
+    balance_force_resolution: float = 0.0  # [N] quantisation step (0: none)
+    balance_moment_resolution: float = 0.0  # [N m]
+
+    def validate(self) -> None:
+        _check("aero.airspeed", self.airspeed, 0.0, 300.0)
+        _check("aero.air_density", self.air_density, 0.0, 20.0)
+        for name in ("reference_area", "reference_chord", "reference_span", "model_mass", "balance_force_noise",
+                     "balance_moment_noise", "balance_force_resolution", "balance_moment_resolution"):
+            _check(f"aero.{name}", getattr(self, name), 0.0, 1e4)
+        if len(self.moment_reference) != 3 or len(self.model_inertia) != 3:
+            raise ParameterError("parameters 'aero.moment_reference' and 'aero.model_inertia' need 3 values each")
+        for k, value in enumerate(self.moment_reference):
+            _check(f"aero.moment_reference[{k}]", value, -10.0, 10.0)
+        for k, value in enumerate(self.model_inertia):
+            _check(f"aero.model_inertia[{k}]", value, 0.0, 1e4)
+        for name in ("CX_0", "CZ_0", "Cm_0", "CZ_alpha", "Cm_alpha", "Cm_q", "Cm_alpha_dot", "CY_beta", "Cl_beta",
+                     "Cn_beta", "Cl_p", "Cl_r", "Cn_p", "Cn_r"):
+            _check(f"aero.{name}", getattr(self, name), -1e3, 1e3)
+        if self.airspeed > 0.0 and min(self.reference_area, self.reference_chord, self.reference_span) <= 0.0:
+            raise ParameterError("with 'aero.airspeed' > 0, 'aero.reference_area', 'reference_chord' and "
+                                 "'reference_span' must be > 0")
+
+    @property
+    def dynamic_pressure(self) -> float:
+        """q = rho V^2 / 2 [Pa] of the tunnel flow."""
+        return 0.5 * self.air_density * self.airspeed ** 2
+
+
+@dataclass(frozen=True)
 class PlatformParams:
     geometry: GeometryParams = GeometryParams()
     mass: MassParams = MassParams()
     motor: MotorParams = MotorParams()
     control: ControlParams = ControlParams()
     motion: MotionParams = MotionParams()
+    aero: AeroParams = AeroParams()
 
     def validate(self) -> PlatformParams:
-        for section in (self.geometry, self.mass, self.motor, self.control, self.motion):
+        for section in (self.geometry, self.mass, self.motor, self.control, self.motion, self.aero):
             section.validate()
         return self
 
@@ -201,7 +262,7 @@ class PlatformParams:
 
 
 _SECTIONS = {"geometry": GeometryParams, "mass": MassParams, "motor": MotorParams, "control": ControlParams,
-             "motion": MotionParams}
+             "motion": MotionParams, "aero": AeroParams}
 
 
 def _build_section(name: str, cls: type, values: dict[str, Any]) -> Any:
@@ -256,8 +317,17 @@ def ros_parameters(path: str | os.PathLike[str], node: str = "/**") -> dict[str,
     return document[node]["ros__parameters"]
 
 
-def load_params(path: str | os.PathLike[str]) -> PlatformParams:
-    return params_from_dict(ros_parameters(path))
+def load_params(path: str | os.PathLike[str], *more: str | os.PathLike[str]) -> PlatformParams:
+    """Parameters of one file, or of several read in order (a later file's values win, as ROS merges
+    ``--params-file`` arguments), e.g. config/platform.yaml then config/aero/generic_transport.yaml."""
+    merged: dict[str, Any] = {}
+    for source in (path, *more):
+        for key, value in ros_parameters(source).items():
+            if isinstance(value, dict) and isinstance(merged.get(key), dict):
+                merged[key] = {**merged[key], **value}
+            else:
+                merged[key] = value
+    return params_from_dict(merged)
 
 
 def config_dir() -> Path:

@@ -23,7 +23,7 @@ class Platform:
     def __init__(self, params: PlatformParams):
         self.params = params.validate()
         self.geometry = Geometry.from_params(params.geometry)
-        self.mechanism = Mechanism(self.geometry, MassModel.from_params(params.mass, self.geometry))
+        self.mechanism = Mechanism(self.geometry, MassModel.from_params(params.mass, self.geometry, params.aero))
 
     @classmethod
     def default(cls) -> Platform:
@@ -31,8 +31,9 @@ class Platform:
         return cls.from_yaml(config_dir() / "platform.yaml")
 
     @classmethod
-    def from_yaml(cls, path: str | os.PathLike[str]) -> Platform:
-        return cls(load_params(path))
+    def from_yaml(cls, path: str | os.PathLike[str], *more: str | os.PathLike[str]) -> Platform:
+        """From one parameter file or several merged in order (``params.load_params``)."""
+        return cls(load_params(path, *more))
 
     @property
     def home(self) -> np.ndarray:

@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .analysis import dominant_frequency, fit_sine, gain_and_lag, whole_cycles
+from .analysis import dominant_frequency, fit_sine, full_amplitude_cycles, gain_and_lag, motion_onset, whole_cycles
 from .bag import BagError, custom_data, read_messages
-from .geometry import quaternion_to_angles
+from .geometry import quaternion_to_angles, rotation
 from .manoeuvre import manoeuvre_from_dict
 from .motor import electrical_power
 from .params import params_from_dict
@@ -172,6 +172,59 @@ def actuator_metrics(rec: dict) -> dict:
     return result
 
 
+def _about(poses: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """Poses with the position of the point ``centre`` (platform frame) instead of the origin's, less ``centre``."""
+    out = poses.copy()
+    for row in out:
+        row[:3] += rotation(row[3], row[4], row[5]) @ centre - centre
+    return out
+
+
+def motion_quality(t: np.ndarray, pose: np.ndarray, frequency: float, setpoint: np.ndarray | None = None,
+                   centre: np.ndarray | None = None, harmonics: int = 5) -> dict:
+    """Per oscillated DOF (a fundamental of at least 0.1 mm or 0.1 mrad in the setpoint, else in the motion),
+    over the whole periods at full amplitude: amplitude and phase at the fundamental (and against the setpoint
+    when there is one), total harmonic distortion (harmonics 2 to ``harmonics``), cross-axis motion (the other
+    DOFs' fundamental amplitudes over this one's, each in its own unit), and cycle-to-cycle repeatability
+    (standard deviation of the per-cycle amplitude [relative] and phase [deg]): the describing-function and
+    linearity checks of motion-system acceptance tests. With a ``centre`` (the manoeuvre's) the translations
+    are those of that point, so that a rotation about it shows no cross-axis motion."""
+    if setpoint is not None and setpoint.shape[0] < 16:
+        setpoint = None
+    if centre is not None and np.any(centre):
+        pose = _about(pose, centre)
+        setpoint = None if setpoint is None else np.column_stack([setpoint[:, 0], _about(setpoint[:, 1:], centre)])
+    driving = setpoint if setpoint is not None else np.column_stack([t, pose])
+    amps = [fit_sine(driving[:, 0], driving[:, 1 + k], frequency).amplitude for k in range(6)]
+    primary = int(np.argmax([a / (1.0 if k < 3 else 0.3) for k, a in enumerate(amps)]))  # 0.3 m per rad
+    cycles = full_amplitude_cycles(t, pose[:, primary], frequency, motion_onset(t, pose[:, primary]))
+    if len(cycles) < 1:
+        return {}
+    inside = (t >= cycles[0][0]) & (t < cycles[-1][1])
+    tt, pp = t[inside], pose[inside]
+    fits = [fit_sine(tt, pp[:, k], frequency) for k in range(6)]
+    out = {}
+    for k, name in enumerate(DOF_NAMES):
+        a1 = fits[k].amplitude
+        if amps[k] < 1e-4:
+            continue
+        harm = [fit_sine(tt, pp[:, k], n * frequency).amplitude for n in range(2, harmonics + 1)]
+        per = [fit_sine(t[(t >= a) & (t < b)], pose[(t >= a) & (t < b), k], frequency) for a, b in cycles]
+        entry = {"amplitude": a1, "phase_deg": math.degrees(fits[k].phase),
+                 "thd": float(math.sqrt(sum(h * h for h in harm)) / a1),
+                 "cross_axis": {DOF_NAMES[i]: fits[i].amplitude / a1 for i in range(6) if i != k},
+                 "cycles": len(per)}
+        if len(per) >= 2:
+            per_amp = np.array([f.amplitude for f in per])
+            entry["repeatability"] = {"amplitude": float(per_amp.std(ddof=1) / per_amp.mean()),
+                                      "phase_deg": float(np.degrees(np.unwrap([f.phase for f in per]).std(ddof=1)))}
+        if setpoint is not None:
+            gain, lag = gain_and_lag(tt, np.interp(tt, setpoint[:, 0], setpoint[:, 1 + k]), pp[:, k], frequency)
+            entry["vs_setpoint"] = {"amplitude_ratio": gain, "phase_lag_deg": math.degrees(lag)}
+        out[name] = entry
+    return out
+
+
 def excitation(rec: dict, frequency: float | None) -> dict | None:
     """The frequency the tracking is analysed at: ``frequency`` if given, else the manoeuvre's (a sine in the
     metadata), else the dominant line of the setpoint (else of the measured pose) in the DOF where it is
@@ -264,6 +317,9 @@ def analyse(folder: str | Path, frequency: float | None = None) -> tuple[dict, d
         notes.append("no /platform/pose_setpoint: tracking against the setpoint is not computed")
     if freq is None and "true_vs_setpoint" in metrics:
         notes.append("no oscillation found (and no --frequency): amplitude ratio and phase lag not computed")
+    if freq is not None and true.shape[0] >= 16:
+        sp = rec["poses"]["setpoint"]
+        metrics["motion_quality"] = motion_quality(t, true[:, 1:], freq, sp, None if man is None else man.centre)
     metrics["actuators"] = actuator_metrics(rec)
     if not metrics["actuators"]:
         notes.append("no actuator states or motor values: the actuator table is not computed")
@@ -359,6 +415,19 @@ def report_lines(folder, metrics: dict, plots: list[Path]) -> list[str]:
                     row += f" {e.get('amplitude_ratio', nan):.5f} | {e.get('phase_lag_deg', nan):.3f} |"
                 lines.append(row)
             lines.append("")
+    if metrics.get("motion_quality"):
+        lines += ["## Motion quality (true pose, whole periods)", "",
+                  "| DOF | amplitude | phase [deg] | vs setpoint: ratio, lag [deg] | THD | largest cross-axis | "
+                  "repeatability: amplitude, phase [deg] |", "| --- | --- | --- | --- | --- | --- | --- |"]
+        for name, e in metrics["motion_quality"].items():
+            vs = e.get("vs_setpoint")
+            rep = e.get("repeatability")
+            other, frac = max(e["cross_axis"].items(), key=lambda kv: kv[1])
+            lines.append(f"| {name} | {e['amplitude']:.5g} | {e['phase_deg']:.3f} | "
+                         + (f"{vs['amplitude_ratio']:.5f}, {vs['phase_lag_deg']:.3f}" if vs else "–")
+                         + f" | {e['thd']:.2e} | {other} {frac:.2e} | "
+                         + (f"{rep['amplitude']:.1e}, {rep['phase_deg']:.3f}" if rep else "–") + " |")
+        lines.append("")
     if metrics["actuators"]:
         lines += ["## Actuators", "", "| actuator | stroke used [m] | peak F [N] | peak i_q [A] | thermal use | "
                   "peak u_dq [V] | energy [J] |", "| --- | --- | --- | --- | --- | --- | --- |"]

@@ -11,12 +11,14 @@ One servo cycle T_s (the scheme the ROS graph runs in lockstep too):
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from ._jit import njit
+from .aero import aero_args, air_step
 from .control import quantize, servo_feedforward, servo_step
 from .drive import drive_cycle, initial_drive_state
 from .geometry import angular_velocity_map
@@ -60,8 +62,8 @@ class SimulationResult:
 
 
 @njit
-def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, iq_pending, n_mech, n_c, delay, sg, cg,
-                 P1, P0, U, L, m, com, inertia, g, m_c, B):
+def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, iq_pending, n_mech, n_c, delay, sg, cg, ref,
+                 air, P1, P0, U, L, m, com, inertia, g, m_c, B):
     N = x_ref.shape[0] - 1
     out_pose = np.empty((N + 1, 6))
     out_dV = np.empty((N + 1, 6))
@@ -71,6 +73,7 @@ def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, iq_pending, 
     F = np.empty(6)
     dV, r, d, du, st = leg_geometry(pose, P1, P0, U, L)
     x_prev = quantize(dV - sg[4] * (twist_jacobian_kernel(r, d, du) @ twist), sg[10])  # as if moving before t_0
+    alpha = math.nan
     for k in range(N + 1):
         dV, r, d, du, st = leg_geometry(pose, P1, P0, U, L)
         if np.any(st != OK):
@@ -100,15 +103,17 @@ def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, iq_pending, 
             el[6, k, j] = drives[j, 6]
             el[7, k, j] = drives[j, 7]
         out_vcmd[k] = v_cmd
-        pose, twist = mechanism_step(pose, twist, F, sg[4], n_mech, P1, P0, U, L, m, com, inertia, g, m_c, B)
+        wext, _, alpha = air_step(pose, twist, alpha, sg[4], ref, air)
+        pose, twist = mechanism_step(pose, twist, F, wext, sg[4], n_mech, P1, P0, U, L, m, com, inertia, g, m_c, B)
     return N + 1, out_pose, out_dV, out_dVd, el, out_vcmd
 
 
 @njit
-def _inverse_dynamics_batch(poses, twists, twist_dots, P1, P0, U, L, m, com, inertia, g, m_c, B):
+def _inverse_dynamics_batch(poses, twists, twist_dots, wexts, P1, P0, U, L, m, com, inertia, g, m_c, B):
     F = np.empty((poses.shape[0], 6))
     for i in range(poses.shape[0]):
-        F[i] = inverse_dynamics_kernel(poses[i], twists[i], twist_dots[i], P1, P0, U, L, m, com, inertia, g, m_c, B)
+        F[i] = inverse_dynamics_kernel(poses[i], twists[i], twist_dots[i], wexts[i], P1, P0, U, L, m, com, inertia,
+                                       g, m_c, B)
     return F
 
 
@@ -172,10 +177,10 @@ def simulate_closed_loop(plat, reference, t_end: float, *, feedforward: str | No
     twist_ref, twist_dot_ref = reference_motion(pose_ref, T_s)
     margs = plat.mechanism.args
     if mode == "full":
-        F_model = _inverse_dynamics_batch(pose_ref, twist_ref, twist_dot_ref, *margs)
+        F_model = _inverse_dynamics_batch(pose_ref, twist_ref, twist_dot_ref, np.zeros_like(twist_ref), *margs)
     elif mode == "static":
         zeros = np.zeros_like(twist_ref)
-        F_model = _inverse_dynamics_batch(pose_ref, zeros, zeros, *margs)
+        F_model = _inverse_dynamics_batch(pose_ref, zeros, zeros, zeros, *margs)
     else:
         F_model = np.zeros_like(twist_ref)
     # the samples before t_0 that the backward differences need: extrapolated linearly
@@ -213,7 +218,7 @@ def run_cascade(plat, dV_ref: np.ndarray, v_ref: np.ndarray, F_ff: np.ndarray, p
         np.ascontiguousarray(dV_ref, float), np.ascontiguousarray(v_ref, float), np.ascontiguousarray(F_ff, float),
         np.asarray(pose0, float).copy(), np.asarray(twist0, float).copy(), drives, I_x, I_v,
         np.asarray(F0, float) / plat.params.motor.K_F, int(mechanism_substeps), ctrl.current_steps_per_servo,
-        ctrl.command_delay, sg, cg, *plat.mechanism.args)
+        ctrl.command_delay, sg, cg, *aero_args(plat.params.aero), *plat.mechanism.args)
     t = np.arange(N + 1) * T_s
     if done <= N:
         raise SimulationError("the platform left the reachable workspace", float(t[done]))
@@ -252,5 +257,5 @@ def simulate_mechanism(plat, forces: Callable[[float, np.ndarray, np.ndarray], n
         out["pose"][k], out["twist"][k], out["dV"][k], out["dV_dot"][k] = pose, twist, dV, dVd
         if k < N:
             F = np.asarray(forces(k * dt, dV, dVd), float)
-            pose, twist = mechanism_step(pose, twist, F, dt, 1, *plat.mechanism.args)
+            pose, twist = mechanism_step(pose, twist, F, np.zeros(6), dt, 1, *plat.mechanism.args)
     return MechanismResult(np.arange(N + 1) * dt, **out)

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .aero import air_wrenches
 from .kinematics import OK, _ik_batch
 from .manoeuvre import Manoeuvre
 from .motor import dq_current_derivative, electrical_power, electrical_speed
@@ -105,7 +106,8 @@ def manoeuvre_requirements(plat, manoeuvre: Manoeuvre) -> SizingReport:
             k, j = np.argwhere(test)[0]
             violations.append(Violation(name, int(j) + 1, float(t[k]), float(dV[k, j]), bound, "m"))
     twist, twist_dot = reference_motion(poses, T_s)
-    force = _inverse_dynamics_batch(poses, twist, twist_dot, *plat.mechanism.args)
+    force = _inverse_dynamics_batch(poses, twist, twist_dot, air_wrenches(plat.params.aero, poses, twist, T_s),
+                                    *plat.mechanism.args)  # the model's air loads too (config/aero/)
     velocity = np.gradient(dV, T_s, axis=0, edge_order=2)
     acceleration = np.gradient(velocity, T_s, axis=0, edge_order=2)
     i_q = force / motor.K_F

@@ -91,6 +91,13 @@ class SetpointSmoother:
         self._hist = np.tile(np.concatenate([self._x, self._v, np.zeros(6)]), (self._window, 1))
         self._k = 0
 
+    @property
+    def delays(self) -> np.ndarray:
+        """How late the reference of a tick follows a target that moves with its stated velocity [s], per
+        coordinate: stage 2's moving average puts it (n - 1) / 2 periods late, stage 1 two periods early (the
+        target is advanced one period before it is chased, and the landing step moves with it)."""
+        return ((self._n - 1) / 2.0 - 2.0) * self.dt
+
     def hold(self, pose: np.ndarray) -> None:
         """Stop at ``pose`` at once (rest, target = pose): the way out when the path ahead is unreachable."""
         self.set_target(pose)
@@ -109,3 +116,77 @@ class SetpointSmoother:
                 self.limits.acceleration, self._hist, self._k, self._n, out)
         self._k += 1
         return out[0], out[1], out[2]
+
+
+class SetpointPreview:
+    """Setpoints stamped ahead of time (a manoeuvre or a replay knows its future) -> the smoother's target.
+
+    The queued setpoints are joined by a cubic Hermite curve (slopes: ``_slope``) and
+    each coordinate is read ``lead[c]`` ahead of the tick, the delay of the smoother's moving average
+    (``SetpointSmoother.delays``): stage 1 then follows a target whose velocity changes smoothly, and the
+    reference comes out on the setpoints' own time, the smoother's limits kept."""
+
+    def __init__(self, lead: np.ndarray):
+        self.lead = np.asarray(lead, float)
+        self.t: list[float] = []
+        self.p: list[np.ndarray] = []
+
+    def add(self, t: float, pose: np.ndarray) -> None:
+        """A setpoint due at ``t`` [s]; one due at or before a queued one replaces the queue from there."""
+        while self.t and self.t[-1] >= t:
+            self.t.pop()
+            self.p.pop()
+        self.t.append(float(t))
+        self.p.append(np.asarray(pose, float))
+
+    def clear(self) -> None:
+        self.t.clear()
+        self.p.clear()
+
+    @property
+    def last(self) -> tuple[float, np.ndarray] | None:
+        return (self.t[-1], self.p[-1]) if self.t else None
+
+    def target(self, now: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """(target pose, its velocity) for the tick at ``now`` [s], or None when the queue does not reach
+        ``now + lead`` (nothing queued that far, or not yet)."""
+        t = np.asarray(self.t)
+        if t.size < 2:
+            return None
+        while t.size > 4 and t[2] <= now + min(self.lead.min(), 0.0):  # no tick needs these any more
+            self.t.pop(0)
+            self.p.pop(0)
+            t = t[1:]
+        pose, vel = np.empty(6), np.empty(6)
+        p = np.asarray(self.p)
+        for c in range(6):
+            tau = now + self.lead[c]
+            i = int(np.searchsorted(t, tau, side="right")) - 1
+            if i < 0 or i >= t.size - 1:
+                return None
+            h = t[i + 1] - t[i]
+            m0 = _slope(t, p[:, c], i)
+            m1 = _slope(t, p[:, c], i + 1)
+            s = (tau - t[i]) / h
+            h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+            pose[c] = h00 * p[i, c] + h10 * h * m0 + h01 * p[i + 1, c] + h11 * h * m1
+            d00, d10, d01, d11 = 6 * s**2 - 6 * s, 3 * s**2 - 4 * s + 1, -6 * s**2 + 6 * s, 3 * s**2 - 2 * s
+            vel[c] = (d00 * p[i, c] + d01 * p[i + 1, c]) / h + d10 * m0 + d11 * m1
+        return pose, vel
+
+
+def _slope(t: np.ndarray, y: np.ndarray, i: int) -> float:
+    """The slope at sample i: the central difference (smooth rates through a sampled oscillation, its extrema
+    included), zero next to a flat side (a step or a hold is not overshot), and within the Fritsch-Carlson bound
+    3 min(|secant|) where the data are monotone (no overshoot between samples); one-sided at the ends."""
+    if i == 0:
+        return (y[1] - y[0]) / (t[1] - t[0])
+    if i == t.size - 1:
+        return (y[i] - y[i - 1]) / (t[i] - t[i - 1])
+    d0 = (y[i] - y[i - 1]) / (t[i] - t[i - 1])
+    d1 = (y[i + 1] - y[i]) / (t[i + 1] - t[i])
+    m = (y[i + 1] - y[i - 1]) / (t[i + 1] - t[i - 1])
+    if d0 * d1 < 0.0:  # an extremum of the data
+        return m
+    bound = 3.0 * min(abs(d0), abs(d1))
+    return min(max(m, -bound), bound)

@@ -146,3 +146,42 @@ def test_a_cut_file_is_analysed_up_to_the_cut_and_repaired(tmp_path):
     assert again["samples"] == m["samples"] and again["notes"] == m["notes"][1:]  # clean now, same data
     with pytest.raises(BagError, match="no such file or folder"):
         repair(tmp_path / "missing")
+
+
+def test_motion_quality_numbers_match_the_construction():
+    """A 3 deg pitch at 1.5 Hz about a centre 0.35 m up, 0.995 x and 2 deg late against its setpoint, with a
+    2 % second and a 1 % third harmonic and 0.2 mm of heave at the fundamental: THD sqrt(2^2 + 1^2) %, the
+    cross-axis ratio 0.2 mm / 52.4 mrad, and the rotation about the centre counts as no surge."""
+    from stewart_lm.geometry import rotation
+    from stewart_lm.report import motion_quality
+
+    f, amp, centre = 1.5, math.radians(3.0), np.array([0.0, 0.0, 0.35])
+    t = np.arange(0.0, 6.0, 1e-3)
+    env = np.clip(np.minimum(t, 6.0 - t) / 0.5, 0.0, 1.0)
+    w = 2 * math.pi * f
+    phase = w * t - math.radians(2.0)
+
+    def about_centre(theta, z):
+        pose = np.zeros((t.size, 6))
+        pose[:, 2], pose[:, 4] = HOME[2] + z, theta
+        for row in pose:
+            row[:3] += centre - rotation(row[3], row[4], row[5]) @ centre
+        return pose
+
+    setpoint = about_centre(amp * env * np.sin(w * t), np.zeros_like(t))
+    true = about_centre(0.995 * amp * env * (np.sin(phase) + 0.02 * np.sin(2 * phase) + 0.01 * np.sin(3 * phase)),
+                        2e-4 * env * np.sin(phase))
+    q = motion_quality(t, true, f, np.column_stack([t, setpoint]), centre)
+    assert list(q) == ["theta"]  # the only DOF the setpoint moves (0.1 mm / 0.1 mrad and up)
+    theta = q["theta"]
+    assert theta["cycles"] == 6  # whole periods of the grid from the onset (~0.3 s) inside the full 0.5-5.5 s
+    assert theta["amplitude"] == pytest.approx(0.995 * amp, rel=1e-9)
+    assert theta["thd"] == pytest.approx(math.hypot(0.02, 0.01), rel=1e-6)
+    assert theta["cross_axis"]["z"] == pytest.approx(2e-4 / (0.995 * amp), rel=1e-6)
+    assert theta["cross_axis"]["x"] < 1e-9  # a rotation about the centre: no surge of the centre
+    # every cycle is the same; a period of 666.7 samples gives windows of 666 or 667, and the harmonics leak by
+    # about 2 % x 1/1333 into the fundamental of one window: that is the floor of the repeatability here
+    rep = theta["repeatability"]
+    assert rep["amplitude"] < 5e-5 and rep["phase_deg"] < math.degrees(5e-5), rep
+    assert theta["vs_setpoint"]["amplitude_ratio"] == pytest.approx(0.995, rel=1e-9)
+    assert theta["vs_setpoint"]["phase_lag_deg"] == pytest.approx(2.0, abs=1e-7)

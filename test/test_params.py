@@ -10,6 +10,7 @@ import yaml
 
 from stewart_lm import ParameterError, Platform, PlatformParams
 from stewart_lm.params import (
+    AeroParams,
     ControlParams,
     GeometryParams,
     MassParams,
@@ -203,7 +204,7 @@ def test_as_ros_parameters_round_trip():
     assert flat["control.feedforward"] == "velocity"
     assert flat["control.command_delay"] == 1 and isinstance(flat["control.command_delay"], int)
     assert len(flat) == sum(len(dataclasses.fields(c)) for c in (GeometryParams, MassParams, MotorParams,
-                                                                  ControlParams, MotionParams))
+                                                                  ControlParams, MotionParams, AeroParams))
 
 
 def test_motor_derived_quantities():

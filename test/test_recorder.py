@@ -186,7 +186,8 @@ def test_a_graph_run_records_its_profile_with_the_expected_counts_and_stamps(tmp
                 assert schema.name == msgtype_name(stewart_topics(profile)[channel.topic])
                 decoded.setdefault(channel.topic, []).append(msg)
     assert {t: len(v) for t, v in decoded.items()} == {t: len(v) for t, v in stamps.items()}
-    assert set(stamps) == set(stewart_topics(profile)), set(stewart_topics(profile)) ^ set(stamps)
+    expected = set(stewart_topics(profile)) - {ifc.BALANCE}  # no wind-tunnel model on this platform: no balance
+    assert set(stamps) == expected, expected ^ set(stamps)
     cycles = 1001  # 0.25 s at 4 kHz, cycles 0..1000
     observed = (cycles + 3) // 4  # clock_decimation = observation_decimation = 4
     for topic in (ifc.CLOCK, ifc.ACTUATORS_STATE, ifc.POSE, ifc.POSE_REFERENCE, ifc.POSE_ESTIMATE,

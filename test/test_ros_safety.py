@@ -51,6 +51,7 @@ ERROR = 2  # DiagnosticStatus.ERROR
 OK_EXIT = (0, -signal.SIGINT, -signal.SIGTERM)  # a clean exit, or the signal ProcessGraph.stop() sent
 # The timeouts are wall seconds and config/graph.yaml's values change; every test that depends on one sets it.
 COMMAND_TIMEOUT = 0.5  # [s] linear_motor, where a test waits for HOLD
+LOST_COMMAND_TIMEOUT = 0.35  # [s] linear_motor in the lost-drive run (lost_drive_run says why)
 # A proxy adds one hop to the command path; runs through a proxy use a long command_timeout, so that what reaches
 # the drive is decided by the proxy alone, not by a watchdog (see test_drive_does_not_hold_on_a_late_first_command).
 PATIENT_DRIVES = {"linear_motor": {"command_timeout": 5.0}}
@@ -483,12 +484,17 @@ def test_drive_does_not_hold_on_a_late_first_command():
 @pytest.fixture(scope="module")
 def lost_drive_run(tmp_path_factory):
     """Ten processes; linear_motor_3 is killed at 20 ms. platform_sim's drive_timeout is 0.3 s, the controller's
-    feedback_timeout and the drives' command_timeout 0.5 s. 2 s of wall time after the kill the diagnostics
-    seen so far are kept and platform_sim is stopped (SIGINT): it would otherwise crawl one cycle per 0.3 s."""
+    feedback_timeout 0.5 s, the drives' command_timeout 0.35 s. 2 s of wall time after the kill the diagnostics
+    seen so far are kept and platform_sim is stopped (SIGINT): it would otherwise crawl one cycle per 0.3 s.
+
+    The order that must hold: the live drives' last command is that of the cycle published at P; the next cycle
+    comes at P + 0.3 s (drive 3's timeout) and would time out at P + 0.6 s, so they must be in HOLD (running on
+    their own) before then: command_timeout 0.35 s leaves 0.25 s of wall time for a loaded machine (0.5 s left
+    0.1 s, and a busy core made live drives count as unpowered)."""
     tmp = tmp_path_factory.mktemp("lost_drive")
     params = node_params(tmp / "timeouts.yaml", {"platform_sim": {"drive_timeout": 0.3},
                                                  "controller": {"feedback_timeout": 0.5},
-                                                 "linear_motor": {"command_timeout": COMMAND_TIMEOUT}})
+                                                 "linear_motor": {"command_timeout": LOST_COMMAND_TIMEOUT}})
     kill_ns = 20 * MS
     seen = {"ticks": []}
 
@@ -542,7 +548,7 @@ def test_drives_left_without_commands_hold(lost_drive_run):
     print("platform_sim while drive 3 was lost:", sim)
     assert not said(diagnostics, "platform_sim", r"drives \[(?!3\])")  # only drive 3 ever unpowered
     for j in (1, 2, 4, 5, 6):
-        assert said(diagnostics, f"linear_motor {j}", r"^HOLD: no command for cycle \d+ within 0\.5 s$", ERROR), j
+        assert said(diagnostics, f"linear_motor {j}", r"^HOLD: no command for cycle \d+ within 0\.35 s$", ERROR), j
 
 
 def test_controller_reports_the_lost_drive(lost_drive_run):

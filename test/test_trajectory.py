@@ -1,5 +1,7 @@
 """Setpoint smoother and quaternion conversion (ROS-free parts behind the inverse_kinematics node)."""
 
+import math
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -106,3 +108,59 @@ def test_twist_from_rates_matches_finite_differences():
         h = 1e-6
         np.testing.assert_allclose(twist_dot[3:], (omega(h) - omega(-h)) / (2 * h), atol=1e-7)
         np.testing.assert_allclose(twist[:3], r[:3])
+
+
+def _previewed(pose_of, lead: float, rate: float = 250.0, seconds: float = 3.0):
+    """The smoother fed by ``SetpointPreview`` with setpoints at ``rate`` Hz published ``lead`` s early."""
+    from stewart_lm.trajectory import SetpointPreview
+
+    smoother = SetpointSmoother(np.zeros(6), LIMITS, DT)
+    preview = SetpointPreview(smoother.delays)
+    t = np.arange(0.0, seconds, DT)
+    out, due = np.empty((t.size, 3, 6)), 0.0
+    for k, tk in enumerate(t):
+        while due <= tk + lead:
+            preview.add(due, pose_of(due))
+            due += 1.0 / rate
+        ahead = preview.target(tk)
+        if ahead is not None:
+            smoother.set_target(*ahead)
+        out[k] = smoother.step()
+    return t, out
+
+
+def test_a_previewed_manoeuvre_comes_out_on_its_own_time_and_amplitude():
+    """A 4 deg, 2 Hz pitch sampled at 250 Hz and sent 20 ms early: the reference has the manoeuvre's amplitude
+    within 0.1 % and its phase within 0.1 deg (the claim; the moving average's sinc and the cubic's chord error
+    give ~1e-4 and ~1e-5 deg), where without preview the smoother is 1.4 deg late."""
+    from stewart_lm.analysis import gain_and_lag
+
+    A, f = math.radians(4.0), 2.0
+
+    def pose_of(t):
+        p = np.zeros(6)
+        p[4] = A * math.sin(2 * math.pi * f * t)
+        return p
+
+    t, out = _previewed(pose_of, 0.02)
+    steady = t > 0.5
+    want = A * np.sin(2 * math.pi * f * t[steady])
+    gain, lag = gain_and_lag(t[steady], want, out[steady, 0, 4], f)
+    assert abs(gain - 1.0) < 1e-3 and abs(math.degrees(lag)) < 0.1, (gain, math.degrees(lag))
+    rate = 2 * math.pi * f * A * np.cos(2 * math.pi * f * t[steady])
+    assert np.abs(out[steady, 1, 4] - rate).max() < 3e-3 * 2 * math.pi * f * A  # the rate too (0.16 % here)
+
+
+def test_a_previewed_step_still_keeps_the_limits():
+    """The preview feeds the smoother a target; the smoother's velocity, acceleration and jerk limits stand."""
+    def step_of(t):
+        p = np.zeros(6)
+        p[2] = 0.05 if t >= 0.5 else 0.0  # 50 mm at once
+        return p
+
+    t, out = _previewed(step_of, 0.02, seconds=1.5)
+    assert np.abs(out[:, 1, 2]).max() <= LIMITS.velocity[2] * (1 + 1e-9)
+    assert np.abs(out[:, 2, 2]).max() <= LIMITS.acceleration[2] * (1 + 1e-9)
+    jerk = np.diff(out[:, 2, 2]) / DT
+    assert np.abs(jerk).max() <= LIMITS.jerk[2] * (1 + 1e-6)
+    assert out[-1, 0, 2] == pytest.approx(0.05, abs=1e-9) and out[:, 0, 2].max() <= 0.05 + 1e-9

@@ -7,7 +7,7 @@ import math
 import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -32,6 +32,7 @@ CLOCK = "/clock"
 DIAGNOSTICS = "/diagnostics"
 MARKERS = "/platform/markers"
 RECORDER_PROGRESS = "/sim/recorder_progress"
+BALANCE = "/balance/wrench"
 
 
 def actuator_topic(j: int, leaf: str) -> str:
@@ -111,6 +112,16 @@ def pose_msg(pose: np.ndarray, ns: int, frame: str = FIXED_FRAME) -> PoseStamped
     q = angles_to_quaternion(*pose[3:])
     o = msg.pose.orientation
     o.x, o.y, o.z, o.w = (float(v) for v in q)
+    return msg
+
+
+def wrench_msg(loads: np.ndarray, ns: int, frame: str) -> WrenchStamped:
+    """[Fx, Fy, Fz, Mx, My, Mz] (N, N m) -> WrenchStamped in ``frame``."""
+    msg = WrenchStamped()
+    msg.header.stamp = time_msg(ns)
+    msg.header.frame_id = frame
+    f, m = msg.wrench.force, msg.wrench.torque
+    f.x, f.y, f.z, m.x, m.y, m.z = (float(v) for v in loads)
     return msg
 
 

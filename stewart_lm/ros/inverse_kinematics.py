@@ -6,7 +6,10 @@ cycle the smoothed pose goes through the inverse kinematics and the feed-forward
 to /actuators/reference (position [m], velocity [m/s], effort = force feed-forward [N]). A rejected setpoint
 changes nothing: the platform keeps going to (or stays at) the last good target. More than one setpoint per
 cycle: the newest wins and /diagnostics counts the flood. Stamped setpoints closer than ``stream_gap`` form
-a stream whose velocity the smoother follows (no lag on a feasible stream). Lockstep: /clock comes every
+a stream whose velocity the smoother follows (no lag on a feasible stream). Setpoints stamped ahead of time
+(more than a cycle: a manoeuvre or a replay that knows its future) are queued and joined into the smoother's
+target read ahead by the smoother's own delay, so that the reference follows them on their own time
+(``trajectory.SetpointPreview``; a setpoint for now drops the queue). Lockstep: /clock comes every
 ``clock_decimation`` cycles, and each one makes the references of the servo cycles up to the next (a
 setpoint is taken from the next /clock on). Quaternion -> angles: docs/ros_interface.md.
 """
@@ -25,7 +28,7 @@ from sensor_msgs.msg import JointState
 from .. import kinematics
 from ..control import servo_feedforward
 from ..kinematics import UnreachablePoseError
-from ..trajectory import MotionLimits, SetpointSmoother
+from ..trajectory import MotionLimits, SetpointPreview, SetpointSmoother
 from . import cdr
 from . import interface as ifc
 from .node_support import (
@@ -60,6 +63,7 @@ class InverseKinematics(Node):
         self.period_ns = int(round(1e9 / p.control.servo_rate))
         limits = MotionLimits(p.motion.velocity, p.motion.acceleration, p.motion.jerk)
         self.smoother = SetpointSmoother(pose0, limits, self.period_ns * 1e-9)
+        self.preview = SetpointPreview(self.smoother.delays)  # setpoints stamped ahead: a known future
         self.model = self.plat.reference_model(pose0, np.zeros(6), np.zeros(6))  # (dV, model force) of t_k-1
         self.last_good = pose0.copy()
         self.per_cycle = 0
@@ -100,10 +104,16 @@ class InverseKinematics(Node):
         if reason is not None:
             self.diag.reject("setpoint", f"setpoint rejected ({reason}); keeping the last good target")
             return
+        pose, stamp = ifc.pose_from_msg(msg), ifc.time_ns(msg.header.stamp)
+        if stamp > self.get_clock().now().nanoseconds + self.period_ns:  # ahead of time: a known future
+            self.preview.add(stamp * 1e-9, pose)
+            if not self.diag.message.endswith("(preview)"):
+                self.diag.set(DiagnosticStatus.OK, "tracking setpoints (preview)")
+            return
+        self.preview.clear()
         self.per_cycle += 1
         if self.per_cycle == 2:
             self.diag.reject("flood", "more than one setpoint per control cycle: only the newest is used")
-        pose, stamp = ifc.pose_from_msg(msg), ifc.time_ns(msg.header.stamp)
         velocity = None
         if self.last_setpoint is not None and 0 < stamp - self.last_setpoint[1] <= self.stream_gap * 1e9:
             velocity = (pose - self.last_setpoint[0]) / ((stamp - self.last_setpoint[1]) * 1e-9)
@@ -129,7 +139,13 @@ class InverseKinematics(Node):
 
     def tick(self, ns: int) -> None:
         self.per_cycle = 0
-        if self.last_setpoint is not None and ns - self.last_setpoint[1] > self.stream_gap * 1e9:
+        ahead = self.preview.target(ns * 1e-9)
+        if ahead is not None:
+            self.smoother.set_target(*ahead)
+        elif self.preview.last is not None and ns * 1e-9 + self.preview.lead.max() >= self.preview.last[0]:
+            self.smoother.set_target(self.preview.last[1])  # the previewed path ends: its last pose, at rest
+            self.preview.clear()
+        elif self.last_setpoint is not None and ns - self.last_setpoint[1] > self.stream_gap * 1e9:
             self.smoother.target_velocity[:] = 0.0  # the stream stopped: stay at its last target
         pose, rates, rate_dots = self.smoother.step()
         previous = self.model

@@ -3,8 +3,9 @@
 Before anything moves the manoeuvre is checked against the workspace, the stroke and the motors' force,
 current, voltage and speed limits (`sizing.manoeuvre_requirements`); a manoeuvre that would break one is
 refused at start-up with the limit, the actuator and the time named. Then, in simulated time, it publishes the
-setpoint of t - t_0 at ``rate`` Hz from ``start_delay`` s after the first /clock, and ``finished`` is set
-(and /diagnostics says so) once the manoeuvre is back home.
+setpoint of t - t_0 at ``rate`` Hz from ``start_delay`` s after the first /clock, each ``preview`` s before it is
+due and stamped with that time (the inverse kinematics then follows the manoeuvre on its own time: amplitude
+and phase as defined), and ``finished`` is set (and /diagnostics says so) once the manoeuvre is back home.
 """
 
 from __future__ import annotations
@@ -29,6 +30,9 @@ class ManoeuvrePlayer(Node):
         name = declare(self, "manoeuvre", "pitch_oscillation")
         self.rate = declare(self, "rate", 250.0, 1.0, 10000.0)
         self.start_delay = declare(self, "start_delay", 0.1, 0.0, 3600.0)
+        # preview [s]: each setpoint goes out this early, stamped with the time it is due, so that the inverse
+        # kinematics' smoother can follow the manoeuvre without its own delay (below its max_setpoint_future)
+        self.preview_ns = int(round(declare(self, "preview", 0.02, 0.0, 0.1) * 1e9))
         try:
             self.man = load_manoeuvre(name)
         except ManoeuvreError as exc:
@@ -51,17 +55,16 @@ class ManoeuvrePlayer(Node):
         if self.t0_ns is None:
             self.t0_ns = ns + int(self.start_delay * 1e9)
             self.next_ns = self.t0_ns
-        if self.finished or ns < self.next_ns:
-            return
-        t = (ns - self.t0_ns) * 1e-9
-        pose = self.man.poses(self.plat.home, np.array([min(t, self.man.duration)]))[0]
-        self.pub.publish(ifc.pose_msg(pose, ns))
-        self.next_ns += self.period_ns
-        if t >= self.man.duration:
-            self.finished = True
-            self.diag.set(DiagnosticStatus.OK, f"'{self.man.name}' done ({self.man.duration} s), back home")
-        elif self.diag.message.endswith("/clock"):
-            self.diag.set(DiagnosticStatus.OK, f"playing '{self.man.name}'")
+        while not self.finished and self.next_ns <= ns + self.preview_ns:  # each setpoint ``preview`` s early
+            t = (self.next_ns - self.t0_ns) * 1e-9
+            pose = self.man.poses(self.plat.home, np.array([min(t, self.man.duration)]))[0]
+            self.pub.publish(ifc.pose_msg(pose, self.next_ns))  # stamped with the time it is due
+            self.next_ns += self.period_ns
+            if t >= self.man.duration:
+                self.finished = True
+                self.diag.set(DiagnosticStatus.OK, f"'{self.man.name}' done ({self.man.duration} s), back home")
+            elif self.diag.message.endswith("/clock"):
+                self.diag.set(DiagnosticStatus.OK, f"playing '{self.man.name}'")
 
 
 def main(argv=None) -> int:

@@ -48,7 +48,7 @@ def warm_platform(params: PlatformParams):
     state = initial_drive_state(0.0, 0.0, plat.current_array)
     drive_cycle(state, 0.0, 0.0, 1, plat.current_array)
     voltage_period(state, 0.0, 0.0, 0.0, plat.current_array)
-    mechanism_step(home, zeros, plat.static_forces(home), 1e-4, 1, *plat.mechanism.args)
+    mechanism_step(home, zeros, plat.static_forces(home), zeros, 1e-4, 1, *plat.mechanism.args)
     return plat
 
 

@@ -23,13 +23,14 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
+from ..aero import AirState, BalanceModel
 from ..kinematics import OK, leg_geometry, twist_jacobian_kernel
 from ..mechanism import mechanism_step
 from ..params import ParameterError
@@ -45,6 +46,8 @@ from .node_support import (
     wall_timer,
     warm_platform,
 )
+
+BALANCE_FRAME = "balance"  # body axes of the model (x forward, y right, z down) at its moment reference
 
 
 class PlatformSim(Node):
@@ -78,6 +81,13 @@ class PlatformSim(Node):
         self.powered = False  # wall-clock mode: all six drives have reported a force
         self.diag = ifc.Diagnostics(self, "platform_sim")
         self.legs = self._legs()  # (dV, dV') of the current state; raises on an unreachable initial pose
+        aero = self.plat.params.aero
+        self.air = AirState(aero, self.period_ns * 1e-9)
+        self.wext, air_loads = self.air.wrench(self.pose, self.twist)  # acts over the next cycle
+        self.balance = BalanceModel(aero, declare(self, "balance_seed", 0, 0, 2**31 - 1))
+        self.balance_loads = self.balance.read(self.pose, self.twist, np.zeros(6), air_loads)
+        self.pub_balance = (self.create_publisher(WrenchStamped, ifc.BALANCE, ifc.LOCKSTEP_QOS)
+                            if aero.model_mass > 0.0 or aero.airspeed > 0.0 else None)
         self.slow_reported = False
         self.pub_clock = self.create_publisher(Clock, ifc.CLOCK, ifc.LOCKSTEP_QOS)
         self.pub_carriages = self.create_publisher(JointState, ifc.CARRIAGES, ifc.LOCKSTEP_QOS)
@@ -113,6 +123,8 @@ class PlatformSim(Node):
         self.pub_carriages.publish(ifc.CARRIAGES_CDR.encode(ns, dV.tolist() + dV_dot.tolist()))
         if self.k % self.pose_every == 0:
             self.pub_pose.publish(ifc.pose_bytes(self.pose, ns))
+            if self.pub_balance is not None:
+                self.pub_balance.publish(ifc.wrench_msg(self.balance_loads, ns, BALANCE_FRAME))
         if self.k % self.markers_every == 0:
             self.pub_markers.publish(ifc.platform_markers(self.plat.geometry, self.pose, ns))
         self.cycle_wall = time.monotonic()
@@ -134,8 +146,12 @@ class PlatformSim(Node):
             self.advance()
 
     def advance(self) -> None:
-        self.pose, self.twist = mechanism_step(self.pose, self.twist, self.F, self.period_ns * 1e-9, self.substeps,
+        dt = self.period_ns * 1e-9
+        twist = self.twist
+        self.pose, self.twist = mechanism_step(self.pose, self.twist, self.F, self.wext, dt, self.substeps,
                                                *self.plat.mechanism.args)
+        self.wext, air_loads = self.air.wrench(self.pose, self.twist)
+        self.balance_loads = self.balance.read(self.pose, self.twist, (self.twist - twist) / dt, air_loads)
         self.k += 1
         self.got[:] = False
         try:

@@ -2,8 +2,9 @@
 manoeuvre can be flown again against a changed controller or, later, the hardware.
 
 In simulated time it publishes each setpoint when the sim clock reaches its recorded offset divided by
-``rate`` (2.0 = twice as fast), counted from ``start_delay`` s after the first /clock, stamped with the time
-it is sent; ``finished`` once the last one is out.
+``rate`` (2.0 = twice as fast), counted from ``start_delay`` s after the first /clock; each goes out
+``preview`` s early, stamped with the time it is due (the inverse kinematics' preview); ``finished`` once the
+last one is out.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ class Player(Node):
         bag = declare(self, "bag", "")
         self.rate = declare(self, "rate", 1.0, 1e-3, 1e3)
         self.start_delay = declare(self, "start_delay", 0.1, 0.0, 3600.0)
+        self.preview_ns = int(round(declare(self, "preview", 0.02, 0.0, 0.1) * 1e9))  # as the manoeuvre node
         try:
             self.times, self.poses = recorded_setpoints(bag)
         except (ValueError, FileNotFoundError, OSError) as exc:
@@ -56,9 +58,10 @@ class Player(Node):
         ns = ifc.time_ns(msg.clock)
         if self.t0_ns is None:
             self.t0_ns = ns + int(self.start_delay * 1e9)
-        elapsed = (ns - self.t0_ns) * 1e-9 * self.rate
-        while self.next < len(self.times) and self.times[self.next] <= elapsed:
-            self.pub.publish(ifc.pose_msg(self.poses[self.next], ns))
+        ahead = (ns + self.preview_ns - self.t0_ns) * 1e-9 * self.rate
+        while self.next < len(self.times) and self.times[self.next] <= ahead:  # ``preview`` s early, stamped due
+            due = self.t0_ns + int(round(self.times[self.next] / self.rate * 1e9))
+            self.pub.publish(ifc.pose_msg(self.poses[self.next], max(due, ns)))
             self.next += 1
         if self.next == len(self.times) and not self.finished:
             self.finished = True

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
@@ -53,7 +53,7 @@ def stewart_topics(profile: str = "all") -> dict[str, type]:
         raise ValueError(f"recording profile {profile!r}; allowed: {', '.join(PROFILES)}")
     topics = {ifc.POSE_SETPOINT: PoseStamped, ifc.POSE: PoseStamped, ifc.POSE_REFERENCE: PoseStamped,
               ifc.POSE_ESTIMATE: PoseStamped, ifc.ACTUATORS_STATE: JointState, ifc.CLOCK: Clock,
-              ifc.DIAGNOSTICS: DiagnosticArray, ifc.MARKERS: MarkerArray}
+              ifc.DIAGNOSTICS: DiagnosticArray, ifc.MARKERS: MarkerArray, ifc.BALANCE: WrenchStamped}
     topics.update({ifc.actuator_topic(j, "motor"): JointState for j in range(1, 7)})
     if profile == "all":
         topics.update({ifc.REFERENCE: JointState, ifc.CARRIAGES: JointState, ifc.RECORDER_PROGRESS: Header})

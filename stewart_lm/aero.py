@@ -1,0 +1,180 @@
+"""The wind-tunnel model on the platform: its quasi-steady air loads and what its balance measures.
+
+Axes (docs/model.md, "The model in the wind tunnel"): the tunnel flow runs along -x of the fixed frame O2 (the
+model's nose points upstream, +x); the model's body axes are the platform frame turned by pi about x: x forward,
+y right, z down, ``C_bp = diag(1, -1, -1)``; body vectors from fixed-frame ones by ``C_bp R^T``. The model's
+moment reference (its centre of mass too) sits at ``moment_reference`` in the platform frame. From the true
+motion of that point: air velocity relative to the model ``V_rel = v_ref - (-V, 0, 0)`` in body axes (u, v, w),
+``alpha = atan2(w, u)``, ``beta = asin(v / |V_rel|)``, body rates (p, q, r) = ``C_bp R^T omega``; loads
+``q S [CX, CY, CZ]`` and ``q S [b Cl, c Cm, b Cn]`` with ``q = rho |V_rel|^2 / 2`` and
+
+    CX = CX_0                                  CY = CY_beta beta
+    CZ = CZ_0 + CZ_alpha alpha                 Cl = Cl_beta beta + b/(2V) (Cl_p p + Cl_r r)
+    Cm = Cm_0 + Cm_alpha alpha + c/(2V) (Cm_q q + Cm_alpha_dot alpha')
+    Cn = Cn_beta beta + b/(2V) (Cn_p p + Cn_r r)
+
+(V the tunnel airspeed). alpha' is the backward difference of alpha over the last cycle (``AirState``), held
+with the loads over the next one, as the motor forces are.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._jit import njit
+from .geometry import angular_velocity_map, rotation
+from .params import AeroParams
+
+COEFFICIENTS = ("CX_0", "CZ_0", "Cm_0", "CZ_alpha", "Cm_alpha", "Cm_q", "Cm_alpha_dot", "CY_beta", "Cl_beta",
+                "Cn_beta", "Cl_p", "Cl_r", "Cn_p", "Cn_r")
+BODY = np.array([1.0, -1.0, -1.0])  # C_bp: platform axes -> body axes (a diagonal)
+
+
+def aero_args(p: AeroParams) -> tuple[np.ndarray, np.ndarray]:
+    """(ref (3,), air (19,)) for the kernels: air = [V, rho, S, c, b, *COEFFICIENTS]."""
+    air = [p.airspeed, p.air_density, p.reference_area, p.reference_chord, p.reference_span]
+    return np.asarray(p.moment_reference, float), np.array(air + [getattr(p, n) for n in COEFFICIENTS])
+
+
+@njit
+def air_data(pose, twist, ref, V):
+    """(body velocity u, v, w relative to the air, alpha, beta, body rates p, q, r) of the moment reference."""
+    R = rotation(pose[3], pose[4], pose[5])
+    w = twist[3:]
+    r = R @ ref
+    vel = twist[:3] + np.cross(w, r)  # velocity of the reference point, fixed axes
+    rel = R.T @ np.array([vel[0] + V, vel[1], vel[2]])
+    ub, vb, wb = rel[0], -rel[1], -rel[2]
+    rates = R.T @ w
+    speed = math.sqrt(ub * ub + vb * vb + wb * wb)
+    alpha = math.atan2(wb, ub)
+    beta = math.asin(vb / speed) if speed > 0.0 else 0.0
+    return ub, vb, wb, alpha, beta, rates[0], -rates[1], -rates[2]
+
+
+@njit
+def air_loads(pose, twist, alpha_dot, ref, air):
+    """Body-axis air loads [X, Y, Z, L, M, N] (N, N m) about the moment reference; zeros without wind."""
+    V, rho, S, c, b = air[0], air[1], air[2], air[3], air[4]
+    out = np.zeros(6)
+    if V <= 0.0:
+        return out
+    ub, vb, wb, alpha, beta, p, q, r = air_data(pose, twist, ref, V)
+    CX0, CZ0, Cm0, CZa, Cma, Cmq, Cmad, CYb, Clb, Cnb, Clp, Clr, Cnp, Cnr = air[5:19]
+    qS = 0.5 * rho * (ub * ub + vb * vb + wb * wb) * S
+    kc, kb = c / (2.0 * V), b / (2.0 * V)
+    out[0] = qS * CX0
+    out[1] = qS * CYb * beta
+    out[2] = qS * (CZ0 + CZa * alpha)
+    out[3] = qS * b * (Clb * beta + kb * (Clp * p + Clr * r))
+    out[4] = qS * c * (Cm0 + Cma * alpha + kc * (Cmq * q + Cmad * alpha_dot))
+    out[5] = qS * b * (Cnb * beta + kb * (Cnp * p + Cnr * r))
+    return out
+
+
+@njit
+def platform_wrench(pose, body_loads, ref):
+    """Body-axis loads at the moment reference -> wrench [f; m] on the platform about its origin, fixed axes."""
+    R = rotation(pose[3], pose[4], pose[5])
+    f = R @ (BODY * body_loads[:3])
+    m = R @ (BODY * body_loads[3:]) + np.cross(R @ ref, f)
+    out = np.empty(6)
+    out[:3], out[3:] = f, m
+    return out
+
+
+@njit
+def balance_loads(pose, twist, twist_dot, body_air, ref, mass, inertia, g):
+    """What a six-component balance at the moment reference reads (body axes): the load the model puts on it,
+    ``air + m g - m a_ref`` and ``air_moment - (I w' + w x I w)`` (centre of mass at the reference; I body
+    axes, diagonal)."""
+    R = rotation(pose[3], pose[4], pose[5])
+    w, wd = twist[3:], twist_dot[3:]
+    r = R @ ref
+    acc = twist_dot[:3] + np.cross(wd, r) + np.cross(w, np.cross(w, r))  # of the reference point, fixed axes
+    f = BODY * (R.T @ (mass * (g - acc)))
+    wb, wdb = BODY * (R.T @ w), BODY * (R.T @ wd)
+    Iw = inertia * wb
+    out = body_air.copy()
+    out[:3] += f
+    out[3:] -= inertia * wdb + np.cross(wb, Iw)
+    return out
+
+
+@njit
+def air_step(pose, twist, alpha_prev, dt, ref, air):
+    """One cycle's air: (wrench on the platform, body-axis loads, alpha) from the state at the cycle's start;
+    alpha' = (alpha - alpha_prev) / dt (alpha_prev = nan at the first cycle: alpha' = 0). Zeros without wind."""
+    if air[0] <= 0.0:
+        return np.zeros(6), np.zeros(6), 0.0
+    alpha = air_data(pose, twist, ref, air[0])[3]
+    alpha_dot = 0.0 if math.isnan(alpha_prev) else (alpha - alpha_prev) / dt
+    loads = air_loads(pose, twist, alpha_dot, ref, air)
+    return platform_wrench(pose, loads, ref), loads, alpha
+
+
+class AirState:
+    """The air of a running simulation: carries alpha from one cycle (``dt``) to the next for alpha'."""
+
+    def __init__(self, p: AeroParams, dt: float):
+        self.ref, self.air = aero_args(p)
+        self.dt = dt
+        self.alpha = math.nan
+
+    def wrench(self, pose: np.ndarray, twist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(wrench on the platform for the next cycle, body-axis air loads now)."""
+        wrench, loads, self.alpha = air_step(pose, twist, self.alpha, self.dt, self.ref, self.air)
+        return wrench, loads
+
+
+class BalanceModel:
+    """The six-component internal balance at the moment reference: ``balance_loads`` plus its noise (gaussian,
+    rms per component, seeded) and resolution (quantised). Reads [Fx, Fy, Fz, Mx, My, Mz] in body axes."""
+
+    def __init__(self, p: AeroParams, seed: int = 0):
+        self.ref = np.asarray(p.moment_reference, float)
+        self.mass, self.inertia = p.model_mass, np.asarray(p.model_inertia, float)
+        self.noise = np.repeat([p.balance_force_noise, p.balance_moment_noise], 3)
+        self.step = np.repeat([p.balance_force_resolution, p.balance_moment_resolution], 3)
+        self.rng = np.random.default_rng(seed)
+
+    def read(self, pose, twist, twist_dot, body_air, g: float = 9.81) -> np.ndarray:
+        loads = balance_loads(pose, twist, twist_dot, body_air, self.ref, self.mass, self.inertia,
+                              np.array([0.0, 0.0, -g]))
+        loads = loads + self.noise * self.rng.standard_normal(6)
+        return np.where(self.step > 0.0, np.round(loads / np.where(self.step > 0.0, self.step, 1.0)) * self.step,
+                        loads)
+
+
+def air_wrenches(p: AeroParams, poses: np.ndarray, twists: np.ndarray, dt: float) -> np.ndarray:
+    """(N, 6) wrenches on the platform along a sampled motion (``AirState`` cycle by cycle); zeros without wind."""
+    out = np.zeros_like(poses)
+    if p.airspeed > 0.0:
+        air = AirState(p, dt)
+        for k in range(poses.shape[0]):
+            out[k] = air.wrench(poses[k], twists[k])[0]
+    return out
+
+
+def linearised_wrench(p: AeroParams, pose0: np.ndarray, h: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """(K, C): d wrench / d pose and d wrench / d pose rate at rest at ``pose0`` (central differences; the
+    alpha' term through d alpha / d pose), for the linearised closed loop. Zeros without wind."""
+    ref, air = aero_args(p)
+    K, C = np.zeros((6, 6)), np.zeros((6, 6))
+    if p.airspeed <= 0.0:
+        return K, C
+    pose0 = np.asarray(pose0, float)
+    steps = h * np.eye(6)
+    d_alpha = np.array([air_data(pose0 + e, np.zeros(6), ref, air[0])[3] - air_data(pose0 - e, np.zeros(6), ref,
+                                                                                  air[0])[3] for e in steps]) / (2 * h)
+
+    def wrench(pose, rates):
+        twist = np.concatenate([rates[:3], angular_velocity_map(pose[3], pose[4], pose[5]) @ rates[3:]])
+        return platform_wrench(pose, air_loads(pose, twist, float(d_alpha @ rates), ref, air), ref)
+
+    for i, e in enumerate(steps):
+        K[:, i] = (wrench(pose0 + e, np.zeros(6)) - wrench(pose0 - e, np.zeros(6))) / (2 * h)
+        C[:, i] = (wrench(pose0, e) - wrench(pose0, -e)) / (2 * h)
+    return K, C
