@@ -130,8 +130,9 @@ class AirState:
 
 
 class BalanceModel:
-    """The six-component internal balance at the moment reference: ``balance_loads`` plus its noise (gaussian,
-    rms per component, seeded) and resolution (quantised). Reads [Fx, Fy, Fz, Mx, My, Mz] in body axes."""
+    """The six-component internal balance at the moment reference: ``balance_loads`` of every cycle averaged
+    over each output sample (its amplifier's anti-alias filter: a boxcar over the sample period), plus noise
+    (gaussian, rms per component, seeded) and resolution (quantised). [Fx, Fy, Fz, Mx, My, Mz] in body axes."""
 
     def __init__(self, p: AeroParams, seed: int = 0):
         self.ref = np.asarray(p.moment_reference, float)
@@ -139,11 +140,18 @@ class BalanceModel:
         self.noise = np.repeat([p.balance_force_noise, p.balance_moment_noise], 3)
         self.step = np.repeat([p.balance_force_resolution, p.balance_moment_resolution], 3)
         self.rng = np.random.default_rng(seed)
+        self.total, self.count = np.zeros(6), 0
 
-    def read(self, pose, twist, twist_dot, body_air, g: float = 9.81) -> np.ndarray:
-        loads = balance_loads(pose, twist, twist_dot, body_air, self.ref, self.mass, self.inertia,
-                              np.array([0.0, 0.0, -g]))
-        loads = loads + self.noise * self.rng.standard_normal(6)
+    def add(self, pose, twist, twist_dot, body_air, g: float = 9.81) -> None:
+        """One cycle's loads into the sample in progress."""
+        self.total += balance_loads(pose, twist, twist_dot, body_air, self.ref, self.mass, self.inertia,
+                                    np.array([0.0, 0.0, -g]))
+        self.count += 1
+
+    def read(self) -> np.ndarray:
+        """The sample: the mean of the cycles since the last one, with noise and resolution; starts the next."""
+        loads = self.total / max(self.count, 1) + self.noise * self.rng.standard_normal(6)
+        self.total, self.count = np.zeros(6), 0
         return np.where(self.step > 0.0, np.round(loads / np.where(self.step > 0.0, self.step, 1.0)) * self.step,
                         loads)
 

@@ -293,7 +293,8 @@ def run_manoeuvre(args: argparse.Namespace) -> tuple[int, Path | None]:
         overrides["aero.airspeed"] = a.airspeed  # 0 with --wind-off
         print(f"  model {args.aero}: {a.model_mass} kg on the balance at {list(a.moment_reference)} m, "
               + (f"wind on, {a.airspeed} m/s" if a.airspeed > 0 else "wind off (the tare)"))
-    node_overrides = {"platform_sim": {"duration": duration, "start_delay": 1.0, "recorders": 1},
+    node_overrides = {"platform_sim": {"duration": duration, "start_delay": 1.0, "recorders": 1,
+                                       "balance_seed": 1 if args.wind_off else 0},  # the tare's noise is its own
                       "recorder": {"output": str(bag), "manoeuvre": args.manoeuvre, "profile": args.profile},
                       "manoeuvre": {"manoeuvre": args.manoeuvre, "start_delay": 0.05}}
     t0 = time.monotonic()

@@ -85,7 +85,7 @@ class PlatformSim(Node):
         self.air = AirState(aero, self.period_ns * 1e-9)
         self.wext, air_loads = self.air.wrench(self.pose, self.twist)  # acts over the next cycle
         self.balance = BalanceModel(aero, declare(self, "balance_seed", 0, 0, 2**31 - 1))
-        self.balance_loads = self.balance.read(self.pose, self.twist, np.zeros(6), air_loads)
+        self.balance.add(self.pose, self.twist, np.zeros(6), air_loads)
         self.pub_balance = (self.create_publisher(WrenchStamped, ifc.BALANCE, ifc.LOCKSTEP_QOS)
                             if aero.model_mass > 0.0 or aero.airspeed > 0.0 else None)
         self.slow_reported = False
@@ -124,7 +124,8 @@ class PlatformSim(Node):
         if self.k % self.pose_every == 0:
             self.pub_pose.publish(ifc.pose_bytes(self.pose, ns))
             if self.pub_balance is not None:
-                self.pub_balance.publish(ifc.wrench_msg(self.balance_loads, ns, BALANCE_FRAME))
+                centre = ns - (self.balance.count - 1) * self.period_ns // 2  # the averaging window's middle
+                self.pub_balance.publish(ifc.wrench_msg(self.balance.read(), centre, BALANCE_FRAME))
         if self.k % self.markers_every == 0:
             self.pub_markers.publish(ifc.platform_markers(self.plat.geometry, self.pose, ns))
         self.cycle_wall = time.monotonic()
@@ -150,8 +151,9 @@ class PlatformSim(Node):
         twist = self.twist
         self.pose, self.twist = mechanism_step(self.pose, self.twist, self.F, self.wext, dt, self.substeps,
                                                *self.plat.mechanism.args)
-        self.wext, air_loads = self.air.wrench(self.pose, self.twist)
-        self.balance_loads = self.balance.read(self.pose, self.twist, (self.twist - twist) / dt, air_loads)
+        if self.pub_balance is not None:  # a wind-tunnel model: its air and its balance (else nothing to do)
+            self.wext, air_loads = self.air.wrench(self.pose, self.twist)
+            self.balance.add(self.pose, self.twist, (self.twist - twist) / dt, air_loads)
         self.k += 1
         self.got[:] = False
         try:
