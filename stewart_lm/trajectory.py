@@ -105,6 +105,17 @@ class SetpointSmoother:
         self._v[:] = 0.0
         self._hist[:] = np.concatenate([self._x, self._v, np.zeros(6)])
 
+    def brake(self) -> np.ndarray:
+        """Come to rest as soon as the limits allow, without turning back: the target becomes each coordinate's
+        braking point (at rest), where stage 1 stops decelerating by a_max dt a period, v |v| / (2 a_max) in
+        continuous time; returns it. The controlled stop on request."""
+        step = self.limits.acceleration * self.dt
+        speed = np.abs(self._v)
+        m = np.ceil(speed / step - 1e-12)  # periods to rest; the last one lands at rest
+        travel = self.dt * ((m - 1.0) * speed - step * (m - 1.0) * m / 2.0)  # the positions those periods add
+        self.set_target(self._x + np.sign(self._v) * np.maximum(travel, 0.0))
+        return self.target.copy()
+
     def set_target(self, pose: np.ndarray, velocity: np.ndarray | None = None) -> None:
         """New target; ``velocity`` (of a streamed target) is extrapolated until the next one."""
         self.target = np.array(pose, float)

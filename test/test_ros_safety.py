@@ -680,3 +680,72 @@ def test_voltage_mode_start_is_bumpless(voltage_run):
     assert np.abs(forces - F0[:, None]).max() < 0.1 * F0.max()
     assert u_peak.max() < 0.9 * PLAT.current_array[7]
     assert sag < 2e-6
+
+
+# ------------------------------------------------------------------------------------------------------------
+# 8. the controlled stop on request
+
+
+def test_stop_brakes_to_rest_refuses_setpoints_and_resume_is_bumpless():
+    """A 0.05 m/s heave ramp streamed at 1 kHz; /platform/stop at 0.15 s: the reference brakes to rest with the
+    limits (no jump, never turning back), about v^2 / 2a = 0.125 mm further, and stays there while the stream
+    goes on (refused: it now asks for 4 mm up); after /platform/resume at 0.35 s it goes there from where it stands."""
+    from std_srvs.srv import Trigger
+
+    v, stop_at, resume_at = 0.05, 0.15, 0.35
+    home, end = PLAT.home, PLAT.home + np.array([0, 0, 0.004, 0, 0, 0])
+
+    def setpoints(ns):
+        t = ns * 1e-9
+        if ns % 1_000_000:
+            return []
+        # the ramp until the stop is asked for, then the new target (refused until the resume: a service call
+        # and the topic are not ordered, so the stream must not change meaning at the resume)
+        return [setpoint(end if ifc.PLATFORM_STOP in calls else home + np.array([0, 0, v * t, 0, 0, 0]), ns)]
+
+    calls = {}
+
+    def during(rec, nodes):
+        client = nodes[-1].clients_by_name
+        for name, at in ((ifc.PLATFORM_STOP, stop_at), (ifc.PLATFORM_RESUME, resume_at)):
+            if name not in calls and rec.clock_ns is not None and rec.clock_ns >= at * 1e9:
+                calls[name] = (rec.clock_ns, client[name].call_async(Trigger.Request()))
+
+    def caller():
+        node = Node("test_stop_caller")
+        node.clients_by_name = {name: node.create_client(Trigger, name) for name in (ifc.PLATFORM_STOP,
+                                                                                      ifc.PLATFORM_RESUME)}
+        return [node]
+
+    rec, nodes = run_composed(0.6, setpoint_at=setpoints, lockstep_topics=False, during=during,
+                              extra_nodes=caller)
+    for name in (ifc.PLATFORM_STOP, ifc.PLATFORM_RESUME):
+        assert calls[name][1].done() and calls[name][1].result().success, name
+    t, ref = rec.pose_series(ifc.POSE_REFERENCE)
+    t = t * 1e-9
+    z = ref[:, 2] - home[2]
+    vmax, amax = PLAT.params.motion.velocity[2], PLAT.params.motion.acceleration[2]
+    dt = np.diff(t)
+    assert np.all(np.abs(np.diff(z)) <= vmax * dt * (1 + 1e-9))  # no jump anywhere
+    # the call goes out at ``stopped`` (sim time); the node takes it some cycles later, whenever the machine lets
+    # it: so the windows below start where the reference reaches the braking point the service answered
+    stopped = calls[ifc.PLATFORM_STOP][0] * 1e-9
+    answer = calls[ifc.PLATFORM_STOP][1].result().message
+    braking_point = float(re.search(r"at \[([^\]]+)\]", answer).group(1).split(",")[2]) - home[2]  # to 1 um
+    before_resume = np.flatnonzero(t < resume_at)
+    z_rest = z[before_resume[-1]]
+    assert abs(z_rest - braking_point) <= 1e-6, (z_rest, braking_point)
+    moving = np.flatnonzero((t < resume_at) & (np.abs(z - z_rest) > 1e-12))
+    t_rest = t[moving[-1] + 1]  # from here on it stands still
+    braking = (t >= stopped) & (t <= t_rest)
+    assert np.all(np.diff(z[braking]) >= -1e-12)  # never turns back
+    at_rest = z[(t >= t_rest) & (t < resume_at)]
+    assert at_rest.size > 100 and np.ptp(at_rest) < 1e-12, np.ptp(at_rest)  # at rest, the stream refused
+    assert at_rest[0] - np.interp(stopped, t, z) >= v * v / (2 * amax) * (1 - 1e-6)  # braked with the limit
+    after = t > resume_at
+    assert np.all(np.diff(z[after]) <= 1e-12)  # from where it stood, down to the new target, no jump
+    assert abs(z[-1] - 0.004) < 1e-9
+    t_true, true = rec.pose_series(ifc.POSE)
+    assert abs(true[-1, 2] - end[2]) < 1e-5
+    stop_words = [m for n, lvl, m in rec.diagnostics if n == "inverse_kinematics" and "stopped on request" in m]
+    assert stop_words, "no WARN for the stop on /diagnostics"

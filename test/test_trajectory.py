@@ -164,3 +164,21 @@ def test_a_previewed_step_still_keeps_the_limits():
     jerk = np.diff(out[:, 2, 2]) / DT
     assert np.abs(jerk).max() <= LIMITS.jerk[2] * (1 + 1e-6)
     assert out[-1, 0, 2] == pytest.approx(0.05, abs=1e-9) and out[:, 0, 2].max() <= 0.05 + 1e-9
+
+
+def test_braking_comes_to_rest_without_turning_back_within_the_limits():
+    """Moving at speed towards a far target, brake(): the reference decelerates at most at a_max with the jerk
+    limit, never reverses, and rests within a period's travel of the braking point v^2 / (2 a) ahead."""
+    smoother = SetpointSmoother(np.zeros(6), LIMITS, DT)
+    far = np.array([0.2, -0.2, 0.1, 0.5, -0.5, 0.3])
+    pose, rate, acc = run(smoother, {0: (far, None)}, 300)  # 75 ms: up to speed
+    x0, v0 = smoother._x.copy(), smoother._v.copy()
+    stop = smoother.brake()
+    np.testing.assert_allclose(stop, x0 + v0 * np.abs(v0) / (2 * LIMITS.acceleration), atol=np.abs(v0).max() * DT)
+    pose, rate, acc = run(smoother, {}, 4000)
+    direction = np.sign(v0)
+    assert np.all(rate * direction >= -1e-12)  # never turns back
+    assert np.all(np.abs(acc) <= LIMITS.acceleration * (1 + 1e-9))
+    assert np.all(np.abs(np.diff(acc, axis=0)) / DT <= LIMITS.jerk * (1 + 1e-6))
+    np.testing.assert_allclose(rate[-1], 0.0, atol=1e-12)
+    assert np.all(np.abs(pose[-1] - stop) <= np.abs(v0) * DT + 1e-12)

@@ -33,6 +33,8 @@ DIAGNOSTICS = "/diagnostics"
 MARKERS = "/platform/markers"
 RECORDER_PROGRESS = "/sim/recorder_progress"
 BALANCE = "/balance/wrench"
+PLATFORM_STOP = "/platform/stop"  # std_srvs/Trigger, served by inverse_kinematics
+PLATFORM_RESUME = "/platform/resume"
 
 
 def actuator_topic(j: int, leaf: str) -> str:

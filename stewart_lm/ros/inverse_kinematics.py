@@ -24,6 +24,7 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
 from .. import kinematics
 from ..control import servo_feedforward
@@ -71,6 +72,9 @@ class InverseKinematics(Node):
         self.pub_ref = self.create_publisher(JointState, ifc.REFERENCE, ifc.LOCKSTEP_QOS)
         self.pub_pose = self.create_publisher(PoseStamped, ifc.POSE_REFERENCE, ifc.LOCKSTEP_QOS)
         self.create_subscription(PoseStamped, ifc.POSE_SETPOINT, self.on_setpoint, ifc.SETPOINT_QOS)
+        self.stopped, self.refused = False, 0  # /platform/stop: braking or at rest, setpoints refused until resume
+        self.create_service(Trigger, ifc.PLATFORM_STOP, self.on_stop)
+        self.create_service(Trigger, ifc.PLATFORM_RESUME, self.on_resume)
         if self.mode == "lockstep":
             self.create_subscription(Clock, ifc.CLOCK, self.on_clock, ifc.LOCKSTEP_QOS, raw=True)
         else:
@@ -99,7 +103,40 @@ class InverseKinematics(Node):
             return "outside the workspace: " + "; ".join(problems)
         return None
 
+    def on_stop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        """The controlled stop: the reference brakes to rest with the motion limits (no jump, no turning back)
+        and stays there; setpoints are refused until /platform/resume."""
+        if self.stopped:
+            response.success, response.message = True, "already stopped"
+            return response
+        self.stopped, self.refused = True, 0
+        self.preview.clear()
+        self.last_setpoint = None
+        stop = self.smoother.brake()
+        message = (f"stopped on request (/platform/stop): braking to rest at {np.round(stop, 6).tolist()}; "
+                   "setpoints refused until /platform/resume")
+        self.get_logger().warning(message)
+        self.diag.set(DiagnosticStatus.WARN, message)
+        response.success, response.message = True, message
+        return response
+
+    def on_resume(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        """Back to following setpoints, from where the reference stands (bumpless: the smoother never jumped)."""
+        was = self.stopped
+        self.stopped = False
+        self.diag.set(DiagnosticStatus.OK, "resumed: following setpoints from where the platform stands")
+        response.success = True
+        response.message = "resumed" if was else "was not stopped"
+        return response
+
     def on_setpoint(self, msg: PoseStamped) -> None:
+        if self.stopped:  # said once per stop (a manoeuvre keeps streaming), counted in /diagnostics
+            self.refused += 1
+            if self.refused == 1:
+                self.get_logger().warning("setpoints refused while stopped (/platform/stop); /platform/resume "
+                                          "follows them again")
+            self.diag.values["refused_while_stopped"] = str(self.refused)
+            return
         reason = self.check(msg)
         if reason is not None:
             self.diag.reject("setpoint", f"setpoint rejected ({reason}); keeping the last good target")
