@@ -316,8 +316,8 @@ def run_manoeuvre(args: argparse.Namespace) -> tuple[int, Path | None]:
                 show(sim.k * sim.period_ns * 1e-9)
 
         finished = graph.run_composed(files, overrides, node_overrides, extra=("recorder", "manoeuvre"),
-                                      progress=progress, linger=1.5)
-        codes = "finished" if finished else "interrupted: the recorder closed the bag"
+                                      progress=progress, linger=1.5, stop_then_home=True)
+        codes = "finished" if finished else "interrupted: stopped, returned home; the recorder closed the bag"
     else:
         codes = run_processes(files, overrides, env, out, node_overrides, show, every)
     print(f"  bag: {bag}  (nodes ended: {codes})")

@@ -51,3 +51,38 @@ def test_run_flies_a_manoeuvre_composed_records_and_analyses_it(tmp_path):
     c = metrics["completeness"]
     ticks = round((0.4 + 0.25) * 1000) + 1  # the manoeuvre, 0.25 s after it, cycle 0: on /clock (1 kHz)
     assert (c["cycles_recorded"], c["cycles_missing"], c["cycle_s"]) == (ticks, 0, 1e-3)
+
+
+def test_ctrl_c_during_a_run_stops_the_platform_and_returns_it_home(tmp_path):
+    """SIGINT while a 30 s manoeuvre runs: the platform brakes to rest, goes home at the motion limits, the
+    bag is closed and analysed; its last true pose is home."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import pytest
+
+    pytest.importorskip("rclpy")
+    from stewart_lm import Platform
+    from stewart_lm.report import load_recording
+
+    man = tmp_path / "long_heave.yaml"
+    man.write_text("/**:\n  ros__parameters:\n    manoeuvre:\n      name: long_heave\n      kind: sine\n"
+                   "      amplitude: [0.0, 0.0, 0.01, 0.0, 0.0, 0.0]\n      frequency: 1.0\n"
+                   "      duration: 30.0\n      fade: 0.2\n")
+    proc = subprocess.Popen([sys.executable, "-m", "stewart_lm.cli", "run", str(man), "--out", str(tmp_path / "r")],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=dict(os.environ))
+    deadline = time.monotonic() + 180
+    while time.monotonic() < deadline and not list((tmp_path / "r").glob("*/bag/*_1.mcap")):
+        time.sleep(0.2)  # a second split file: the platform is moving
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=240)
+    assert proc.returncode == 0, out
+    assert "interrupted: stopped, returned home" in out, out
+    (bag,) = (tmp_path / "r").glob("*/bag")
+    true = load_recording(bag)["poses"]["true"]
+    assert true[-1, 0] < 30.0  # stopped early
+    assert abs(true[-1, 3] - Platform.default().home[2]) < 1e-5, true[-1]  # heave back home
+    assert (bag.parent / "report" / "metrics.json").is_file()

@@ -73,6 +73,7 @@ class InverseKinematics(Node):
         self.pub_pose = self.create_publisher(PoseStamped, ifc.POSE_REFERENCE, ifc.LOCKSTEP_QOS)
         self.create_subscription(PoseStamped, ifc.POSE_SETPOINT, self.on_setpoint, ifc.SETPOINT_QOS)
         self.stopped, self.refused = False, 0  # /platform/stop: braking or at rest, setpoints refused until resume
+        self.pose, self.rates = pose0.copy(), np.zeros(6)
         self.create_service(Trigger, ifc.PLATFORM_STOP, self.on_stop)
         self.create_service(Trigger, ifc.PLATFORM_RESUME, self.on_resume)
         if self.mode == "lockstep":
@@ -103,12 +104,11 @@ class InverseKinematics(Node):
             return "outside the workspace: " + "; ".join(problems)
         return None
 
-    def on_stop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+    def stop(self) -> str:
         """The controlled stop: the reference brakes to rest with the motion limits (no jump, no turning back)
-        and stays there; setpoints are refused until /platform/resume."""
+        and stays there; setpoints are refused until ``resume``. Returns what it did."""
         if self.stopped:
-            response.success, response.message = True, "already stopped"
-            return response
+            return "already stopped"
         self.stopped, self.refused = True, 0
         self.preview.clear()
         self.last_setpoint = None
@@ -117,16 +117,29 @@ class InverseKinematics(Node):
                    "setpoints refused until /platform/resume")
         self.get_logger().warning(message)
         self.diag.set(DiagnosticStatus.WARN, message)
-        response.success, response.message = True, message
+        return message
+
+    def resume(self) -> str:
+        """Back to following setpoints, from where the reference stands (bumpless: the smoother never jumped)."""
+        was, self.stopped = self.stopped, False
+        self.diag.set(DiagnosticStatus.OK, "resumed: following setpoints from where the platform stands")
+        return "resumed" if was else "was not stopped"
+
+    def at_rest(self, pose: np.ndarray | None = None) -> bool:
+        """The reference of the last cycle stood still (at ``pose``, if given, to 1 nm / 1 nrad)."""
+        return not np.any(self.rates) and (pose is None or np.abs(self.pose - pose).max() <= 1e-9)
+
+    def go_to(self, pose: np.ndarray) -> None:
+        """A target of our own (the way home after a stop), at the motion limits."""
+        self.last_setpoint = None
+        self.smoother.set_target(np.asarray(pose, float))
+
+    def on_stop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        response.success, response.message = True, self.stop()
         return response
 
     def on_resume(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        """Back to following setpoints, from where the reference stands (bumpless: the smoother never jumped)."""
-        was = self.stopped
-        self.stopped = False
-        self.diag.set(DiagnosticStatus.OK, "resumed: following setpoints from where the platform stands")
-        response.success = True
-        response.message = "resumed" if was else "was not stopped"
+        response.success, response.message = True, self.resume()
         return response
 
     def on_setpoint(self, msg: PoseStamped) -> None:
@@ -185,6 +198,7 @@ class InverseKinematics(Node):
         elif self.last_setpoint is not None and ns - self.last_setpoint[1] > self.stream_gap * 1e9:
             self.smoother.target_velocity[:] = 0.0  # the stream stopped: stay at its last target
         pose, rates, rate_dots = self.smoother.step()
+        self.pose, self.rates = pose, rates
         previous = self.model
         try:
             self.model = self.plat.reference_model(pose, rates, rate_dots)
