@@ -279,6 +279,7 @@ def run_manoeuvre(args: argparse.Namespace) -> tuple[int, Path | None]:
         print(report.format(), file=sys.stderr)
         print(f"stewart-lm run: '{man.name}' refused before anything moved", file=sys.stderr)
         return 1, None
+    del report  # its time series (~200 MB per simulated minute at 4 kHz) are not needed while the graph runs
     stamp = datetime.datetime.now().strftime("%Y%m%d_%H%M%S")
     out = Path(args.out) / f"{man.name}_{stamp}"
     bag = out / "bag"

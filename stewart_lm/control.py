@@ -172,3 +172,41 @@ def current_step(i_d, i_q, iq_ref, v, I_d, I_q, cg):
     uq_lim = math.sqrt(max(u_max * u_max - u_d * u_d, 0.0))
     u_q, I_q = pi_step(iq_ref - i_q, I_q, kp, ki_dt, ff_q, -uq_lim, uq_lim)
     return u_d, u_q, I_d, I_q
+
+
+def trip_guard(ctrl) -> np.ndarray:
+    """[following_error_limit [m], cycles it must last, stop_deceleration [m/s^2]] for the kernels."""
+    cycles = max(1, int(round(ctrl.following_error_time * ctrl.servo_rate)))
+    return np.array([ctrl.following_error_limit, cycles, ctrl.stop_deceleration])
+
+
+@njit
+def following_error_guard(err, over, limit, cycles):
+    """The following-error trip: ``over`` (in place) counts the servo cycles each actuator's |err| has been
+    above ``limit`` in a row; returns the actuator (0-based) with the largest error among those over it for
+    ``cycles`` cycles or more, else -1."""
+    worst, j_worst = 0.0, -1
+    for j in range(err.shape[0]):
+        over[j] = over[j] + 1 if abs(err[j]) > limit else 0
+        if over[j] >= cycles and abs(err[j]) > worst:
+            worst, j_worst = abs(err[j]), j
+    return j_worst
+
+
+@njit
+def stop_reference(x0, v0, decel, tau, lo, hi):
+    """The controlled stop: the actuator reference tau [s] after the trip, from the measured position x0 and
+    speed v0 there (where the platform is, not where its reference had gone). Every actuator's velocity falls
+    linearly from v0 to zero over the same time T = max|v0| / decel (so the path is kept), its position
+    integrates that and is held within [lo, hi]; at rest from T on, where it then holds. Returns (x, v)."""
+    vmax = 0.0
+    for j in range(v0.shape[0]):
+        vmax = max(vmax, abs(v0[j]))
+    T = vmax / decel
+    s = min(tau, T)
+    x, v = np.empty(v0.shape[0]), np.empty(v0.shape[0])
+    for j in range(v0.shape[0]):
+        ramp = 1.0 - s / T if T > 0.0 else 0.0
+        v[j] = v0[j] * ramp
+        x[j] = min(max(x0[j] + v0[j] * (s - 0.5 * s * s / T) if T > 0.0 else x0[j], lo), hi)
+    return x, v

@@ -133,6 +133,9 @@ class ControlParams:
     feedforward: str = "full"
     command_delay: int = 1
     current_loop: str = "drive"
+    following_error_limit: float = 5e-4  # [m] |encoder - reference| that trips (200 x the largest shipped: 2.4 um)
+    following_error_time: float = 0.005  # [s] the error must last this long (20 servo cycles)
+    stop_deceleration: float = 5.0  # [m/s^2] per actuator, of the controlled stop after a trip
 
     @property
     def current_steps_per_servo(self) -> int:
@@ -151,6 +154,9 @@ class ControlParams:
         _check("control.position_bandwidth_factor", self.position_bandwidth_factor, 1.0, 100.0)
         _check("control.position_integral_ratio", self.position_integral_ratio, 0.0, 1e4)
         _check("control.tuning_mass", self.tuning_mass, 0.0, 1e5)
+        _check("control.following_error_limit", self.following_error_limit, 0.0, 1.0, low_open=True)
+        _check("control.following_error_time", self.following_error_time, 0.0, 10.0)
+        _check("control.stop_deceleration", self.stop_deceleration, 0.0, 1e3, low_open=True)
         if self.current_loop not in ("drive", "controller"):
             raise ParameterError(f"parameter 'control.current_loop' = {self.current_loop!r}; allowed drive, controller")
         if self.command_delay not in (0, 1):

@@ -19,7 +19,7 @@ import numpy as np
 
 from ._jit import njit
 from .aero import aero_args, air_step
-from .control import quantize, servo_feedforward, servo_step
+from .control import following_error_guard, quantize, servo_feedforward, servo_step, stop_reference, trip_guard
 from .drive import drive_cycle, initial_drive_state
 from .geometry import angular_velocity_map
 from .kinematics import OK, UnreachablePoseError, leg_geometry, twist_jacobian_kernel
@@ -51,6 +51,7 @@ class SimulationResult:
     i_q_peak: np.ndarray  # (N, 6) largest |i_q| within each cycle [A]
     u_peak: np.ndarray  # (N, 6) largest applied |u_dq| within each cycle [V]
     v_cmd: np.ndarray  # (N, 6) speed command [m/s]
+    trip: dict | None = None  # a following-error trip: t [s], actuator (1-6), error and limit [m]
 
     @property
     def pose_error(self) -> np.ndarray:
@@ -62,8 +63,8 @@ class SimulationResult:
 
 
 @njit
-def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, iq_pending, n_mech, n_c, delay, sg, cg, ref,
-                 air, P1, P0, U, L, m, com, inertia, g, m_c, B):
+def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, iq_pending, n_mech, n_c, delay, sg, cg, guard,
+                 ref, air, P1, P0, U, L, m, com, inertia, g, m_c, B):
     N = x_ref.shape[0] - 1
     out_pose = np.empty((N + 1, 6))
     out_dV = np.empty((N + 1, 6))
@@ -74,10 +75,13 @@ def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, iq_pending, 
     dV, r, d, du, st = leg_geometry(pose, P1, P0, U, L)
     x_prev = quantize(dV - sg[4] * (twist_jacobian_kernel(r, d, du) @ twist), sg[10])  # as if moving before t_0
     alpha = math.nan
+    over = np.zeros(6, np.int64)
+    trip = np.array([-1.0, -1.0, 0.0])  # cycle, actuator (0-based), error [m] of a following-error trip
+    x0, v0, F_hold = x_ref[0].copy(), np.zeros(6), F_ff[0].copy()
     for k in range(N + 1):
         dV, r, d, du, st = leg_geometry(pose, P1, P0, U, L)
         if np.any(st != OK):
-            return k, out_pose, out_dV, out_dVd, el, out_vcmd
+            return k, out_pose, out_dV, out_dVd, el, out_vcmd, trip
         dVd = twist_jacobian_kernel(r, d, du) @ twist
         out_pose[k] = pose
         out_dV[k] = dV
@@ -85,7 +89,17 @@ def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, iq_pending, 
         if k == N:
             break
         x_meas = quantize(dV, sg[10])
-        iq_new, v_cmd = servo_step(x_meas, x_prev, x_ref[k], v_ref[k], F_ff[k], I_x, I_v, sg)
+        if trip[0] < 0.0:
+            j_trip = following_error_guard(x_meas - x_ref[k], over, guard[0], guard[1])
+            if j_trip >= 0:  # the safe state: a controlled stop from the reference of this cycle, then hold
+                trip[0], trip[1], trip[2] = k, j_trip, x_meas[j_trip] - x_ref[k, j_trip]
+                x0, v0, F_hold = x_meas.copy(), (x_meas - x_prev) / sg[4], F_ff[k].copy()  # from where it is
+        if trip[0] < 0.0:
+            xr, vr, Fr = x_ref[k].copy(), v_ref[k].copy(), F_ff[k].copy()
+        else:
+            xr, vr = stop_reference(x0, v0, guard[2], (k - trip[0]) * sg[4], sg[8], sg[9])
+            Fr = F_hold
+        iq_new, v_cmd = servo_step(x_meas, x_prev, xr, vr, Fr, I_x, I_v, sg)
         x_prev = x_meas
         if delay == 0:
             iq_ref = iq_new
@@ -105,7 +119,7 @@ def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, iq_pending, 
         out_vcmd[k] = v_cmd
         wext, _, alpha = air_step(pose, twist, alpha, sg[4], ref, air)
         pose, twist = mechanism_step(pose, twist, F, wext, sg[4], n_mech, P1, P0, U, L, m, com, inertia, g, m_c, B)
-    return N + 1, out_pose, out_dV, out_dVd, el, out_vcmd
+    return N + 1, out_pose, out_dV, out_dVd, el, out_vcmd, trip
 
 
 @njit
@@ -214,16 +228,18 @@ def run_cascade(plat, dV_ref: np.ndarray, v_ref: np.ndarray, F_ff: np.ndarray, p
     drives = np.array([initial_drive_state(F0[j] / plat.params.motor.K_F, v0[j], cg) for j in range(6)])
     I_x = np.zeros(6)
     I_v = np.asarray(F0, float) - F_ff[0] if I_v0 is None else np.array(I_v0, float)
-    done, pose, dV, dVd, el, v_cmd = _closed_loop(
+    done, pose, dV, dVd, el, v_cmd, trip = _closed_loop(
         np.ascontiguousarray(dV_ref, float), np.ascontiguousarray(v_ref, float), np.ascontiguousarray(F_ff, float),
         np.asarray(pose0, float).copy(), np.asarray(twist0, float).copy(), drives, I_x, I_v,
         np.asarray(F0, float) / plat.params.motor.K_F, int(mechanism_substeps), ctrl.current_steps_per_servo,
-        ctrl.command_delay, sg, cg, *aero_args(plat.params.aero), *plat.mechanism.args)
+        ctrl.command_delay, sg, cg, trip_guard(ctrl), *aero_args(plat.params.aero), *plat.mechanism.args)
     t = np.arange(N + 1) * T_s
     if done <= N:
         raise SimulationError("the platform left the reachable workspace", float(t[done]))
+    tripped = None if trip[0] < 0 else {"t": float(trip[0] * T_s), "actuator": int(trip[1]) + 1,
+                                        "error_m": float(trip[2]), "limit_m": ctrl.following_error_limit}
     return SimulationResult(t, pose, None, dV, dVd, dV_ref, v_ref, F_ff, el[0], el[1], el[2], el[3], el[4],
-                            el[5], el[6], el[7], v_cmd)
+                            el[5], el[6], el[7], v_cmd, tripped)
 
 
 def carriage_velocities(plat, pose: np.ndarray, twist: np.ndarray) -> np.ndarray:

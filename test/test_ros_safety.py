@@ -749,3 +749,43 @@ def test_stop_brakes_to_rest_refuses_setpoints_and_resume_is_bumpless():
     assert abs(true[-1, 2] - end[2]) < 1e-5
     stop_words = [m for n, lvl, m in rec.diagnostics if n == "inverse_kinematics" and "stopped on request" in m]
     assert stop_words, "no WARN for the stop on /diagnostics"
+
+
+# ------------------------------------------------------------------------------------------------------------
+# 9. the following-error trip
+
+
+def test_a_following_error_trip_stops_and_holds_the_platform_and_refuses_a_blind_reset():
+    """A limit below what the servo can hold (0.2 um) on a moving stream: the controller trips, says which
+    actuator and by how much on /diagnostics (ERROR), stops all six from where they are and holds them while
+    the stream goes on; a reset with the reference elsewhere is refused (it would be a jump)."""
+    from std_srvs.srv import Trigger
+
+    def setpoints(ns):
+        t = ns * 1e-9
+        return [setpoint(PLAT.home + np.array([0, 0, 0.005 * np.sin(2 * np.pi * 4 * t), 0, 0, 0]), ns)] \
+            if ns % 1_000_000 == 0 else []
+
+    calls = {}
+
+    def during(rec, nodes):
+        if "reset" not in calls and rec.clock_ns is not None and rec.clock_ns >= 0.3e9:
+            calls["reset"] = nodes[-1].reset.call_async(Trigger.Request())
+
+    def caller():
+        node = Node("test_reset_caller")
+        node.reset = node.create_client(Trigger, ifc.CONTROLLER_RESET)
+        return [node]
+
+    rec, nodes = run_composed(0.4, setpoint_at=setpoints, lockstep_topics=False, during=during, extra_nodes=caller,
+                              node_overrides={"controller": {"control.following_error_limit": 2e-7}})
+    trips = [m for n, lvl, m in rec.diagnostics if n == "controller" and lvl == ERROR and "following error" in m]
+    assert trips, "no ERROR for the trip on /diagnostics"
+    assert re.search(r"following error of actuator [1-6]: [+-]\d\.\d{6} m beyond following_error_limit 2e-07 m",
+                     trips[0]), trips[0]
+    t, true = rec.pose_series(ifc.POSE)
+    late = t > 0.3e9
+    assert np.ptp(true[late], axis=0).max() < 1e-6  # at rest, the 4 Hz stream notwithstanding
+    assert np.abs(true[late][-1] - PLAT.home).max() < 0.006  # stopped near where it was
+    assert calls["reset"].done() and not calls["reset"].result().success
+    assert "reset refused" in calls["reset"].result().message

@@ -19,8 +19,9 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
-from ..control import current_step, servo_step
+from ..control import current_step, following_error_guard, servo_step, stop_reference, trip_guard
 from ..params import ParameterError
 from . import interface as ifc
 from .node_support import (
@@ -63,6 +64,11 @@ class Controller(Node):
         self.ref_latest = None
         self.done_cycle = -1
         self.stopped = False
+        self.over = np.zeros(6, np.int64)  # cycles over the following-error limit, per actuator
+        self.guard = trip_guard(ctrl)
+        self.trip = None  # (servo cycle, x0, v0, F_hold) of a following-error trip: the controlled stop, then hold
+        self.hold_at = None
+        self.create_service(Trigger, ifc.CONTROLLER_RESET, self.on_reset)
         self.last_feedback = np.full(6, time.monotonic())  # per actuator [s, monotonic]
         self.observe_every = declare(self, "observation_decimation", 4, 1, 100000)
         self.steps = 0  # cycles stepped (the observation decimation on the wall clock, where every cycle is 0)
@@ -153,7 +159,8 @@ class Controller(Node):
             if self.I_v is None:  # bumpless start: feed-forward plus integral equals the holding force
                 self.I_v = self.F0 - ref[2]
             x_prev = x if self.x_prev is None else self.x_prev
-            iq, _ = servo_step(x, x_prev, ref[0], ref[1], ref[2], self.I_x, self.I_v, self.sg)
+            xr, vr, Fr = self.guarded(n // self.servo_every, x, x_prev, ref)
+            iq, _ = servo_step(x, x_prev, xr, vr, Fr, self.I_x, self.I_v, self.sg)
             self.iq_ref = iq
             self.x_prev = x
         ns = (k + self.delay) * self.period_ns if self.mode == "lockstep" else self.get_clock().now().nanoseconds
@@ -171,6 +178,43 @@ class Controller(Node):
             F = (self.iq_ref * self.K_F).tolist()
             for j in range(6):
                 self.pubs[j].publish(self.command_cdr[j].encode(ns, (F[j],)))
+
+    def guarded(self, n: int, x: np.ndarray, x_prev: np.ndarray, ref) -> tuple:
+        """The reference the servo follows: the inverse kinematics', until the following error trips; then
+        the controlled stop from where the actuators are, and hold (the same kernels as the core's loop)."""
+        if self.trip is None:
+            j = following_error_guard(x - ref[0], self.over, self.guard[0], self.guard[1])
+            if j >= 0:
+                self.trip = (n, x.copy(), (x - x_prev) / self.sg[4], ref[2].copy())
+                message = (f"following error of actuator {j + 1}: {x[j] - ref[0][j]:+.6f} m beyond "
+                           f"following_error_limit {self.guard[0]} m for {self.guard[1] * self.sg[4]:.4f} s: "
+                           "controlled stop of all six, then holding; 'reset' to follow references again")
+                self.get_logger().error(message)
+                self.diag.set(DiagnosticStatus.ERROR, message)
+        if self.trip is None:
+            return ref[0], ref[1], ref[2]
+        n0, x0, v0, F_hold = self.trip
+        xr, vr = stop_reference(x0, v0, self.guard[2], (n - n0) * self.sg[4], self.sg[8], self.sg[9])
+        self.hold_at = xr
+        return xr, vr, F_hold
+
+    def on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        """Clears a trip, if the reference is back within the following-error limit of where the actuators
+        hold (else following it would be a jump: bring it there first, e.g. a setpoint at the pose estimate)."""
+        if self.trip is None:
+            response.success, response.message = True, "no trip to reset"
+            return response
+        gap = None if self.ref_latest is None else float(np.abs(self.ref_latest[0] - self.hold_at).max())
+        if gap is None or gap > self.guard[0]:
+            response.success = False
+            response.message = (f"reset refused: the reference is {gap} m from where the actuators hold (allowed "
+                                f"{self.guard[0]} m); bring the reference there first")
+            return response
+        self.trip = None
+        self.over[:] = 0
+        self.diag.set(DiagnosticStatus.OK, "trip reset: following references again")
+        response.success, response.message = True, "reset"
+        return response
 
     def last_speed(self, x: np.ndarray) -> np.ndarray:
         """Backward-difference carriage speed at the current-loop rate (voltage mode)."""
