@@ -152,10 +152,15 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
+    from .faults import parse_faults
     from .ros import graph
 
     files = graph.param_files(args.params_file)
     overrides = {"real_time_factor": args.real_time_factor, "duration": args.duration}
+    if args.fault:
+        drills = parse_faults(",".join(args.fault))  # a bad one: one line, exit 2
+        overrides["faults"] = ",".join(args.fault)
+        print("  fault drills: " + "; ".join(str(f) for f in drills))
     env = graph.ros_environment()
     os.environ.update({k: env[k] for k in ROS_VARIABLES})
     how = "composed in one process" if args.composed else "as ten processes"
@@ -486,6 +491,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="pace simulated time to X times wall time; 0 = as fast as possible (default 1)")
     sim.add_argument("--params-file", action="append", help="extra ROS parameter file (repeatable)")
     sim.add_argument("--log-dir", help="write each node's output to DIR/<node>.log")
+    sim.add_argument("--fault", action="append", metavar="KIND:ACTUATOR@T",
+                     help="a fault drill (repeatable): jam, power, encoder or overload[=N] of actuator 1-6 at T s of "
+                          "simulated time, e.g. jam:3@0.5 (stewart_lm/faults.py)")
     sim.set_defaults(func=cmd_sim)
 
     sizing = sub.add_parser("sizing", help="actuator requirements of a manoeuvre against the configured motor",

@@ -789,3 +789,61 @@ def test_a_following_error_trip_stops_and_holds_the_platform_and_refuses_a_blind
     assert np.abs(true[late][-1] - PLAT.home).max() < 0.006  # stopped near where it was
     assert calls["reset"].done() and not calls["reset"].result().success
     assert "reset refused" in calls["reset"].result().message
+
+
+# ------------------------------------------------------------------------------------------------------------
+# 10. fault drills (stewart-lm sim --fault): the safe reaction to each
+
+
+def drill(fault: str, duration: float = 0.45):
+    """The composed graph on a 4 Hz, 5 mm heave stream with one fault drill at 0.1 s (platform_sim and the
+    drives get the same ``faults``); returns the recorder, the controller's trips and the drill notices."""
+    def setpoints(ns):
+        t = ns * 1e-9
+        return [setpoint(PLAT.home + np.array([0, 0, 0.005 * np.sin(2 * np.pi * 4 * t), 0, 0, 0]), ns)] \
+            if ns % 1_000_000 == 0 else []
+
+    rec, _ = run_composed(duration, setpoint_at=setpoints, lockstep_topics=False,
+                          node_overrides={"platform_sim": {"faults": fault}, "linear_motor": {"faults": fault}})
+    trips = [m for n, lvl, m in rec.diagnostics if n == "controller" and lvl == ERROR and "following error" in m]
+    return rec, trips
+
+
+def tripped_actuator(trips) -> int:
+    assert trips, "the controller did not trip"
+    return int(re.search(r"following error of actuator (\d)", trips[0]).group(1))
+
+
+def test_drill_jam_trips_on_the_jammed_actuator_and_the_platform_comes_to_rest():
+    rec, trips = drill("jam:3@0.1")
+    assert tripped_actuator(trips) == 3
+    assert any(n == "platform_sim" and "fault drill: jam on actuator 3 at 0.1 s" in m for n, _, m in rec.diagnostics)
+    t, true = rec.pose_series(ifc.POSE)
+    assert np.ptp(true[t > 0.35e9], axis=0).max() < 1e-6  # at rest, the stream notwithstanding
+
+
+def test_drill_encoder_trips_on_the_frozen_actuator():
+    _, trips = drill("encoder:2@0.1")
+    assert tripped_actuator(trips) == 2
+
+
+def test_drill_power_the_drive_reports_it_and_the_controller_trips_on_it():
+    rec, trips = drill("power:4@0.1", duration=0.3)
+    assert any(n == "linear_motor 4" and lvl == ERROR and "power stage lost" in m for n, lvl, m in rec.diagnostics)
+    assert tripped_actuator(trips) == 4
+
+
+@pytest.mark.parametrize("force, trips_expected", [(300.0, False), (5000.0, True)])
+def test_drill_overload_is_held_within_the_drives_force_and_trips_beyond_it(force, trips_expected):
+    """300 N on carriage 1: the cascade holds it (no trip); 5000 N, beyond the drive's peak 2183 N: the error
+    grows and the controller trips on actuator 1."""
+    rec, trips = drill(f"overload:1@0.1={force:g}")
+    if trips_expected:
+        assert tripped_actuator(trips) == 1
+    else:
+        assert not trips, trips
+        t, true = rec.pose_series(ifc.POSE)
+        t_ref, ref = rec.pose_series(ifc.POSE_REFERENCE)
+        common = np.intersect1d(t, t_ref)
+        err = np.abs(true[np.searchsorted(t, common)] - ref[np.searchsorted(t_ref, common)])
+        assert err.max() < 1e-4  # m / rad: the push is rejected

@@ -23,6 +23,8 @@ from std_srvs.srv import SetBool, Trigger
 
 from ..control import quantize, servo_step
 from ..drive import drive_cycle, initial_drive_state, voltage_period
+from ..faults import IN_PLATFORM, FaultError, parse_faults
+from ..params import ParameterError
 from . import interface as ifc
 from .node_support import (
     MODES,
@@ -45,6 +47,13 @@ class LinearMotor(Node):
         self.j = declare(self, "actuator", 1, 1, 6)
         self.mode = declare(self, "mode", "lockstep", choices=MODES)
         self.timeout = declare(self, "command_timeout", 3.0, 0.001, 3600.0)
+        try:  # fault drills of this drive (its power stage, its encoder)
+            self.faults = [f for f in parse_faults(declare(self, "faults", ""))
+                           if f.actuator == self.j and f.kind not in IN_PLATFORM]
+        except FaultError as exc:
+            raise ParameterError(f"parameter 'faults': {exc}") from None
+        self.frozen = None  # the encoder value of an encoder drill
+        self.unpowered = False  # a power drill
         self.motor_every = declare(self, "observation_decimation", 4, 1, 100000)
         self.runs = 0  # cycles run (the observation decimation on the wall clock, where k is a time)
         ctrl = self.plat.params.control
@@ -93,6 +102,9 @@ class LinearMotor(Node):
             return
         ns, values = got
         x = float(quantize(values[self.j - 1], self.resolution))
+        if self.faults:
+            x = self.drill(ns * 1e-9 if self.mode == "lockstep" else
+                           time.monotonic() - (self.first_cycle_wall or time.monotonic()), x)
         v_meas = 0.0 if self.x_prev is None else (x - self.x_prev) / self.dt
         self.x_prev = x
         self.pub_state.publish(self.state_cdr.encode(ns, (x, v_meas, self.force)))
@@ -163,12 +175,29 @@ class LinearMotor(Node):
                                   np.array([F_ff]), I_x, I_v, self.sg)
             self.x_last = x
             self.force = drive_cycle(self.el, float(iq[0]), v, self.n_c, self.cg)
+        if self.unpowered:  # a power drill: the power stage is gone
+            self.force = 0.0
         ns = k * self.period_ns if self.mode == "lockstep" else self.get_clock().now().nanoseconds
         self.pub_force.publish(self.force_cdr.encode(ns, (self.force,)))
         n = k if self.mode == "lockstep" else self.runs
         self.runs += 1
         if self.voltage_mode or n % self.motor_every == 0:  # the controller's current loop needs every one
             self.pub_motor.publish(ifc.MOTOR_CDR.encode(ns, self.el[[0, 1, 2, 3, 6, 7]].tolist()))
+
+    def drill(self, t: float, x: float) -> float:
+        """Apply this drive's fault drills due by ``t``: a lost power stage (no force from now on, ERROR), a
+        frozen encoder (the value of its onset from now on). Returns the encoder value."""
+        for fault in self.faults:
+            if t < fault.t:
+                continue
+            if fault.kind == "encoder" and self.frozen is None:
+                self.frozen = x
+                self.get_logger().warning(f"fault drill: {fault}: the encoder reads {x} m from now on")
+            if fault.kind == "power" and not self.unpowered:
+                self.unpowered = True
+                self.get_logger().error(f"fault drill: {fault}: power stage lost, no force")
+                self.diag.set(DiagnosticStatus.ERROR, f"power stage lost (fault drill: {fault}): no force")
+        return x if self.frozen is None else self.frozen
 
     def to_hold(self, reason: str) -> None:
         if self.state != HOLD:

@@ -31,6 +31,7 @@ from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
 from ..aero import AirState, BalanceModel
+from ..faults import IN_PLATFORM, FaultError, carriage_fault_forces, parse_faults
 from ..kinematics import OK, leg_geometry, twist_jacobian_kernel
 from ..mechanism import mechanism_step
 from ..params import ParameterError
@@ -76,6 +77,12 @@ class PlatformSim(Node):
         self.period_ns = exchange_period_ns(self.plat.params)
         self.k = 0
         self.F = np.zeros(6)
+        try:
+            self.faults = [f for f in parse_faults(declare(self, "faults", "")) if f.kind in IN_PLATFORM]
+        except FaultError as exc:
+            raise ParameterError(f"parameter 'faults': {exc}") from None
+        self.jam_at: dict[int, float] = {}  # actuator -> where its carriage jammed [m]
+        self.fault_said: set = set()
         self.got = np.zeros(6, bool)
         self.finished = False
         self.powered = False  # wall-clock mode: all six drives have reported a force
@@ -149,7 +156,16 @@ class PlatformSim(Node):
     def advance(self) -> None:
         dt = self.period_ns * 1e-9
         twist = self.twist
-        self.pose, self.twist = mechanism_step(self.pose, self.twist, self.F, self.wext, dt, self.substeps,
+        F = self.F
+        if self.faults:  # fault drills on the carriages (a jam, an overload), from their time on
+            t = self.k * self.period_ns * 1e-9 if self.mode == "lockstep" else time.monotonic() - self.wall0
+            F = self.F + np.array(carriage_fault_forces(self.faults, t, *self.legs, self.jam_at))
+            for fault in self.faults:
+                if t >= fault.t and fault not in self.fault_said:
+                    self.fault_said.add(fault)
+                    self.get_logger().warning(f"fault drill: {fault}")
+                    self.diag.set(DiagnosticStatus.WARN, f"fault drill: {fault}")
+        self.pose, self.twist = mechanism_step(self.pose, self.twist, F, self.wext, dt, self.substeps,
                                                *self.plat.mechanism.args)
         if self.pub_balance is not None:  # a wind-tunnel model: its air and its balance (else nothing to do)
             self.wext, air_loads = self.air.wrench(self.pose, self.twist)
