@@ -39,6 +39,9 @@
       feedforward: full       # none | velocity | static | full
       command_delay: 1        # servo cycles between sampling and applying a current command (0 or 1)
       current_loop: drive     # where the current loop runs in the ROS graph: drive | controller
+      following_error_limit: 5.0e-4  # [m] |encoder - reference| that trips the controlled stop (200 x the largest
+      following_error_time: 0.005    # [s]   of the shipped manoeuvres) once it lasts this long (20 servo cycles)
+      stop_deceleration: 5.0         # [m/s^2] per actuator, the controlled stop after a trip
     motion:                   # limits of the smoothed pose reference (inverse_kinematics node)
       velocity: [0.5, 0.5, 0.5, 1.0, 1.0, 1.0]               # [m/s, rad/s] x y z phi theta psi
       acceleration: [10.0, 10.0, 10.0, 20.0, 20.0, 20.0]     # [m/s^2, rad/s^2]

@@ -15,6 +15,7 @@ sines at each frequency, gain and phase fitted. References for other actuator te
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -75,7 +76,10 @@ def bandwidth(freqs: np.ndarray, gain: np.ndarray) -> float:
 def sweep_response(plat, freqs: np.ndarray, amplitudes: np.ndarray, feedforward: str = "none",
                    periods: float = 4.0) -> np.ndarray:
     """(len(freqs), 6) complex pose/pose_ref from simulations of the full nonlinear model, one sine per
-    frequency and DOF, gain and phase fitted over the last half of the run."""
+    frequency and DOF, gain and phase fitted over the last half of the run. The following-error trip is off
+    (limit 1 m): a sweep where the limits bind measures the loop there, which the trip would stop."""
+    control = dataclasses.replace(plat.params.control, following_error_limit=1.0)
+    plat = type(plat)(dataclasses.replace(plat.params, control=control))
     H = np.empty((len(freqs), 6), complex)
     for i, f in enumerate(freqs):
         t_end = max(periods / f, 0.05)

@@ -133,7 +133,10 @@ CASES = {
 
 @functools.lru_cache(maxsize=1)
 def default_platform() -> Platform:
-    return Platform.default()
+    """The shipped platform with the following-error trip off (limit 1 m): these tests measure the loop itself,
+    at and beyond its limits, where the trip would stop it (the trip: test_trip.py)."""
+    plat = Platform.default()
+    return variant(plat, control={"following_error_limit": 1.0})
 
 
 def variant(plat: Platform, **sections) -> Platform:
