@@ -351,8 +351,11 @@ class RepairReport:
     def format(self) -> str:
         lines = [f"{len(self.files)} storage files listed in metadata.yaml"]
         for name, n in self.salvaged.items():
-            lines.append(f"  {name}: cut file rewritten with its {n} complete messages; "
-                         f"{self.lost_bytes[name]} bytes after the last complete record lost")
+            if n == 0:
+                lines.append(f"  {name}: cut before any complete message ({self.lost_bytes[name]} bytes): removed")
+            else:
+                lines.append(f"  {name}: cut file rewritten with its {n} complete messages; "
+                             f"{self.lost_bytes[name]} bytes after the last complete record lost")
         if not self.salvaged:
             lines.append("  nothing was cut: metadata rewritten from the files")
         return "\n".join(lines)
@@ -375,6 +378,11 @@ def repair(folder: str | Path) -> RepairReport:
     for file in files:
         entry = StorageFile(file)
         records = list(_mcap_messages(file, lambda name: True, entry))
+        if entry.cut and not records:  # cut before its first chunk reached the disk: nothing to keep
+            lost[file.name] = file.stat().st_size
+            salvaged[file.name] = 0
+            file.unlink()
+            continue
         if entry.cut:
             size = file.stat().st_size
             tmp = file.with_name(f".{file.name}.repaired")

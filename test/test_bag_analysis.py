@@ -185,3 +185,22 @@ def test_motion_quality_numbers_match_the_construction():
     assert rep["amplitude"] < 5e-5 and rep["phase_deg"] < math.degrees(5e-5), rep
     assert theta["vs_setpoint"]["amplitude_ratio"] == pytest.approx(0.995, rel=1e-9)
     assert theta["vs_setpoint"]["phase_lag_deg"] == pytest.approx(2.0, abs=1e-7)
+
+
+def test_repair_removes_a_file_cut_before_its_first_chunk(tmp_path):
+    """SIGKILL right after a split opened the next file: on disk only its header, its messages still in the
+    writer's memory. Repair lists the closed files and removes that one, saying so."""
+    from stewart_lm.bag import BagWriter
+
+    bag = BagWriter(tmp_path / "rec", 10.0)
+    bag.add_topic("/a", "std_msgs/msg/String")
+    msg = TS.serialize_cdr(TS.types["std_msgs/msg/String"](data="x"), "std_msgs/msg/String")
+    for k in range(5):
+        bag.write("/a", k, msg)
+    bag.close()
+    (tmp_path / "rec" / "rec_1.mcap").write_bytes((tmp_path / "rec" / "rec_0.mcap").read_bytes()[:40])
+    report = repair(tmp_path / "rec")
+    assert report.files == ["rec_0.mcap"] and report.salvaged == {"rec_1.mcap": 0}
+    assert "rec_1.mcap: cut before any complete message (40 bytes): removed" in report.format()
+    assert not (tmp_path / "rec" / "rec_1.mcap").exists()
+    assert sum(1 for _ in read_messages(tmp_path / "rec")) == 5

@@ -127,12 +127,14 @@ def test_sigkill_loses_at_most_the_file_in_progress_and_repair_salvages_it(tmp_p
     listed = mcap_numbers(out)  # the closed files, as metadata.yaml lists them
     assert len(listed) > 0
     np.testing.assert_array_equal(listed, np.arange(len(listed)))  # a gap-free prefix
-    assert n - len(listed) <= (SPLIT + 0.3 + 0.2) * RATE, (n, len(listed))  # the open file + 0.3 s + slack
+    # lost: the file in progress (SPLIT s of wall time), the last 0.3 s the test waits, and what had not reached
+    # the recorder yet (its backlog: ~0.1 s here idle, up to ~1 s with another process loading a core)
+    assert n - len(listed) <= (SPLIT + 0.3 + 1.0) * RATE, (n, len(listed))
     np.testing.assert_array_equal(anyreader_numbers(out), listed)
     got = numbers(out)  # the analysis reads the cut file too, up to the cut
     np.testing.assert_array_equal(got, np.arange(len(got)))
     assert len(got) >= len(listed)
-    report = repair(out)
+    report = repair(out)  # a file cut before its first chunk reached the disk is removed, not listed empty
     assert len(report.salvaged) <= 1 and report.files == [f.name for f in storage_files(out)]
     repaired = mcap_numbers(out)  # every file is now listed, with its true count, and complete
     np.testing.assert_array_equal(repaired, got)
