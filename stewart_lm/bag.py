@@ -131,16 +131,22 @@ class BagWriter:
 
     def _register(self, topic: str) -> None:
         info = self.topics[topic]
-        if info.msgtype not in self._schemas:
-            text, _ = TYPESTORE.generate_msgdef(info.msgtype, ros_version=2)
-            self._schemas[info.msgtype] = self._mcap.register_schema(info.msgtype, "ros2msg", text.encode())
-        qos = yaml.safe_dump(dump_qos_v9(info.qos), sort_keys=False) if info.qos else ""
-        self._channels[topic] = self._mcap.register_channel(
-            topic, "cdr", self._schemas[info.msgtype],
-            {"offered_qos_profiles": qos, "topic_type_hash": TYPESTORE.hash_rihs01(info.msgtype)})
+        self._channels[topic] = _register_channel(self._mcap, self._schemas, topic, info.msgtype,
+                                                  dump_qos_v9(info.qos))
 
     def _metadata(self) -> dict:
         return bag_metadata(self.closed, self.topics, self.custom_data)
+
+
+def _register_channel(writer: McapWriter, schemas: dict[str, int], topic: str, msgtype: str, qos: list) -> int:
+    """A topic's channel in an MCAP file as rosbag2's plugin writes it (its type's ros2msg schema registered once
+    per file in ``schemas``; ``qos``: the v9 QoS dicts); returns the channel id."""
+    if msgtype not in schemas:
+        text, _ = TYPESTORE.generate_msgdef(msgtype, ros_version=2)
+        schemas[msgtype] = writer.register_schema(msgtype, "ros2msg", text.encode())
+    return writer.register_channel(topic, "cdr", schemas[msgtype], {
+        "offered_qos_profiles": yaml.safe_dump(qos, sort_keys=False) if qos else "",
+        "topic_type_hash": TYPESTORE.hash_rihs01(msgtype)})
 
 
 def bag_metadata(files: list[_File], topics: dict[str, _Topic], custom_data: dict[str, str]) -> dict:
@@ -407,12 +413,7 @@ def _rewrite(path: Path, records: list, qos: dict) -> None:
         channels: dict[str, int] = {}
         for topic, msgtype, ns, data in records:
             if topic not in channels:
-                if msgtype not in schemas:
-                    text, _ = TYPESTORE.generate_msgdef(msgtype, ros_version=2)
-                    schemas[msgtype] = writer.register_schema(msgtype, "ros2msg", text.encode())
-                channels[topic] = writer.register_channel(topic, "cdr", schemas[msgtype], {
-                    "offered_qos_profiles": yaml.safe_dump(qos.get(topic) or [], sort_keys=False),
-                    "topic_type_hash": TYPESTORE.hash_rihs01(msgtype)})
+                channels[topic] = _register_channel(writer, schemas, topic, msgtype, qos.get(topic) or [])
             writer.add_message(channels[topic], ns, data, ns)
         writer.finish()
 
