@@ -82,9 +82,12 @@ def main() -> int:
     for name, rows in samples.items():
         if len(rows) < 3:
             continue
-        (_, first), (_, last) = rows[1], rows[-1]  # the first sample is taken while the nodes start
+        rows = rows[1:]  # the first sample is taken while the nodes start
+        (_, first), (_, last) = rows[0], rows[-1]
         growth[name] = (first, last)
-        print(f"  RSS {first / 1024:7.1f} MiB -> {last / 1024:7.1f} MiB ({(last - first) / 1024:+.1f} MiB)  {name}")
+        quarters = " ".join(f"{rows[int(q * (len(rows) - 1))][1] / 1024:.1f}" for q in (0.25, 0.5, 0.75))
+        print(f"  RSS {first / 1024:7.1f} MiB -> {last / 1024:7.1f} MiB ({(last - first) / 1024:+.1f} MiB; at 1/4, "
+              f"1/2, 3/4 of the run: {quarters})  {name}")
     print(json.dumps({"minutes": args.minutes, "wall_s": wall, "cycles_recorded": c["cycles_recorded"],
                       "cycles_missing": c["cycles_missing"], "bag_bytes": size,
                       "rss_kib": {k: list(v) for k, v in growth.items()}}))

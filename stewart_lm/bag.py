@@ -33,6 +33,9 @@ from rosbags.interfaces import Qos
 from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
 from rosbags.typesys import Stores, get_typestore
 
+# libyaml when PyYAML has it: a long recording's metadata.yaml lists every file and is rewritten at each split
+_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 METADATA = "metadata.yaml"
 STORAGE_SUFFIXES = {".mcap": "mcap", ".db3": "sqlite3"}
@@ -178,7 +181,7 @@ def bag_metadata(files: list[_File], topics: dict[str, _Topic], custom_data: dic
 def write_metadata(folder: Path, info: dict) -> None:
     """metadata.yaml, atomically: a reader sees the old file or the new one, never a part."""
     tmp = folder / f".{METADATA}.tmp"
-    tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False))
+    tmp.write_text(yaml.dump({"rosbag2_bagfile_information": info}, Dumper=_DUMPER, sort_keys=False))
     os.replace(tmp, folder / METADATA)
 
 
@@ -241,7 +244,7 @@ def _split_index(path: Path) -> tuple[int, str]:
 
 def _bag_info(meta: Path) -> dict:
     try:
-        return yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+        return yaml.load(meta.read_text(), Loader=_LOADER)["rosbag2_bagfile_information"]
     except (yaml.YAMLError, TypeError, KeyError) as exc:
         raise BagError(f"{meta}: not a rosbag2 metadata file ({type(exc).__name__})") from None
 

@@ -335,9 +335,13 @@ def run_manoeuvre(args: argparse.Namespace) -> tuple[int, Path | None]:
 
 
 def run_processes(files: list[str], overrides: dict, env, out: Path, node_overrides: dict, show, every: float
-                  ) -> dict:
-    """`stewart-lm run --processes`: the twelve nodes as processes; returns their exit codes."""
+                  ) -> dict | str:
+    """`stewart-lm run --processes`: the twelve nodes as processes; returns their exit codes. Ctrl-C: the
+    manoeuvre ends, the simulation runs on, /platform/home brings the platform to rest and home, then the nodes
+    end (a second Ctrl-C ends them at once)."""
     import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.signals import SignalHandlerOptions
     from rosgraph_msgs.msg import Clock
 
     from .ros import graph
@@ -345,25 +349,70 @@ def run_processes(files: list[str], overrides: dict, env, out: Path, node_overri
 
     print(f"  starting 12 processes (10 platform nodes, manoeuvre, recorder) on ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}")
     procs = graph.ProcessGraph(files, overrides, env, out / "logs", node_overrides, extra=("recorder", "manoeuvre"))
-    rclpy.init()
-    node = rclpy.create_node("stewart_lm_run_progress")
-    now = {"t": 0.0}
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C: KeyboardInterrupt, the context stays
+    node = rclpy.create_node("stewart_lm_run")
+    now = {"t": 0.0, "home": False}
     node.create_subscription(Clock, ifc.CLOCK, lambda m: now.update(t=ifc.time_ns(m.clock) * 1e-9),
                              ifc.LOCKSTEP_QOS)
+
+    def on_diagnostics(msg) -> None:
+        if any(s.name == "inverse_kinematics" and s.message.startswith("at home") for s in msg.status):
+            now["home"] = True
+
+    node.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, on_diagnostics, ifc.DIAGNOSTICS_QOS)
     shown = time.monotonic()
-    try:
-        while procs.poll()["platform_sim"] is None:
+
+    def spin_until(done, timeout: float) -> bool:
+        nonlocal shown
+        deadline = time.monotonic() + timeout
+        while not done() and procs.poll()["platform_sim"] is None and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.1)
             if time.monotonic() - shown > every:
                 shown = time.monotonic()
                 show(now["t"])
+        return done()
+
+    outcome = None
+    try:
+        spin_until(lambda: False, float("inf"))
         time.sleep(1.5)  # the recorder (at most recorder_window cycles behind) takes what is still queued
     except KeyboardInterrupt:
-        print("  interrupted: stopping (the recorder closes the bag)")
+        print("  interrupted: stopping the platform, then home (Ctrl-C again ends at once)", flush=True)
+        try:
+            outcome = home_after_interrupt(node, procs, spin_until, now)
+            time.sleep(1.5)
+        except KeyboardInterrupt:
+            outcome = "interrupted twice: ended where it stood"
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-    return procs.stop()
+    codes = procs.stop()
+    return codes if outcome is None else f"{outcome}; exit codes {codes}"
+
+
+def home_after_interrupt(node, procs, spin_until, now: dict) -> str:
+    """The manoeuvre process ends, platform_sim runs on (duration 0), /platform/home; waits until
+    inverse_kinematics reports it at home (at most 120 s wall). Returns what happened."""
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    from std_srvs.srv import Trigger
+
+    from .ros import interface as ifc
+
+    procs.procs["manoeuvre"].send_signal(signal.SIGINT)
+    run_on = node.create_client(SetParameters, "/platform_sim/set_parameters")
+    home = node.create_client(Trigger, ifc.PLATFORM_HOME)
+    for client in (run_on, home):
+        if not client.wait_for_service(timeout_sec=5.0):
+            return f"stopped where it stood: {client.srv_name} did not answer"
+    duration = Parameter(name="duration", value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=0.0))
+    for client, request in ((run_on, SetParameters.Request(parameters=[duration])), (home, Trigger.Request())):
+        future = client.call_async(request)
+        if not spin_until(future.done, 10.0):
+            return f"stopped where it stood: no answer from {client.srv_name}"
+    if not spin_until(lambda: now["home"], 120.0):
+        return "stopped; not home within 120 s"
+    return "interrupted: stopped, returned home; the recorder closed the bag"
 
 
 def cmd_play(args: argparse.Namespace) -> int:

@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from stewart_lm.cli import main
 
 
@@ -53,16 +55,19 @@ def test_run_flies_a_manoeuvre_composed_records_and_analyses_it(tmp_path):
     assert (c["cycles_recorded"], c["cycles_missing"], c["cycle_s"]) == (ticks, 0, 1e-3)
 
 
-def test_ctrl_c_during_a_run_stops_the_platform_and_returns_it_home(tmp_path):
-    """SIGINT while a 30 s manoeuvre runs: the platform brakes to rest, goes home at the motion limits, the
-    bag is closed and analysed; its last true pose is home."""
+@pytest.mark.parametrize("mode", [[], ["--processes"]], ids=["composed", "processes"])
+def test_ctrl_c_during_a_run_stops_the_platform_and_returns_it_home(tmp_path, mode):
+    """SIGINT while a 30 s manoeuvre runs: the platform brakes to rest, goes home at the motion limits (the
+    simulation runs on for that), the bag is closed and analysed; its last true pose is home."""
     import os
+    import re
     import signal
     import subprocess
     import sys
+    import threading
     import time
 
-    import pytest
+    import numpy as np
 
     pytest.importorskip("rclpy")
     from stewart_lm import Platform
@@ -72,17 +77,28 @@ def test_ctrl_c_during_a_run_stops_the_platform_and_returns_it_home(tmp_path):
     man.write_text("/**:\n  ros__parameters:\n    manoeuvre:\n      name: long_heave\n      kind: sine\n"
                    "      amplitude: [0.0, 0.0, 0.01, 0.0, 0.0, 0.0]\n      frequency: 1.0\n"
                    "      duration: 30.0\n      fade: 0.2\n")
-    proc = subprocess.Popen([sys.executable, "-m", "stewart_lm.cli", "run", str(man), "--out", str(tmp_path / "r")],
+    proc = subprocess.Popen([sys.executable, "-m", "stewart_lm.cli", "run", str(man), "--out", str(tmp_path / "r"),
+                             *mode],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=dict(os.environ))
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+    reader.start()
     deadline = time.monotonic() + 180
-    while time.monotonic() < deadline and not list((tmp_path / "r").glob("*/bag/*_1.mcap")):
-        time.sleep(0.2)  # a second split file: the platform is moving
+
+    def simulated() -> float:  # the newest progress line ("simulated  t / T s")
+        done = [float(m.group(1)) for line in list(lines) if (m := re.search(r"simulated +([0-9.]+) /", line))]
+        return done[-1] if done else 0.0
+
+    while time.monotonic() < deadline and simulated() < 0.5:
+        time.sleep(0.2)  # the platform is moving
     proc.send_signal(signal.SIGINT)
-    out, _ = proc.communicate(timeout=240)
+    proc.wait(timeout=240)
+    reader.join(timeout=10)
+    out = "".join(lines)
     assert proc.returncode == 0, out
     assert "interrupted: stopped, returned home" in out, out
     (bag,) = (tmp_path / "r").glob("*/bag")
     true = load_recording(bag)["poses"]["true"]
     assert true[-1, 0] < 30.0  # stopped early
-    assert abs(true[-1, 3] - Platform.default().home[2]) < 1e-5, true[-1]  # heave back home
+    assert np.abs(true[-1, 1:] - Platform.default().home).max() < 1e-5, true[-1]  # back home
     assert (bag.parent / "report" / "metrics.json").is_file()

@@ -425,14 +425,20 @@ def test_drives_hold_when_the_controller_dies(tmp_path):
     delays = {n: round(w - seen["kill_wall"], 3) for n, w in seen["hold"].items()}
     print("wall time from the kill to HOLD:", delays)
     assert sorted(delays) == [f"linear_motor {j}" for j in range(1, 7)]
-    # the first within command_timeout of the kill; a drive whose last command was one cycle ahead of the others'
-    # (the controller died between its six publishes) has run that cycle and waits for the next one only once
-    # the others' HOLD lets the simulation advance: up to two timeouts (the simulation stood still meanwhile)
-    assert timeout - 0.05 <= min(delays.values()) <= timeout + 0.4, delays
-    assert max(delays.values()) <= 2 * timeout + 0.4, delays
+    assert min(delays.values()) > 0.0, delays  # none before the commands stopped
+    # Each drive says how long it had been without a command when its watchdog (a 10 ms wall timer) fired: just
+    # over command_timeout. Measured 0.501-0.514 s with a second process loading one core, while this test saw
+    # the HOLDs 0.6-2.0 s after the kill: the rest lies outside the watchdog (commands still in flight at the kill,
+    # /diagnostics reaching this process late under load); so the bound is on the drive's own figure: at most
+    # 15 ms over the timeout measured in 40 HOLDs under load, ten watchdog periods allowed.
+    silent = {}
     for j in range(1, 7):
-        assert any(re.match(r"HOLD: no command for cycle \d+ within 0\.5 s", m)
-                   for m in rec.messages(f"linear_motor {j}")), j
+        said = [m for m in rec.messages(f"linear_motor {j}")
+                if re.match(r"HOLD: no command for cycle \d+ within 0\.5 s", m)]
+        assert said, j
+        silent[j] = float(re.search(r"silent ([0-9.]+) s", said[0]).group(1))
+    print("silence each drive measured when it went to HOLD:", silent)
+    assert all(timeout < s <= timeout + 0.1 for s in silent.values()), silent
     t, pose = rec.pose_series(ifc.POSE)
     assert t[-1] == 200 * MS and t[-1] - seen["kill"] >= 100 * MS  # the simulation went on well past the kill
     at_kill = pose[np.searchsorted(t, seen["kill"])]
@@ -548,7 +554,8 @@ def test_drives_left_without_commands_hold(lost_drive_run):
     print("platform_sim while drive 3 was lost:", sim)
     assert not said(diagnostics, "platform_sim", r"drives \[(?!3\])")  # only drive 3 ever unpowered
     for j in (1, 2, 4, 5, 6):
-        assert said(diagnostics, f"linear_motor {j}", r"^HOLD: no command for cycle \d+ within 0\.35 s$", ERROR), j
+        assert said(diagnostics, f"linear_motor {j}",
+                    r"^HOLD: no command for cycle \d+ within 0\.35 s \(silent [0-9.]+ s\)$", ERROR), j
 
 
 def test_controller_reports_the_lost_drive(lost_drive_run):
@@ -558,6 +565,54 @@ def test_controller_reports_the_lost_drive(lost_drive_run):
     controller = [(lvl, m) for n, lvl, m in seen["diagnostics"] if n == "controller"]
     print("controller diagnostics while the simulation ran:", sorted(set(controller)))
     assert any(lvl == ERROR and "no feedback" in m for lvl, m in controller)
+
+
+def test_a_watchdog_does_not_count_its_own_pause_as_a_peer_s_silence():
+    """AwakeClock (the drives', controller's and sim's watchdog time): a supervision tick more than ``pause``
+    late is the node's own process standing still; that time is taken out, on-time ticks change nothing."""
+    from stewart_lm.ros.node_support import AwakeClock
+
+    t = [100.0]
+    clock = AwakeClock(0.01, pause=0.1, clock=lambda: t[0])
+    for _ in range(50):  # on time, and late by less than the pause
+        t[0] += 0.01 + 0.09 * (_ % 2)
+        clock.tick()
+    assert clock.paused == 0.0 and clock.now() == t[0]
+    heard = clock.now()  # a peer's message, then the process stands still for 2 s
+    t[0] += 2.0
+    assert clock.now() - heard == pytest.approx(2.0)  # before the tick: as it would read in a callback
+    clock.tick()
+    assert clock.paused == pytest.approx(1.99) and clock.now() - heard == pytest.approx(0.01)
+
+
+def test_a_process_that_stood_still_does_not_count_its_peers_lost(tmp_path):
+    """Ten processes; at 50 ms the controller is stopped for 1 s (SIGSTOP, SIGCONT: what a busy machine or a
+    debugger does to a process). On waking, its watchdog (feedback_timeout 0.5 s) must not count that second as
+    the drives' silence: no lost feedback, and the run ends complete. The other nodes, which did go without
+    their inputs for that second, wait 5 s (their watchdogs would rightly fire)."""
+    params = node_params(tmp_path / "timeouts.yaml", {"platform_sim": {"drive_timeout": 5.0},
+                                                      "controller": {"feedback_timeout": 0.5},
+                                                      "linear_motor": {"command_timeout": 5.0}})
+    stopped = "controller"
+    seen = {}
+
+    def during(rec, procs):
+        if "stop" not in seen and rec.clock_ns is not None and rec.clock_ns >= 50 * MS:
+            procs.procs[stopped].send_signal(signal.SIGSTOP)
+            seen["stop"] = time.monotonic()
+        elif "stop" in seen and "cont" not in seen and time.monotonic() - seen["stop"] >= 1.0:
+            procs.procs[stopped].send_signal(signal.SIGCONT)
+            seen["cont"] = time.monotonic()
+
+    duration = 0.15
+    rec, codes = run_processes(duration, during=during, log_dir=tmp_path / "logs", extra_params=[params])
+    assert "cont" in seen and all(c in OK_EXIT for c in codes.values()), codes
+    words = [(n, m) for n, _, m in rec.diagnostics]
+    end = next(i for i, (n, m) in enumerate(words) if n == "platform_sim" and m.startswith("finished"))
+    words = words[:end]  # once the simulation has ended the controller rightly misses its feedback
+    assert not [w for w in words if "silent" in w[1] or "no feedback" in w[1] or w[1].startswith("HOLD")], words
+    t_car, _ = rec.series(ifc.CARRIAGES, "position")
+    assert len(t_car) == int(round(duration * 1e9 / PERIOD_NS)) + 1 and np.all(np.diff(t_car) == PERIOD_NS)
 
 
 def test_process_overrides_reach_per_node_parameters():
@@ -743,12 +798,78 @@ def test_stop_brakes_to_rest_refuses_setpoints_and_resume_is_bumpless():
     assert at_rest.size > 100 and np.ptp(at_rest) < 1e-12, np.ptp(at_rest)  # at rest, the stream refused
     assert at_rest[0] - np.interp(stopped, t, z) >= v * v / (2 * amax) * (1 - 1e-6)  # braked with the limit
     after = t > resume_at
-    assert np.all(np.diff(z[after]) <= 1e-12)  # from where it stood, down to the new target, no jump
+    # from where it stood, down to the new target (a landing may pass it by a few nm: the home test says more)
+    assert np.all(np.diff(z[after]) <= PLAT.params.control.encoder_resolution / 10)
     assert abs(z[-1] - 0.004) < 1e-9
     t_true, true = rec.pose_series(ifc.POSE)
     assert abs(true[-1, 2] - end[2]) < 1e-5
     stop_words = [m for n, lvl, m in rec.diagnostics if n == "inverse_kinematics" and "stopped on request" in m]
     assert stop_words, "no WARN for the stop on /diagnostics"
+
+
+def test_home_brakes_then_returns_home_at_the_limits_and_holds():
+    """The ramp of the stop test; /platform/home at 0.15 s: the reference brakes to rest (never turning back),
+    then goes home at the motion limits (no jump, never turning back) and holds there while the stream goes
+    on (refused); /diagnostics says "at home"."""
+    from std_srvs.srv import Trigger
+
+    v, home_at = 0.05, 0.15
+    home = PLAT.home
+
+    def setpoints(ns):
+        return [setpoint(home + np.array([0, 0, v * ns * 1e-9, 0, 0, 0]), ns)] if ns % 1_000_000 == 0 else []
+
+    calls = {}
+
+    def during(rec, nodes):
+        if "home" not in calls and rec.clock_ns is not None and rec.clock_ns >= home_at * 1e9:
+            calls["home"] = (rec.clock_ns, nodes[-1].home.call_async(Trigger.Request()))
+
+    def caller():
+        node = Node("test_home_caller")
+        node.home = node.create_client(Trigger, ifc.PLATFORM_HOME)
+        return [node]
+
+    rec, nodes = run_composed(0.4, setpoint_at=setpoints, lockstep_topics=False, during=during, extra_nodes=caller)
+    asked, future = calls["home"]
+    assert future.done() and future.result().success and "then home" in future.result().message
+    t, ref = rec.pose_series(ifc.POSE_REFERENCE)
+    t, z = t * 1e-9, ref[:, 2] - home[2]
+    vmax = PLAT.params.motion.velocity[2]
+    assert np.all(np.abs(np.diff(z)) <= vmax * np.diff(t) * (1 + 1e-9))  # no jump anywhere
+    top = int(np.argmax(z))
+    assert t[top] >= asked * 1e-9 and z[top] > v * home_at  # it braked from where the ramp had gone
+    # up, then only down; the landing of the smoother's stage 1 may pass home by a few nm (4.8e-9 m seen in one
+    # run of six), then settle on it: a tenth of the encoder resolution is allowed
+    turn = PLAT.params.control.encoder_resolution / 10
+    assert np.all(np.diff(z[:top + 1]) >= -1e-12) and np.all(np.diff(z[top:]) <= turn), np.diff(z[top:]).max()
+    at_home = top + np.flatnonzero(np.abs(ref[top:] - home).max(axis=1) <= 1e-9)
+    assert at_home.size > 50 and np.all(np.diff(at_home) == 1) and at_home[-1] == len(t) - 1  # home, and held
+    _, true = rec.pose_series(ifc.POSE)
+    assert np.abs(true[-1] - home).max() < 1e-5
+    words = [m for n, _, m in rec.diagnostics if n == "inverse_kinematics"]
+    assert any(m.startswith("at home (/platform/home)") for m in words), words[-5:]
+
+
+def test_platform_sim_takes_only_a_duration_while_running():
+    """`duration` may change while running (0: run on, as `stewart-lm run` does to bring the platform home after
+    Ctrl-C); any other parameter, or a duration out of range, is refused with the reason."""
+    from rclpy.parameter import Parameter
+
+    from stewart_lm.ros.platform_sim import PlatformSim
+
+    rclpy.init(args=["test", *graph.ros_args(graph.param_files(), {})])
+    try:
+        sim = PlatformSim()
+        ok, negative, other = (sim.set_parameters([p])[0] for p in (
+            Parameter("duration", value=0.0), Parameter("duration", value=-1.0), Parameter("mode", value="wall_clock")))
+        assert ok.successful and sim.duration == 0.0
+        assert not negative.successful and "allowed: seconds in [0, 1e9]" in negative.reason
+        assert not other.successful and "'mode' is read at start-up" in other.reason
+        assert sim.mode == "lockstep" and sim.get_parameter("mode").value == "lockstep"
+        sim.destroy_node()
+    finally:
+        rclpy.try_shutdown()
 
 
 # ------------------------------------------------------------------------------------------------------------

@@ -13,7 +13,6 @@ drives then fall back to HOLD (their safe state) and /diagnostics says why. Ever
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -26,6 +25,7 @@ from ..params import ParameterError
 from . import interface as ifc
 from .node_support import (
     MODES,
+    AwakeClock,
     cycle_of,
     declare,
     declare_platform,
@@ -69,7 +69,9 @@ class Controller(Node):
         self.trip = None  # (servo cycle, x0, v0, F_hold) of a following-error trip: the controlled stop, then hold
         self.hold_at = None
         self.create_service(Trigger, ifc.CONTROLLER_RESET, self.on_reset)
-        self.last_feedback = np.full(6, time.monotonic())  # per actuator [s, monotonic]
+        self.supervision = 0.02 if self.mode == "lockstep" else self.period_ns * 1e-9  # [s] the watchdog's period
+        self.awake = AwakeClock(self.supervision)  # the watchdog's time (node_support.AwakeClock)
+        self.last_feedback = np.full(6, self.awake.now())  # per actuator [s, AwakeClock]
         self.observe_every = declare(self, "observation_decimation", 4, 1, 100000)
         self.steps = 0  # cycles stepped (the observation decimation on the wall clock, where every cycle is 0)
         self.diag = ifc.Diagnostics(self, "controller")
@@ -86,7 +88,7 @@ class Controller(Node):
                 self.create_subscription(JointState, ifc.actuator_topic(j, "motor"),
                                          lambda m, j=j: self.on_motor(j, m), ifc.LOCKSTEP_QOS, raw=True)
         self.started = False
-        wall_timer(self, 0.02 if self.mode == "lockstep" else self.period_ns * 1e-9, self.on_timer)
+        wall_timer(self, self.supervision, self.on_timer)
         self.diag.set(DiagnosticStatus.OK, "waiting for the drives")
 
     def _cycle(self, ns: int) -> int | None:
@@ -118,7 +120,7 @@ class Controller(Node):
         if state is None:
             state = self.states[k] = [None] * 6
         state[j - 1] = got[1]
-        self.last_feedback[j - 1] = time.monotonic()
+        self.last_feedback[j - 1] = self.awake.now()
         self.try_step(k)
 
     def on_motor(self, j: int, raw: bytes) -> None:
@@ -223,12 +225,13 @@ class Controller(Node):
         return v
 
     def on_timer(self) -> None:
+        self.awake.tick()
         if self.stopped:
             return
         if not self.started:
             if all(self.pubs[j].get_subscription_count() > 0 for j in range(6)):
                 self.started = True
-                self.last_feedback[:] = time.monotonic()
+                self.last_feedback[:] = self.awake.now()
                 for c in range(self.delay):  # commands for the cycles before the first feedback: hold
                     ns = c * self.period_ns
                     for j in range(6):
@@ -240,7 +243,7 @@ class Controller(Node):
             state = self.states.pop(max(self.states), None) if self.states else None
             if state is not None and None not in state:
                 self.step(0, state)
-        silent = [j + 1 for j in range(6) if time.monotonic() - self.last_feedback[j] > self.timeout]
+        silent = [j + 1 for j in range(6) if self.awake.now() - self.last_feedback[j] > self.timeout]
         if self.done_cycle >= 0 and silent:
             self.stopped = True
             msg = f"no feedback from actuator(s) {silent} for {self.timeout} s: commands stopped, the drives hold"

@@ -163,9 +163,10 @@ def run_composed(files: list[str], overrides: dict[str, object], node_overrides=
                  progress=None, linger: float = 1.0, stop_then_home: bool = False) -> bool:
     """Spin all nodes (and the ``extra`` node modules) in one process with the EventsExecutor until
     platform_sim finishes or SIGINT / SIGTERM; ``progress(sim)`` is called every 2 s of wall time. With
-    ``stop_then_home`` the first SIGINT / SIGTERM is a controlled stop (the manoeuvre ends, the reference brakes
-    to rest: /platform/stop) and a return home at the motion limits before the nodes end; a second one ends at
-    once. Returns whether the simulation finished (False: stopped by a signal)."""
+    ``stop_then_home`` the first SIGINT / SIGTERM ends the manoeuvre and asks for /platform/home (the reference
+    brakes to rest, then goes home at the motion limits; the simulation runs on until it is home) before the
+    nodes end; a second one ends at once. Returns whether the simulation finished (False: stopped by a
+    signal)."""
     import rclpy
 
     from .node_support import init_stoppable, spin, wall_timer
@@ -174,33 +175,24 @@ def run_composed(files: list[str], overrides: dict[str, object], node_overrides=
     nodes = composed_nodes(files, overrides, node_overrides, extra)
     if progress is not None:
         wall_timer(nodes[0], 2.0, lambda: progress(nodes[0]))
-    ik = nodes[1]
-    phase = {"now": "running"}
+    ik, homing = nodes[1], {"asked": False}
 
     def until() -> bool:
         if nodes[0].finished:
             return True
         if not stop.is_set():
-            return phase["now"] == "home" and ik.at_rest(ik.plat.home)
-        if not stop_then_home or phase["now"] != "running":
+            return homing["asked"] and ik.homed()
+        if not stop_then_home or homing["asked"]:
             return True  # a second signal, or no controlled stop asked for
         stop.clear()
         for node in nodes[10:]:
             if type(node).__name__ == "ManoeuvrePlayer":
                 node.finished = True  # no more setpoints
-        ik.stop()
-        phase["now"] = "braking"
+        ik.home()
+        nodes[0].duration = 0.0  # run on until home
+        homing["asked"] = True
         return False
 
-    def homing() -> None:
-        if phase["now"] == "braking" and ik.at_rest():
-            ik.resume()
-            ik.go_to(ik.plat.home)
-            phase["now"] = "home"
-            ik.get_logger().warning("stopped on request; returning home at the motion limits")
-
-    if stop_then_home:
-        wall_timer(nodes[0], 0.05, homing)
     try:
         spin(nodes, until=until, linger=linger)
     finally:

@@ -35,6 +35,7 @@ RECORDER_PROGRESS = "/sim/recorder_progress"
 BALANCE = "/balance/wrench"
 PLATFORM_STOP = "/platform/stop"  # std_srvs/Trigger, served by inverse_kinematics
 PLATFORM_RESUME = "/platform/resume"
+PLATFORM_HOME = "/platform/home"  # std_srvs/Trigger: the controlled stop, then home at the motion limits
 CONTROLLER_RESET = "/controller/reset"  # std_srvs/Trigger: clears a following-error trip
 
 

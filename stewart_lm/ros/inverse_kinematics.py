@@ -76,6 +76,8 @@ class InverseKinematics(Node):
         self.pose, self.rates = pose0.copy(), np.zeros(6)
         self.create_service(Trigger, ifc.PLATFORM_STOP, self.on_stop)
         self.create_service(Trigger, ifc.PLATFORM_RESUME, self.on_resume)
+        self.homing: str | None = None  # /platform/home: "braking", then "returning"; None when home or not asked
+        self.create_service(Trigger, ifc.PLATFORM_HOME, self.on_home)
         if self.mode == "lockstep":
             self.create_subscription(Clock, ifc.CLOCK, self.on_clock, ifc.LOCKSTEP_QOS, raw=True)
         else:
@@ -119,9 +121,34 @@ class InverseKinematics(Node):
         self.diag.set(DiagnosticStatus.WARN, message)
         return message
 
+    def home(self) -> str:
+        """The controlled stop, then back home at the motion limits, held there (setpoints refused until
+        ``resume``). Returns what it did."""
+        if self.homing is not None:
+            return "already returning home"
+        braking = self.stop()
+        self.homing = "braking"
+        return f"{braking}; then home at the motion limits"
+
+    def homed(self) -> bool:
+        """A ``home`` asked for has arrived."""
+        return self.stopped and self.homing is None and self.at_rest(self.plat.home)
+
+    def _homing_step(self) -> None:
+        if self.homing == "braking" and self.at_rest():
+            self.go_to(self.plat.home)
+            self.homing = "returning"
+            self.get_logger().warning("stopped (/platform/home); returning home at the motion limits")
+        elif self.homing == "returning" and self.at_rest(self.plat.home):
+            self.homing = None
+            message = "at home (/platform/home): holding; setpoints refused until /platform/resume"
+            self.get_logger().warning(message)
+            self.diag.set(DiagnosticStatus.WARN, message)
+
     def resume(self) -> str:
-        """Back to following setpoints, from where the reference stands (bumpless: the smoother never jumped)."""
-        was, self.stopped = self.stopped, False
+        """Back to following setpoints, from where the reference stands (bumpless: the smoother never jumped);
+        a way home under way ends where it stands."""
+        was, self.stopped, self.homing = self.stopped, False, None
         self.diag.set(DiagnosticStatus.OK, "resumed: following setpoints from where the platform stands")
         return "resumed" if was else "was not stopped"
 
@@ -136,6 +163,10 @@ class InverseKinematics(Node):
 
     def on_stop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         response.success, response.message = True, self.stop()
+        return response
+
+    def on_home(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        response.success, response.message = True, self.home()
         return response
 
     def on_resume(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -199,6 +230,8 @@ class InverseKinematics(Node):
             self.smoother.target_velocity[:] = 0.0  # the stream stopped: stay at its last target
         pose, rates, rate_dots = self.smoother.step()
         self.pose, self.rates = pose, rates
+        if self.homing is not None:
+            self._homing_step()
         previous = self.model
         try:
             self.model = self.plat.reference_model(pose, rates, rate_dots)

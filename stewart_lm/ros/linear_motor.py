@@ -13,7 +13,6 @@ wall clock the newest one, applied on arrival (as a fieldbus drive applies the c
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -28,6 +27,7 @@ from ..params import ParameterError
 from . import interface as ifc
 from .node_support import (
     MODES,
+    AwakeClock,
     cycle_of,
     declare,
     declare_platform,
@@ -74,7 +74,8 @@ class LinearMotor(Node):
         self.force = 0.0
         self.x_last = None  # encoder position of the last cycle run
         self.hold = (0.0, np.zeros(1), np.zeros(1), 0.0)  # HOLD target, integrals, force feed-forward
-        self.last_command_wall = time.monotonic()
+        self.awake = AwakeClock(0.01)  # the watchdog's time (node_support.AwakeClock)
+        self.last_command_wall = self.awake.now()
         self.first_cycle_wall: float | None = None
         self.diag = ifc.Diagnostics(self, f"linear_motor {self.j}", hardware_id=f"actuator_{self.j}")
         j = self.j
@@ -104,13 +105,13 @@ class LinearMotor(Node):
         x = float(quantize(values[self.j - 1], self.resolution))
         if self.faults:
             x = self.drill(ns * 1e-9 if self.mode == "lockstep" else
-                           time.monotonic() - (self.first_cycle_wall or time.monotonic()), x)
+                           self.awake.now() - (self.first_cycle_wall or self.awake.now()), x)
         v_meas = 0.0 if self.x_prev is None else (x - self.x_prev) / self.dt
         self.x_prev = x
         self.pub_state.publish(self.state_cdr.encode(ns, (x, v_meas, self.force)))
         self.pending = (k, x, values[self.j + 5])
         if self.first_cycle_wall is None:  # the watchdog starts with the first cycle, not at the first command
-            self.first_cycle_wall = time.monotonic()
+            self.first_cycle_wall = self.awake.now()
         self.try_run()
 
     def on_command(self, raw: bytes) -> None:
@@ -125,7 +126,7 @@ class LinearMotor(Node):
         if k is None or (self.mode == "lockstep" and k <= self.last_run):
             self.diag.reject("command", f"command for cycle {k} rejected: cycle {self.last_run} already ran")
             return
-        self.last_command_wall = time.monotonic()
+        self.last_command_wall = self.awake.now()
         if self.mode == "lockstep":
             if k in self.commands:
                 self.diag.reject("command", f"second command for cycle {k} rejected: the first one stands")
@@ -210,21 +211,23 @@ class LinearMotor(Node):
         self.try_run()
 
     def on_timer(self) -> None:
+        self.awake.tick()
         if self.mode == "wall_clock":  # supervision only: the cycles run on the carriage states and commands
             if self.pending is not None and self.state == ENABLED and self.el is not None and \
-                    time.monotonic() - self.last_command_wall > self.timeout:
+                    self.awake.now() - self.last_command_wall > self.timeout:
                 self.to_hold(f"no command for {self.timeout} s")  # runs the pending cycle in HOLD
             return
-        if self.pending is not None and self.state == ENABLED and self.el is not None and \
-                time.monotonic() - max(self.last_command_wall, self.first_cycle_wall) > self.timeout:
-            self.to_hold(f"no command for cycle {self.pending[0]} within {self.timeout} s")
+        waiting = self.pending is not None and self.state == ENABLED and self.el is not None
+        silent = self.awake.now() - max(self.last_command_wall, self.first_cycle_wall) if waiting else 0.0
+        if silent > self.timeout:
+            self.to_hold(f"no command for cycle {self.pending[0]} within {self.timeout} s (silent {silent:.3f} s)")
         elif self.state == ENABLED and self.el is not None and self.diag.message.startswith(ENABLED + ": wait"):
             self.diag.set(DiagnosticStatus.OK, f"{ENABLED}: running")
 
     # services
     def on_enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         self.state = ENABLED if request.data else DISABLED
-        self.last_command_wall = time.monotonic()
+        self.last_command_wall = self.awake.now()
         response.success, response.message = True, self.state
         self.diag.set(DiagnosticStatus.OK if request.data else DiagnosticStatus.WARN, self.state)
         self.try_run()
@@ -234,7 +237,7 @@ class LinearMotor(Node):
         was = self.state
         if self.state == HOLD:
             self.state = ENABLED
-            self.last_command_wall = time.monotonic()
+            self.last_command_wall = self.awake.now()
             self.diag.set(DiagnosticStatus.OK, f"{ENABLED}: reset from {HOLD}")
         response.success, response.message = True, f"{was} -> {self.state}"
         return response

@@ -90,6 +90,28 @@ def wall_timer(node: Node, period: float, callback: Callable[[], None]):
     return node.create_timer(period, callback, clock=RclClock(clock_type=ClockType.STEADY_TIME))
 
 
+class AwakeClock:
+    """The wall time a watchdog counts: steady time less this node's own pauses. The node's supervision timer
+    (period ``period``) calls ``tick``; a tick more than ``pause`` late means the process itself stood still
+    (the machine busy, a first compile, a debugger), and that time is no peer's silence: a watchdog that counted
+    it would declare a live peer lost on waking (measured: a drive counted silent during a compile pause)."""
+
+    def __init__(self, period: float, pause: float = 0.1, clock: Callable[[], float] = time.monotonic):
+        self.period, self.pause, self.clock = period, pause, clock
+        self.paused = 0.0
+        self._last = clock()
+
+    def tick(self) -> None:
+        now = self.clock()
+        late = now - self._last - self.period
+        if late > self.pause:
+            self.paused += late
+        self._last = now
+
+    def now(self) -> float:
+        return self.clock() - self.paused
+
+
 def cycle_of(ns: int, period_ns: int) -> int | None:
     """The lockstep cycle a stamp names, or None when it is not on the cycle grid."""
     k, rem = divmod(ns, period_ns)

@@ -24,7 +24,9 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
@@ -39,6 +41,7 @@ from . import cdr
 from . import interface as ifc
 from .node_support import (
     MODES,
+    AwakeClock,
     cycle_of,
     declare,
     declare_platform,
@@ -110,9 +113,25 @@ class PlatformSim(Node):
         self.started = False
         self.wall0 = 0.0
         self.cycle_wall = 0.0
-        period = self.period_ns * 1e-9
-        wall_timer(self, 0.02 if self.mode == "lockstep" else period, self.on_timer)
+        period = 0.02 if self.mode == "lockstep" else self.period_ns * 1e-9
+        self.awake = AwakeClock(period)  # the watchdogs' time (node_support.AwakeClock)
+        wall_timer(self, period, self.on_timer)
         self.diag.set(DiagnosticStatus.OK, f"{self.mode}: waiting for the six drives")
+        self.add_on_set_parameters_callback(self.on_set_parameters)
+
+    def on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """While running only ``duration`` may change (0: run on until stopped; e.g. to bring the platform home
+        after an interrupted run); the others are read at start-up."""
+        for p in params:
+            if p.name != "duration":
+                return SetParametersResult(successful=False, reason=f"'{p.name}' is read at start-up; only "
+                                                                    "'duration' can change while running")
+            if not isinstance(p.value, (int, float)) or isinstance(p.value, bool) or not 0.0 <= p.value <= 1e9:
+                return SetParametersResult(successful=False,
+                                           reason=f"duration = {p.value!r}; allowed: seconds in [0, 1e9]")
+        self.duration = float(params[-1].value) if params else self.duration
+        self.get_logger().info(f"duration set to {self.duration} s while running")
+        return SetParametersResult(successful=True)
 
     def _legs(self):
         g = self.plat.geometry
@@ -135,7 +154,7 @@ class PlatformSim(Node):
                 self.pub_balance.publish(ifc.wrench_msg(self.balance.read(), centre, BALANCE_FRAME))
         if self.k % self.markers_every == 0:
             self.pub_markers.publish(ifc.platform_markers(self.plat.geometry, self.pose, ns))
-        self.cycle_wall = time.monotonic()
+        self.cycle_wall = self.awake.now()
 
     def on_force(self, j: int, raw: bytes) -> None:
         if self.finished:
@@ -209,11 +228,12 @@ class PlatformSim(Node):
             self.publish_cycle()
 
     def on_progress(self, msg: Header) -> None:
-        self.progress[msg.frame_id] = (ifc.time_ns(msg.stamp), time.monotonic())
+        self.progress[msg.frame_id] = (ifc.time_ns(msg.stamp), self.awake.now())
         if self.gated and not self.finished:
             self.release()
 
     def on_timer(self) -> None:
+        self.awake.tick()
         if self.finished:
             return
         if self.mode == "wall_clock":
@@ -237,7 +257,7 @@ class PlatformSim(Node):
             return
         if self.gated:
             silent = [name for name in self.lagging_recorders()
-                      if time.monotonic() - self.progress[name][1] > self.recorder_timeout]
+                      if self.awake.now() - self.progress[name][1] > self.recorder_timeout]
             for name in silent:
                 del self.progress[name]
                 self.diag.set(DiagnosticStatus.WARN, f"recorder {name} silent for {self.recorder_timeout} s: "
@@ -246,7 +266,7 @@ class PlatformSim(Node):
             if silent:
                 self.release()
             return
-        if time.monotonic() - self.cycle_wall > self.drive_timeout and not self.got.all():
+        if self.awake.now() - self.cycle_wall > self.drive_timeout and not self.got.all():
             silent = [j + 1 for j in range(6) if not self.got[j]]
             self.diag.set(DiagnosticStatus.WARN, f"drives {silent} silent for {self.drive_timeout} s: unpowered")
             self.get_logger().warning(f"cycle {self.k}: drives {silent} silent, treated as unpowered (zero force)")

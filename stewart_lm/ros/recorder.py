@@ -9,9 +9,9 @@ The bag is ``output/`` with split MCAP files ``output/<name>_N.mcap`` (zstd chun
 rewritten after every split. Messages are taken serialized (no decoding in Python) and stamped with the
 node's clock (simulated time in the simulated graph); each topic's offered QoS is that of its publishers when
 its first message arrives, as rosbag2 records it. The full parameter set and the manoeuvre go into the
-metadata (``custom_data``). SIGINT / SIGTERM close the file in progress; SIGKILL loses at most the last
-``split_seconds`` of wall time (a file is closed once it is that old, quiet or not; ``stewart-lm bag repair``
-salvages the cut file). In
+metadata (``custom_data``). A file is closed once it is ``split_seconds`` of wall time old (default 60 s),
+quiet or not. SIGINT / SIGTERM close the file in progress; after a SIGKILL the file in progress is cut, and
+``stewart-lm bag repair`` salvages all its complete chunks (all but the last 256 kB at most). In
 lockstep it reports its progress (/sim/recorder_progress), and platform_sim never runs so far ahead of it that
 a writer's queue would drop a message (the recording gate, docs/ros_interface.md).
 """
@@ -86,7 +86,7 @@ class Recorder(Node):
         params = declare_platform(self)
         stamp = datetime.datetime.now().strftime("%Y%m%d_%H%M%S")
         out = declare(self, "output", f"out/bags/stewart_lm_{stamp}")
-        seconds = declare(self, "split_seconds", 1.0, 0.05, 3600.0)
+        seconds = declare(self, "split_seconds", 60.0, 0.05, 3600.0)
         manoeuvre = declare(self, "manoeuvre", "")
         self.profile = declare(self, "profile", "analysis", choices=PROFILES)
         info = {"parameters": yaml.safe_dump({"/**": {"ros__parameters": params.as_ros_parameters()}})}
