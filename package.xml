@@ -7,7 +7,8 @@
   <maintainer email="stewart_lm@example.org">stewart_lm developers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
+  <!-- rclpy 7.1.4 is the first Jazzy release with rclpy.experimental.EventsExecutor (node_support.spin) -->
+  <exec_depend version_gte="7.1.4">rclpy</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
@@ -24,9 +25,13 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
+  <!-- pip through rosdep; the MCAP library (mcap) has no rosdep key: README, "On a full ROS 2 install" -->
+  <exec_depend>python3-rosbags-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <test_depend>python3-pil</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -11,7 +11,9 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.msg import Log
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -20,10 +22,12 @@ from stewart_lm.ros import interface as ifc
 from stewart_lm.ros.node_support import spin
 
 PERIOD_NS = 250_000  # default servo cycle
+ROSOUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # a reader of /rosout (the log)
 
 
 class Recorder(Node):
-    """Keeps every message of the lockstep topics, keyed by stamp [ns], and every diagnostic status. It reports
+    """Keeps every message of the lockstep topics, keyed by stamp [ns], every diagnostic status and every log
+    line of the nodes (/rosout: where each rejected input is told, /diagnostics counts them). It reports
     its progress like the recorder node, and the graph runs below make platform_sim wait for it, so that no
     message is lost however far this process falls behind."""
 
@@ -35,6 +39,7 @@ class Recorder(Node):
         self.joint = defaultdict(dict)  # topic -> {ns: JointState}
         self.poses = defaultdict(dict)  # topic -> {ns: PoseStamped}
         self.diagnostics: list[tuple[str, int, str]] = []
+        self.diagnostics_wall: list[float] = []
         self.clock_ns = None
         self.carriages_ns = None
         topics = [ifc.REFERENCE, ifc.CARRIAGES] + [ifc.actuator_topic(j, leaf) for j in range(1, 7)
@@ -45,6 +50,8 @@ class Recorder(Node):
         for topic in (ifc.POSE, ifc.POSE_REFERENCE, ifc.POSE_ESTIMATE):
             self.create_subscription(PoseStamped, topic, lambda m, t=topic: self._on_pose(t, m), ifc.LOCKSTEP_QOS)
         self.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, self._on_diag, ifc.DIAGNOSTICS_QOS)
+        self.logs: list[tuple[str, str]] = []  # (logger name, message)
+        self.create_subscription(Log, "/rosout", lambda m: self.logs.append((m.name, m.msg)), ROSOUT_QOS)
         self.create_subscription(Clock, ifc.CLOCK, self._on_clock, ifc.LOCKSTEP_QOS)
         self.setpoints = self.create_publisher(PoseStamped, ifc.POSE_SETPOINT, ifc.SETPOINT_QOS)
         self.setpoint_at = setpoint_at  # callable(clock_ns) -> list of PoseStamped to publish, or None
@@ -73,6 +80,7 @@ class Recorder(Node):
     def _on_diag(self, msg):
         for s in msg.status:
             self.diagnostics.append((s.name, s.level[0] if isinstance(s.level, bytes) else int(s.level), s.message))
+            self.diagnostics_wall.append(time.monotonic())  # when each arrived
 
     def _on_clock(self, msg):
         self.clock_ns = ifc.time_ns(msg.clock)
@@ -93,6 +101,10 @@ class Recorder(Node):
 
     def messages(self, name_part: str) -> list[str]:
         return [m for n, _, m in self.diagnostics if name_part in n]
+
+    def logged(self, name_part: str) -> list[str]:
+        """The log lines of the loggers whose name contains ``name_part`` (e.g. 'actuator_1.linear_motor')."""
+        return [m for n, m in self.logs if name_part in n]
 
 
 def setpoint(pose, ns: int = 0, frame: str = ifc.FIXED_FRAME) -> PoseStamped:

@@ -75,7 +75,8 @@ def ik_node():
     rclpy.init(args=["fuzz", *graph.ros_args(graph.param_files(), {})])
     from rclpy.parameter import Parameter
 
-    node = InverseKinematics(parameter_overrides=[Parameter("use_sim_time", value=False)])
+    node = InverseKinematics(parameter_overrides=[Parameter("use_sim_time", value=False),
+                                                  Parameter("mode", value="wall_clock")])  # stamps vs. the wall
     yield node
     node.destroy_node()
     rclpy.try_shutdown()

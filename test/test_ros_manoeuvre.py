@@ -103,3 +103,43 @@ def test_recorded_setpoints_are_played_back_onto_the_graph(tmp_path):
     np.testing.assert_allclose((stamps - stamps[0]) * 1e-9, times, atol=0.002)  # at their recorded offsets
     _, true = rec.pose_series(ifc.POSE)
     np.testing.assert_allclose(true[-1], targets[-1][1], atol=2e-6)  # the platform got there
+
+
+def test_the_manoeuvre_node_plays_on_the_wall_clock_too(tmp_path):
+    """mode wall_clock (use_sim_time false, as on the rig): the setpoints go out on the system clock, stamped
+    with wall time, one per 1/rate s, each ``preview`` early: no /clock needed."""
+    import time
+
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    path = manoeuvre_file(tmp_path, [0, 0, 0.002, 0, 0.0, 0], 2.0, 2.0, 0.1)
+    rclpy.init(args=["test", *graph.ros_args(graph.param_files(), {})])
+    try:
+        player = ManoeuvrePlayer(parameter_overrides=[
+            Parameter("manoeuvre", value=str(path)), Parameter("mode", value="wall_clock"),
+            Parameter("use_sim_time", value=False), Parameter("start_delay", value=0.0)])
+        listener = rclpy.create_node("test_listener")
+        got = []
+        listener.create_subscription(PoseStamped, ifc.POSE_SETPOINT,
+                                     lambda m: got.append((ifc.time_ns(m.header.stamp), time.time_ns())),
+                                     QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))  # keeps all
+        executor = SingleThreadedExecutor()
+        for node in (player, listener):
+            executor.add_node(node)
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.01)
+        executor.shutdown()
+        player.destroy_node()
+        listener.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+    stamps, received = np.array(got).T
+    print(f"{len(got)} setpoints in 1 s; stamp - receipt {np.median(stamps - received) * 1e-6:.1f} ms (median)")
+    steps = np.diff(stamps)
+    assert len(got) >= 50 and np.all(steps == int(1e9 / 250.0)), steps[steps != int(1e9 / 250.0)]  # 250 Hz, one grid
+    assert np.all(np.abs(stamps - received) < 0.5e9)  # wall time (not simulated time, which starts at 0)
+    assert 0.0 < np.median(stamps - received) <= 0.02e9  # sent up to ``preview`` (20 ms) before due

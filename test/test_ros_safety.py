@@ -15,6 +15,7 @@ The bugs these tests found in the nodes are fixed; the tests that showed them st
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import signal
@@ -155,12 +156,14 @@ def test_bad_setpoints_are_rejected_and_change_nothing():
     rec, nodes = run_composed(0.12, setpoint_at=setpoints,
                               node_overrides={"inverse_kinematics": {"max_setpoint_age": MAX_AGE}})
     assert nodes[SIM].finished
-    messages = rec.messages("inverse_kinematics")
+    logged = rec.logged("inverse_kinematics")  # each rejection is told in the log, /diagnostics counts them
     for ms, _, reason in BAD_SETPOINTS:
         pattern = r"^setpoint rejected \(" + reason + r".*\); keeping the last good target$"
-        assert any(re.search(pattern, m) for m in messages), (ms, reason, messages)
+        assert any(re.search(pattern, m) for m in logged), (ms, reason, logged)
     assert nodes[IK].diag.counts == {"setpoint": len(BAD_SETPOINTS)}  # each rejected once, nothing else
-    assert "tracking setpoints" in messages  # and the good one after them was taken
+    messages = rec.messages("inverse_kinematics")
+    assert any(re.fullmatch(r"holding the initial pose; rejected in the last 1 s: setpoint \d", m) for m in messages)
+    assert "tracking setpoints" in messages  # and the good one after them was taken (the count drops back)
 
     # until the good setpoint, the true pose and the reference stay at home
     t, pose = rec.pose_series(ifc.POSE)
@@ -176,6 +179,45 @@ def test_bad_setpoints_are_rejected_and_change_nothing():
     print(f"good setpoint after the bad ones: final error {dx:.2e} m / {da:.2e} rad")
     assert np.abs(ref[-1] - GOOD).max() < 1e-9
     assert dx < 1e-6 and da < 1e-5
+
+
+def test_a_persistent_fault_does_not_flood_diagnostics_or_the_log():
+    """Five non-finite setpoints every millisecond of simulated time for 3 s of wall time, then none for 2.5 s:
+    inverse_kinematics' /diagnostics stays within one status per 0.1 s (plus the 1 s update), the log within
+    LOG_PER_PERIOD lines per second and kind, every rejection is counted, and once a whole period passed
+    without one the status drops back to OK."""
+    phase = {"fault": True}
+
+    def setpoints(ns):
+        return [nan_position(ns)] * 5 if phase["fault"] else []  # on each /clock (1 kHz)
+
+    def during(rec, nodes):
+        now = time.monotonic()
+        phase.setdefault("t0", now)
+        if phase["fault"] and now - phase["t0"] > 3.0:
+            phase["fault"], phase["t1"] = False, now
+        elif not phase["fault"] and now - phase["t1"] > 2.5 and nodes[SIM].duration > 0.0:
+            nodes[SIM].duration = 0.0 if nodes[SIM].finished else nodes[SIM].k * PERIOD_NS * 1e-9 + 1e-3
+
+    rec, nodes = run_composed(1e3, setpoint_at=setpoints, during=during)
+    assert nodes[SIM].finished and list(nodes[IK].diag.counts) == ["setpoint"]
+    ik = [(w, lvl, m) for (n, lvl, m), w in zip(rec.diagnostics, rec.diagnostics_wall, strict=True)
+          if n == "inverse_kinematics"]
+    walls = np.array([w for w, _, _ in ik])
+    faulty = [w for w, _, m in ik if "rejected" in m]
+    span = faulty[-1] - faulty[0]
+    rejected = nodes[IK].diag.counts["setpoint"]
+    print(f"/diagnostics of inverse_kinematics: {len(ik)} statuses, {len(faulty)} with rejections over {span:.1f} s; "
+          f"{rejected} setpoints rejected")
+    assert span >= 2.0 and rejected > 3 * ifc.Diagnostics.LOG_PER_PERIOD  # it lasted several periods of the status
+    per_second = max(np.sum((walls >= w) & (walls < w + 1.0)) for w in walls)
+    assert per_second <= 1 + round(1.0 / 0.1), per_second  # changes at most every 0.1 s, plus the 1 s update
+    lines = [m for m in rec.logged("inverse_kinematics") if m.startswith("setpoint rejected")]
+    assert len(lines) <= ifc.Diagnostics.LOG_PER_PERIOD * (math.ceil(span) + 2), len(lines)
+    assert any("counted on /diagnostics only" in m for m in rec.logged("inverse_kinematics"))
+    assert ik[-1][1] == 0 and "rejected" not in ik[-1][2], ik[-1]  # back to OK once the cause is gone
+    values = {kv.key: kv.value for kv in nodes[IK].diag.status({}).values}
+    assert float(values["loop_rate_hz"]) > 0.0 and values["rejected_setpoint"] == str(rejected)
 
 
 # ------------------------------------------------------------------------------------------------------------
@@ -201,7 +243,7 @@ def test_setpoint_flood_newest_wins_and_reference_keeps_the_limits():
 
     rec, nodes = run_composed(0.1, setpoint_at=flood)
     assert nodes[SIM].finished and len(sent) == bursts
-    assert "more than one setpoint per control cycle: only the newest is used" in rec.messages("inverse_kinematics")
+    assert "more than one setpoint per control cycle: only the newest is used" in rec.logged("inverse_kinematics")
     floods = nodes[IK].diag.counts.get("flood", 0)
     print(f"flood: {floods} of {bursts} cycles reported")
     assert floods >= 0.9 * bursts
@@ -285,11 +327,13 @@ def test_rogue_force_command_is_clamped_to_the_peak_current():
     assert i_q_peak <= 1.002 * I_PEAK and np.abs(motor[:, 1]).max() <= 1.002 * I_PEAK
     assert 0.98 * K_F * I_PEAK <= F.max() <= 1.002 * K_F * I_PEAK
     assert np.abs(force[:, 0]).max() <= 1.002 * K_F * I_PEAK
-    # the late duplicates: each rejected, named in /diagnostics; a valid command is not a fault (no HOLD)
+    # the late duplicates: each rejected and counted, the first ones of each second named in the log (the rest
+    # only counted: no flood); a valid command is not a fault (no HOLD)
     assert drive.diag.counts == {"command": len(rogue)}
-    named = {int(m.group(1)) for m in (re.match(r"command for cycle (\d+) rejected: cycle \d+ already ran", s)
-                                       for s in rec.messages("linear_motor 1")) if m}
-    assert named == set(rogue)
+    named = [int(m.group(1)) for m in (re.match(r"command for cycle (\d+) rejected: cycle \d+ already ran", s)
+                                       for s in rec.logged("actuator_1.linear_motor")) if m]
+    limit = ifc.Diagnostics.LOG_PER_PERIOD
+    assert named[:limit] == list(rogue)[:limit] and set(named) <= set(rogue) and len(named) < len(rogue)
     assert drive.state == "ENABLED"
 
 
@@ -325,9 +369,10 @@ def test_duplicate_command_for_a_pending_cycle_is_reported():
     rec, nodes = run_composed(0.025, ros_args=remap("controller", ifc.actuator_topic(1, "command"), CTRL_CMD_1),
                               extra_nodes=lambda: [DuplicateCommand(k)], node_overrides=PATIENT_DRIVES)
     assert nodes[SIM].finished and nodes[DRIVE[1]].last_run > k
-    messages = rec.messages("linear_motor 1")
-    print("drive 1 diagnostics:", sorted(set(messages)))
-    assert any(re.search(rf"\bcycle {k}\b", m) for m in messages), "two commands for one cycle, none reported"
+    logged = rec.logged("actuator_1.linear_motor")
+    print("drive 1 log:", sorted(set(logged)))
+    assert any(re.search(rf"\bcycle {k}\b", m) for m in logged), "two commands for one cycle, none reported"
+    assert any(m.endswith("rejected in the last 1 s: command 1") for m in rec.messages("linear_motor 1"))
 
 
 IK_REFERENCE = "/test/inverse_kinematics/reference"
@@ -585,34 +630,29 @@ def test_a_watchdog_does_not_count_its_own_pause_as_a_peer_s_silence():
     assert clock.paused == pytest.approx(1.99) and clock.now() - heard == pytest.approx(0.01)
 
 
-def test_a_process_that_stood_still_does_not_count_its_peers_lost(tmp_path):
-    """Ten processes; at 50 ms the controller is stopped for 1 s (SIGSTOP, SIGCONT: what a busy machine or a
-    debugger does to a process). On waking, its watchdog (feedback_timeout 0.5 s) must not count that second as
-    the drives' silence: no lost feedback, and the run ends complete. The other nodes, which did go without
-    their inputs for that second, wait 5 s (their watchdogs would rightly fire)."""
-    params = node_params(tmp_path / "timeouts.yaml", {"platform_sim": {"drive_timeout": 5.0},
-                                                      "controller": {"feedback_timeout": 0.5},
-                                                      "linear_motor": {"command_timeout": 5.0}})
-    stopped = "controller"
-    seen = {}
+def test_hold_is_left_only_by_reset_not_by_enable():
+    """docs/ros_interface.md, the drive contract: a drive in HOLD stays there on `enable true` (refused, saying
+    what does leave it) and goes back to ENABLED on `reset`; `enable false` disables from any state."""
+    from rclpy.parameter import Parameter
+    from std_srvs.srv import SetBool, Trigger
 
-    def during(rec, procs):
-        if "stop" not in seen and rec.clock_ns is not None and rec.clock_ns >= 50 * MS:
-            procs.procs[stopped].send_signal(signal.SIGSTOP)
-            seen["stop"] = time.monotonic()
-        elif "stop" in seen and "cont" not in seen and time.monotonic() - seen["stop"] >= 1.0:
-            procs.procs[stopped].send_signal(signal.SIGCONT)
-            seen["cont"] = time.monotonic()
+    from stewart_lm.ros.linear_motor import LinearMotor
 
-    duration = 0.15
-    rec, codes = run_processes(duration, during=during, log_dir=tmp_path / "logs", extra_params=[params])
-    assert "cont" in seen and all(c in OK_EXIT for c in codes.values()), codes
-    words = [(n, m) for n, _, m in rec.diagnostics]
-    end = next(i for i, (n, m) in enumerate(words) if n == "platform_sim" and m.startswith("finished"))
-    words = words[:end]  # once the simulation has ended the controller rightly misses its feedback
-    assert not [w for w in words if "silent" in w[1] or "no feedback" in w[1] or w[1].startswith("HOLD")], words
-    t_car, _ = rec.series(ifc.CARRIAGES, "position")
-    assert len(t_car) == int(round(duration * 1e9 / PERIOD_NS)) + 1 and np.all(np.diff(t_car) == PERIOD_NS)
+    rclpy.init(args=["test", *graph.ros_args(graph.param_files(), {})])
+    try:
+        drive = LinearMotor(namespace="/actuator_2", parameter_overrides=[Parameter("actuator", value=2)])
+        drive.to_hold("test: commands stopped")
+        enable = drive.on_enable(SetBool.Request(data=True), SetBool.Response())
+        assert not enable.success and enable.message == "HOLD: enable does not leave it; /actuator_2/reset does"
+        assert drive.state == "HOLD"
+        reset = drive.on_reset(Trigger.Request(), Trigger.Response())
+        assert reset.success and reset.message == "HOLD -> ENABLED" and drive.state == "ENABLED"
+        drive.to_hold("test: again")
+        assert drive.on_enable(SetBool.Request(data=False), SetBool.Response()).success and drive.state == "DISABLED"
+        assert drive.on_enable(SetBool.Request(data=True), SetBool.Response()).success and drive.state == "ENABLED"
+        drive.destroy_node()
+    finally:
+        rclpy.try_shutdown()
 
 
 def test_process_overrides_reach_per_node_parameters():
@@ -853,7 +893,8 @@ def test_home_brakes_then_returns_home_at_the_limits_and_holds():
 
 def test_platform_sim_takes_only_a_duration_while_running():
     """`duration` may change while running (0: run on, as `stewart-lm run` does to bring the platform home after
-    Ctrl-C); any other parameter, or a duration out of range, is refused with the reason."""
+    Ctrl-C); any other parameter (read-only, described with its range), or a duration out of range, is refused
+    with the reason, and nothing changes."""
     from rclpy.parameter import Parameter
 
     from stewart_lm.ros.platform_sim import PlatformSim
@@ -861,13 +902,37 @@ def test_platform_sim_takes_only_a_duration_while_running():
     rclpy.init(args=["test", *graph.ros_args(graph.param_files(), {})])
     try:
         sim = PlatformSim()
-        ok, negative, other = (sim.set_parameters([p])[0] for p in (
-            Parameter("duration", value=0.0), Parameter("duration", value=-1.0), Parameter("mode", value="wall_clock")))
+        ok, negative, other, platform = (sim.set_parameters([p])[0] for p in (
+            Parameter("duration", value=0.0), Parameter("duration", value=-1.0), Parameter("mode", value="wall_clock"),
+            Parameter("motor.K_F", value=1.0)))
         assert ok.successful and sim.duration == 0.0
         assert not negative.successful and "allowed: seconds in [0, 1e9]" in negative.reason
-        assert not other.successful and "'mode' is read at start-up" in other.reason
+        assert not other.successful and other.reason == "Trying to set a read-only parameter: mode."
+        assert not platform.successful and "read-only" in platform.reason
         assert sim.mode == "lockstep" and sim.get_parameter("mode").value == "lockstep"
+        assert sim.get_parameter("motor.K_F").value == PLAT.params.motor.K_F
+        timeout = sim.describe_parameter("drive_timeout")
+        assert timeout.read_only and timeout.additional_constraints == "allowed: [0.01, 3600.0]"
+        assert not sim.describe_parameter("duration").read_only
         sim.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+
+@pytest.mark.parametrize("mode, sim_time", [("lockstep", False), ("wall_clock", True)])
+def test_mode_and_use_sim_time_must_agree(mode, sim_time):
+    """A lockstep node on the wall clock would find every simulated stamp stale (and the reverse): refused at
+    start-up, naming both."""
+    from rclpy.parameter import Parameter
+
+    from stewart_lm.params import ParameterError
+    from stewart_lm.ros.inverse_kinematics import InverseKinematics
+
+    rclpy.init(args=["test", *graph.ros_args(graph.param_files(), {})])
+    try:
+        with pytest.raises(ParameterError, match=f"'mode' = '{mode}' needs use_sim_time = {str(not sim_time).lower()}"):
+            InverseKinematics(parameter_overrides=[Parameter("mode", value=mode),
+                                                   Parameter("use_sim_time", value=sim_time)])
     finally:
         rclpy.try_shutdown()
 

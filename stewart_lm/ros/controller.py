@@ -24,10 +24,10 @@ from ..control import current_step, following_error_guard, servo_step, stop_refe
 from ..params import ParameterError
 from . import interface as ifc
 from .node_support import (
-    MODES,
     AwakeClock,
     cycle_of,
     declare,
+    declare_mode,
     declare_platform,
     exchange_period_ns,
     main_for,
@@ -40,7 +40,7 @@ class Controller(Node):
     def __init__(self, **kwargs):
         super().__init__("controller", **kwargs)
         self.plat = warm_platform(declare_platform(self))
-        self.mode = declare(self, "mode", "lockstep", choices=MODES)
+        self.mode = declare_mode(self)
         self.timeout = declare(self, "feedback_timeout", 3.0, 0.001, 3600.0)
         initial_pose = np.array(declare(self, "initial_pose", list(self.plat.home)))
         ctrl = self.plat.params.control
@@ -145,6 +145,7 @@ class Controller(Node):
         self.step(k, state)
 
     def step(self, k: int, heard: list) -> None:
+        self.diag.cycle()
         self.done_cycle = k
         self.states.pop(k, None)
         state = np.array(heard).T.copy()  # (3, 6): positions, speeds, forces (rows contiguous for the kernels)

@@ -48,6 +48,7 @@ class ForwardKinematics(Node):
             return
         self.guess = result.pose
         self.pub.publish(ifc.pose_bytes(result.pose, ns))
+        self.diag.cycle()
         if self.diag.level != DiagnosticStatus.OK or self.diag.message != "estimating":
             self.diag.set(DiagnosticStatus.OK, "estimating")
 

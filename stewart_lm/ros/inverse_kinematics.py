@@ -33,9 +33,9 @@ from ..trajectory import MotionLimits, SetpointPreview, SetpointSmoother
 from . import cdr
 from . import interface as ifc
 from .node_support import (
-    MODES,
     cycle_of,
     declare,
+    declare_mode,
     declare_platform,
     exchange_period_ns,
     main_for,
@@ -49,7 +49,7 @@ class InverseKinematics(Node):
         super().__init__("inverse_kinematics", **kwargs)
         self.plat = warm_platform(declare_platform(self))
         p = self.plat.params
-        self.mode = declare(self, "mode", "lockstep", choices=MODES)
+        self.mode = declare_mode(self)
         self.frame = declare(self, "fixed_frame", ifc.FIXED_FRAME)
         self.max_age = declare(self, "max_setpoint_age", 1.0, 0.0, 3600.0)
         self.max_future = declare(self, "max_setpoint_future", 0.1, 0.0, 3600.0)
@@ -219,6 +219,7 @@ class InverseKinematics(Node):
             self.tick(tick_ns)
 
     def tick(self, ns: int) -> None:
+        self.diag.cycle()
         self.per_cycle = 0
         ahead = self.preview.target(ns * 1e-9)
         if ahead is not None:

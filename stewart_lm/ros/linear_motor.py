@@ -26,10 +26,10 @@ from ..faults import IN_PLATFORM, FaultError, parse_faults
 from ..params import ParameterError
 from . import interface as ifc
 from .node_support import (
-    MODES,
     AwakeClock,
     cycle_of,
     declare,
+    declare_mode,
     declare_platform,
     exchange_period_ns,
     main_for,
@@ -45,7 +45,7 @@ class LinearMotor(Node):
         super().__init__("linear_motor", **kwargs)
         self.plat = warm_platform(declare_platform(self))
         self.j = declare(self, "actuator", 1, 1, 6)
-        self.mode = declare(self, "mode", "lockstep", choices=MODES)
+        self.mode = declare_mode(self)
         self.timeout = declare(self, "command_timeout", 3.0, 0.001, 3600.0)
         try:  # fault drills of this drive (its power stage, its encoder)
             self.faults = [f for f in parse_faults(declare(self, "faults", ""))
@@ -148,6 +148,7 @@ class LinearMotor(Node):
         self.run(k)
 
     def run(self, k: int) -> None:
+        self.diag.cycle()
         _, x, v = self.pending
         self.pending = None
         self.last_run = k
@@ -226,6 +227,11 @@ class LinearMotor(Node):
 
     # services
     def on_enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        """true: DISABLED -> ENABLED; false: -> DISABLED (no current). HOLD is left only by ``reset``."""
+        if request.data and self.state == HOLD:
+            response.success = False
+            response.message = f"{HOLD}: enable does not leave it; /actuator_{self.j}/reset does"
+            return response
         self.state = ENABLED if request.data else DISABLED
         self.last_command_wall = self.awake.now()
         response.success, response.message = True, self.state

@@ -3,7 +3,8 @@
 Before anything moves the manoeuvre is checked against the workspace, the stroke and the motors' force,
 current, voltage and speed limits (`sizing.manoeuvre_requirements`); a manoeuvre that would break one is
 refused at start-up with the limit, the actuator and the time named. Then, in simulated time, it publishes the
-setpoint of t - t_0 at ``rate`` Hz from ``start_delay`` s after the first /clock, each ``preview`` s before it is
+setpoint of t - t_0 at ``rate`` Hz from ``start_delay`` s after the first /clock (in wall_clock mode: after
+start-up, on the system clock), each ``preview`` s before it is
 due and stamped with that time (the inverse kinematics then follows the manoeuvre on its own time: amplitude
 and phase as defined), and ``finished`` is set (and /diagnostics says so) once the manoeuvre is back home.
 """
@@ -14,13 +15,12 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
 
 from ..manoeuvre import ManoeuvreError, load_manoeuvre
 from ..params import ParameterError
 from ..sizing import manoeuvre_requirements
 from . import interface as ifc
-from .node_support import declare, declare_platform, main_for, warm_platform
+from .node_support import declare, declare_mode, declare_platform, main_for, on_time, warm_platform
 
 
 class ManoeuvrePlayer(Node):
@@ -47,11 +47,10 @@ class ManoeuvrePlayer(Node):
         self.finished = False
         self.diag = ifc.Diagnostics(self, "manoeuvre")
         self.pub = self.create_publisher(PoseStamped, ifc.POSE_SETPOINT, ifc.SETPOINT_QOS)
-        self.create_subscription(Clock, ifc.CLOCK, self.on_clock, ifc.LOCKSTEP_QOS)
-        self.diag.set(DiagnosticStatus.OK, f"'{self.man.name}' checked, all limits kept; waiting for /clock")
+        on_time(self, declare_mode(self), min(1.0 / self.rate, 0.005), self.advance)
+        self.diag.set(DiagnosticStatus.OK, f"'{self.man.name}' checked, all limits kept; waiting for the clock")
 
-    def on_clock(self, msg: Clock) -> None:
-        ns = ifc.time_ns(msg.clock)
+    def advance(self, ns: int) -> None:
         if self.t0_ns is None:
             self.t0_ns = ns + int(self.start_delay * 1e9)
             self.next_ns = self.t0_ns
@@ -63,7 +62,7 @@ class ManoeuvrePlayer(Node):
             if t >= self.man.duration:
                 self.finished = True
                 self.diag.set(DiagnosticStatus.OK, f"'{self.man.name}' done ({self.man.duration} s), back home")
-            elif self.diag.message.endswith("/clock"):
+            elif self.diag.message.endswith("the clock"):
                 self.diag.set(DiagnosticStatus.OK, f"playing '{self.man.name}'")
 
 

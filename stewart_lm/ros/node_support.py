@@ -54,17 +54,27 @@ def warm_platform(params: PlatformParams):
 
 def declare_platform(node: Node) -> PlatformParams:
     """Declare every platform parameter (``section.name``, defaults from the dataclasses, values from the
-    ``--params-file`` config) and validate them with the core's one loader."""
-    descriptor = ParameterDescriptor(dynamic_typing=True)
+    ``--params-file`` config, read-only: read at start-up) and validate them with the core's one loader."""
     values = {}
     for name, default in PlatformParams().as_ros_parameters().items():
+        descriptor = ParameterDescriptor(dynamic_typing=True, read_only=True,
+                                         description=f"platform parameter {name} (config/platform.yaml, SI units; "
+                                                     "docs/model.md), read at start-up")
         values[name] = node.declare_parameter(name, default, descriptor).value
     return params_from_dict(values)
 
 
-def declare(node: Node, name: str, default, low=None, high=None, choices: Sequence | None = None):
-    """Declare a node parameter and check it; raises ParameterError naming it and the allowed values."""
-    value = node.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True)).value
+def declare(node: Node, name: str, default, low=None, high=None, choices: Sequence | None = None,
+            description: str = "", read_only: bool = True):
+    """Declare a node parameter and check it; raises ParameterError naming it and the allowed values. Read-only
+    (rclpy refuses a later set, saying so) unless ``read_only`` is False: then the node's on-set callback
+    decides."""
+    allowed = (", ".join(map(str, choices)) if choices is not None else
+               f"[{low}, {high}]" if low is not None or high is not None else "")
+    descriptor = ParameterDescriptor(
+        dynamic_typing=True, read_only=read_only, additional_constraints=f"allowed: {allowed}" if allowed else "",
+        description=" ".join(filter(None, [description, "(read at start-up)" if read_only else "(may change live)"])))
+    value = node.declare_parameter(name, default, descriptor).value
     if choices is not None:
         if value not in choices:
             raise ParameterError(f"parameter '{name}' = {value!r}; allowed: {', '.join(map(str, choices))}")
@@ -83,6 +93,21 @@ def declare(node: Node, name: str, default, low=None, high=None, choices: Sequen
     if (low is not None and not value >= low) or (high is not None and not value <= high):
         raise ParameterError(f"parameter '{name}' = {value!r} is out of range; allowed [{low}, {high}]")
     return value
+
+
+def declare_mode(node: Node, owns_clock: bool = False) -> str:
+    """``mode`` (lockstep | wall_clock), checked against ``use_sim_time``: lockstep nodes run on platform_sim's
+    /clock (use_sim_time true; platform_sim, which owns the clock, either), wall_clock nodes on the system clock
+    (false). Without the match a lockstep node would judge simulated stamps by the wall clock (every setpoint
+    stale) or the reverse."""
+    mode = declare(node, "mode", "lockstep", choices=MODES,
+                   description="lockstep: simulated time, cycle by cycle; wall_clock: timers, what hardware needs")
+    sim_time = bool(node.get_parameter("use_sim_time").value)
+    if mode == "wall_clock" and sim_time or mode == "lockstep" and not sim_time and not owns_clock:
+        want = "false" if mode == "wall_clock" else "true"
+        raise ParameterError(f"parameter 'mode' = {mode!r} needs use_sim_time = {want} (it is {str(sim_time).lower()}"
+                             "): config/graph.yaml sets both")
+    return mode
 
 
 def wall_timer(node: Node, period: float, callback: Callable[[], None]):
@@ -110,6 +135,19 @@ class AwakeClock:
 
     def now(self) -> float:
         return self.clock() - self.paused
+
+
+def on_time(node: Node, mode: str, period: float, callback: Callable[[int], None]) -> None:
+    """Call ``callback(now [ns])`` as time goes on: on every /clock in lockstep (simulated time), every
+    ``period`` s of the node's clock in wall_clock mode. For the nodes that only follow time (manoeuvre, player)."""
+    if mode == "lockstep":
+        from rosgraph_msgs.msg import Clock
+
+        from .interface import CLOCK, LOCKSTEP_QOS, time_ns
+
+        node.create_subscription(Clock, CLOCK, lambda msg: callback(time_ns(msg.clock)), LOCKSTEP_QOS)
+    else:
+        node.create_timer(period, lambda: callback(node.get_clock().now().nanoseconds))
 
 
 def cycle_of(ns: int, period_ns: int) -> int | None:

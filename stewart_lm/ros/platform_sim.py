@@ -40,10 +40,10 @@ from ..params import ParameterError
 from . import cdr
 from . import interface as ifc
 from .node_support import (
-    MODES,
     AwakeClock,
     cycle_of,
     declare,
+    declare_mode,
     declare_platform,
     exchange_period_ns,
     main_for,
@@ -58,9 +58,10 @@ class PlatformSim(Node):
     def __init__(self, **kwargs):
         super().__init__("platform_sim", **kwargs)
         self.plat = warm_platform(declare_platform(self))
-        self.mode = declare(self, "mode", "lockstep", choices=MODES)
+        self.mode = declare_mode(self, owns_clock=True)
         self.rtf = declare(self, "real_time_factor", 1.0, 0.0, 1e6)
-        self.duration = declare(self, "duration", 0.0, 0.0, 1e9)
+        self.duration = declare(self, "duration", 0.0, 0.0, 1e9, description="[s] of simulated time; 0: until stopped",
+                                read_only=False)
         self.drive_timeout = declare(self, "drive_timeout", 5.0, 0.01, 3600.0)
         self.pose_every = declare(self, "observation_decimation", 4, 1, 100000)
         self.clock_every = declare(self, "clock_decimation", 4, 1, 1000)
@@ -173,6 +174,7 @@ class PlatformSim(Node):
             self.advance()
 
     def advance(self) -> None:
+        self.diag.cycle()
         dt = self.period_ns * 1e-9
         twist = self.twist
         F = self.F

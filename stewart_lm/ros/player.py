@@ -2,7 +2,8 @@
 manoeuvre can be flown again against a changed controller or, later, the hardware.
 
 In simulated time it publishes each setpoint when the sim clock reaches its recorded offset divided by
-``rate`` (2.0 = twice as fast), counted from ``start_delay`` s after the first /clock; each goes out
+``rate`` (2.0 = twice as fast), counted from ``start_delay`` s after the first /clock (in wall_clock mode:
+after start-up, on the system clock: the rig); each goes out
 ``preview`` s early, stamped with the time it is due (the inverse kinematics' preview); ``finished`` once the
 last one is out.
 """
@@ -13,13 +14,12 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
 
 from ..bag import read_messages
 from ..geometry import quaternion_to_angles
 from ..params import ParameterError
 from . import interface as ifc
-from .node_support import declare, main_for
+from .node_support import declare, declare_mode, main_for, on_time
 
 
 def recorded_setpoints(folder) -> tuple[np.ndarray, np.ndarray]:
@@ -51,11 +51,10 @@ class Player(Node):
         self.finished = False
         self.diag = ifc.Diagnostics(self, "player")
         self.pub = self.create_publisher(PoseStamped, ifc.POSE_SETPOINT, ifc.SETPOINT_QOS)
-        self.create_subscription(Clock, ifc.CLOCK, self.on_clock, ifc.LOCKSTEP_QOS)
+        on_time(self, declare_mode(self), 0.002, self.advance)
         self.diag.set(DiagnosticStatus.OK, f"{len(self.times)} setpoints over {self.times[-1]:.2f} s from {bag}")
 
-    def on_clock(self, msg: Clock) -> None:
-        ns = ifc.time_ns(msg.clock)
+    def advance(self, ns: int) -> None:
         if self.t0_ns is None:
             self.t0_ns = ns + int(self.start_delay * 1e9)
         ahead = (ns + self.preview_ns - self.t0_ns) * 1e-9 * self.rate
