@@ -336,20 +336,21 @@ def run_manoeuvre(args: argparse.Namespace) -> tuple[int, Path | None]:
 
 def run_processes(files: list[str], overrides: dict, env, out: Path, node_overrides: dict, show, every: float
                   ) -> dict | str:
-    """`stewart-lm run --processes`: the twelve nodes as processes; returns their exit codes. Ctrl-C: the
-    manoeuvre ends, the simulation runs on, /platform/home brings the platform to rest and home, then the nodes
-    end (a second Ctrl-C ends them at once)."""
+    """`stewart-lm run --processes`: the twelve nodes as processes; returns their exit codes. Ctrl-C (SIGINT or
+    SIGTERM): the manoeuvre ends, the simulation runs on, /platform/home brings the platform to rest and home,
+    then the nodes end; a second Ctrl-C ends them at once. (The signals only set an event that the loop checks:
+    a KeyboardInterrupt raised inside an executor callback would be lost.)"""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.signals import SignalHandlerOptions
     from rosgraph_msgs.msg import Clock
 
     from .ros import graph
     from .ros import interface as ifc
+    from .ros.node_support import init_stoppable
 
     print(f"  starting 12 processes (10 platform nodes, manoeuvre, recorder) on ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}")
     procs = graph.ProcessGraph(files, overrides, env, out / "logs", node_overrides, extra=("recorder", "manoeuvre"))
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C: KeyboardInterrupt, the context stays
+    stop = init_stoppable([])
     node = rclpy.create_node("stewart_lm_run")
     now = {"t": 0.0, "home": False}
     node.create_subscription(Clock, ifc.CLOCK, lambda m: now.update(t=ifc.time_ns(m.clock) * 1e-9),
@@ -363,9 +364,10 @@ def run_processes(files: list[str], overrides: dict, env, out: Path, node_overri
     shown = time.monotonic()
 
     def spin_until(done, timeout: float) -> bool:
+        """Spin until ``done()``, the simulation ends, a signal or ``timeout`` s; returns ``done()``."""
         nonlocal shown
         deadline = time.monotonic() + timeout
-        while not done() and procs.poll()["platform_sim"] is None and time.monotonic() < deadline:
+        while not (done() or stop.is_set()) and procs.poll()["platform_sim"] is None and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.1)
             if time.monotonic() - shown > every:
                 shown = time.monotonic()
@@ -375,14 +377,13 @@ def run_processes(files: list[str], overrides: dict, env, out: Path, node_overri
     outcome = None
     try:
         spin_until(lambda: False, float("inf"))
-        time.sleep(1.5)  # the recorder (at most recorder_window cycles behind) takes what is still queued
-    except KeyboardInterrupt:
-        print("  interrupted: stopping the platform, then home (Ctrl-C again ends at once)", flush=True)
-        try:
+        if stop.is_set():
+            stop.clear()
+            print("  interrupted: stopping the platform, then home (Ctrl-C again ends at once)", flush=True)
             outcome = home_after_interrupt(node, procs, spin_until, now)
-            time.sleep(1.5)
-        except KeyboardInterrupt:
-            outcome = "interrupted twice: ended where it stood"
+            if stop.is_set():
+                outcome = "interrupted twice: ended where it stood"
+        time.sleep(1.5)  # the recorder (at most recorder_window cycles behind) takes what is still queued
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

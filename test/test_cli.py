@@ -92,7 +92,12 @@ def test_ctrl_c_during_a_run_stops_the_platform_and_returns_it_home(tmp_path, mo
     while time.monotonic() < deadline and simulated() < 0.5:
         time.sleep(0.2)  # the platform is moving
     proc.send_signal(signal.SIGINT)
-    proc.wait(timeout=240)
+    try:
+        proc.wait(timeout=240)
+    finally:
+        if proc.poll() is None:  # never leave a graph running in this session's domain
+            proc.kill()
+            proc.wait(timeout=30)
     reader.join(timeout=10)
     out = "".join(lines)
     assert proc.returncode == 0, out
