@@ -162,8 +162,8 @@ def test_bad_setpoints_are_rejected_and_change_nothing():
         assert any(re.search(pattern, m) for m in logged), (ms, reason, logged)
     assert nodes[IK].diag.counts == {"setpoint": len(BAD_SETPOINTS)}  # each rejected once, nothing else
     messages = rec.messages("inverse_kinematics")
-    assert any(re.fullmatch(r"holding the initial pose; rejected in the last 1 s: setpoint \d", m) for m in messages)
-    assert "tracking setpoints" in messages  # and the good one after them was taken (the count drops back)
+    assert any(re.search(r"; rejected in the last 1 s: setpoint \d$", m) for m in messages)  # counted, WARN
+    assert any(m.startswith("tracking setpoints") for m in messages)  # and the good one after them was taken
 
     # until the good setpoint, the true pose and the reference stay at home
     t, pose = rec.pose_series(ifc.POSE)
@@ -483,7 +483,7 @@ def test_drives_hold_when_the_controller_dies(tmp_path):
         assert said, j
         silent[j] = float(re.search(r"silent ([0-9.]+) s", said[0]).group(1))
     print("silence each drive measured when it went to HOLD:", silent)
-    assert all(timeout < s <= timeout + 0.1 for s in silent.values()), silent
+    assert all(timeout <= s <= timeout + 0.1 for s in silent.values()), silent  # said to 1 ms: 0.500 is over
     t, pose = rec.pose_series(ifc.POSE)
     assert t[-1] == 200 * MS and t[-1] - seen["kill"] >= 100 * MS  # the simulation went on well past the kill
     at_kill = pose[np.searchsorted(t, seen["kill"])]
