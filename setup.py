@@ -37,6 +37,7 @@ setup(
             "inverse_kinematics = stewart_lm.ros.inverse_kinematics:main",
             "controller = stewart_lm.ros.controller:main",
             "linear_motor = stewart_lm.ros.linear_motor:main",
+            "bringup = stewart_lm.ros.bringup:main",
             "platform_sim = stewart_lm.ros.platform_sim:main",
             "forward_kinematics = stewart_lm.ros.forward_kinematics:main",
             "manoeuvre = stewart_lm.ros.manoeuvre:main",

@@ -71,7 +71,7 @@ class Sim(Node):
 
 class Drive(Node):
     def __init__(self, j: int):
-        super().__init__("floor_drive", namespace=f"/actuator_{j}")
+        super().__init__(f"floor_drive_{j}")  # topics actuator_<j>/... in the root namespace
         self.state_cdr, self.force_cdr = ifc.state_cdr(j), ifc.effort_cdr(j)
         self.pub_state = self.create_publisher(JointState, ifc.actuator_topic(j, "state"), ifc.LOCKSTEP_QOS)
         self.pub_force = self.create_publisher(JointState, ifc.force_topic(j), ifc.LOCKSTEP_QOS)

@@ -90,6 +90,9 @@ class BagWriter:
 
     def add_topic(self, topic: str, msgtype: str, qos: list[Qos] | tuple = ()) -> None:
         """Register a topic (e.g. 'sensor_msgs/msg/JointState') with its publishers' offered QoS profiles."""
+        if not topic.startswith("/"):
+            raise ValueError(f"topic {topic!r}: a bag names topics by their resolved (absolute) names, e.g. "
+                             f"'/{topic}'")
         if topic not in self.topics:
             TYPESTORE.get_msgdef(msgtype)  # raises for an unknown type
             self.topics[topic] = _Topic(msgtype, list(qos))

@@ -163,14 +163,16 @@ def cmd_sim(args: argparse.Namespace) -> int:
         print("  fault drills: " + "; ".join(str(f) for f in drills))
     env = graph.ros_environment()
     os.environ.update({k: env[k] for k in ROS_VARIABLES})
-    how = "composed in one process" if args.composed else "as ten processes"
-    print(f"stewart-lm sim: platform graph {how}, ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']} (localhost only), "
-          f"real-time factor {args.real_time_factor}, duration {args.duration or 'until Ctrl-C'} s")
-    print("  publish geometry_msgs/PoseStamped on /platform/pose_setpoint (frame 'world') to move it")
+    how = "composed in one process" if args.composed else "as eleven processes"
+    ns = "/" + args.namespace.strip("/")
+    print(f"stewart-lm sim: platform graph {how} in namespace {ns}, ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']} "
+          f"(localhost only), real-time factor {args.real_time_factor}, duration {args.duration or 'until Ctrl-C'} s")
+    print(f"  publish geometry_msgs/PoseStamped on {ns.rstrip('/')}/platform/pose_setpoint (frame 'world') to move it")
     if args.composed:
-        graph.run_composed(files, overrides)
+        graph.run_composed(files, overrides, namespace=args.namespace)
         return 0
-    procs = graph.ProcessGraph(files, overrides, env, Path(args.log_dir) if args.log_dir else None)
+    procs = graph.ProcessGraph(files, overrides, env, Path(args.log_dir) if args.log_dir else None,
+                               namespace=args.namespace)
     stop = {"now": False}
     signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
     try:
@@ -322,10 +324,10 @@ def run_manoeuvre(args: argparse.Namespace) -> tuple[int, Path | None]:
                 show(sim.k * sim.period_ns * 1e-9)
 
         finished = graph.run_composed(files, overrides, node_overrides, extra=("recorder", "manoeuvre"),
-                                      progress=progress, linger=1.5, stop_then_home=True)
+                                      progress=progress, linger=1.5, stop_then_home=True, namespace=args.namespace)
         codes = "finished" if finished else "interrupted: stopped, returned home; the recorder closed the bag"
     else:
-        codes = run_processes(files, overrides, env, out, node_overrides, show, every)
+        codes = run_processes(files, overrides, env, out, node_overrides, show, every, args.namespace)
     print(f"  bag: {bag}  (nodes ended: {codes})")
     if args.no_analyze:
         return 0, bag
@@ -334,8 +336,8 @@ def run_manoeuvre(args: argparse.Namespace) -> tuple[int, Path | None]:
     return 0, bag
 
 
-def run_processes(files: list[str], overrides: dict, env, out: Path, node_overrides: dict, show, every: float
-                  ) -> dict | str:
+def run_processes(files: list[str], overrides: dict, env, out: Path, node_overrides: dict, show, every: float,
+                  namespace: str = "") -> dict | str:
     """`stewart-lm run --processes`: the twelve nodes as processes; returns their exit codes. Ctrl-C (SIGINT or
     SIGTERM): the manoeuvre ends, the simulation runs on, /platform/home brings the platform to rest and home,
     then the nodes end; a second Ctrl-C ends them at once. (The signals only set an event that the loop checks:
@@ -349,15 +351,17 @@ def run_processes(files: list[str], overrides: dict, env, out: Path, node_overri
     from .ros.node_support import init_stoppable
 
     print(f"  starting 12 processes (10 platform nodes, manoeuvre, recorder) on ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}")
-    procs = graph.ProcessGraph(files, overrides, env, out / "logs", node_overrides, extra=("recorder", "manoeuvre"))
+    procs = graph.ProcessGraph(files, overrides, env, out / "logs", node_overrides, extra=("recorder", "manoeuvre"),
+                               namespace=namespace)
     stop = init_stoppable([])
-    node = rclpy.create_node("stewart_lm_run")
+    ns = "/" + namespace.strip("/")
+    node = rclpy.create_node("stewart_lm_run", namespace=ns)
     now = {"t": 0.0, "home": False}
-    node.create_subscription(Clock, ifc.CLOCK, lambda m: now.update(t=ifc.time_ns(m.clock) * 1e-9),
-                             ifc.LOCKSTEP_QOS)
+    clock = ifc.join(ns, "clock") if ns != "/" else ifc.CLOCK  # graph.namespace_args remaps it so
+    node.create_subscription(Clock, clock, lambda m: now.update(t=ifc.time_ns(m.clock) * 1e-9), ifc.LOCKSTEP_QOS)
 
     def on_diagnostics(msg) -> None:
-        if any(s.name == "inverse_kinematics" and s.message.startswith("at home") for s in msg.status):
+        if any(s.name == ifc.join(ns, "inverse_kinematics") and s.message.startswith("at home") for s in msg.status):
             now["home"] = True
 
     node.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, on_diagnostics, ifc.DIAGNOSTICS_QOS)
@@ -401,7 +405,7 @@ def home_after_interrupt(node, procs, spin_until, now: dict) -> str:
     from .ros import interface as ifc
 
     procs.procs["manoeuvre"].send_signal(signal.SIGINT)
-    run_on = node.create_client(SetParameters, "/platform_sim/set_parameters")
+    run_on = node.create_client(SetParameters, "platform_sim/set_parameters")
     home = node.create_client(Trigger, ifc.PLATFORM_HOME)
     for client in (run_on, home):
         if not client.wait_for_service(timeout_sec=5.0):
@@ -536,6 +540,7 @@ def build_parser() -> argparse.ArgumentParser:
                                      "config/graph.yaml) on a private ROS_DOMAIN_ID with localhost-only "
                                      "discovery; stops them on Ctrl-C or SIGTERM.")
     sim.add_argument("--composed", action="store_true", help="all nodes in one process (faster)")
+    sim.add_argument("--namespace", default="", help="the platform's ROS namespace, e.g. rig_a (default: the root)")
     sim.add_argument("--duration", type=float, default=0.0, help="simulated seconds to run; 0 = until stopped")
     sim.add_argument("--real-time-factor", type=float, default=1.0,
                      help="pace simulated time to X times wall time; 0 = as fast as possible (default 1)")
@@ -581,6 +586,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="what is recorded: analysis (default: setpoints, poses, actuator states and motor values "
                           "at the observation rate, /clock, diagnostics, markers) or all (every lockstep topic of "
                           "every cycle too, for debugging the graph)")
+    run.add_argument("--namespace", default="", help="the platform's ROS namespace, e.g. rig_a (default: the root)")
     run.add_argument("--processes", action="store_true",
                      help="every node in its own process (default: all composed in one process, faster here)")
     run.set_defaults(func=cmd_run)

@@ -31,8 +31,8 @@ class Recorder(Node):
     its progress like the recorder node, and the graph runs below make platform_sim wait for it, so that no
     message is lost however far this process falls behind."""
 
-    def __init__(self, setpoint_at=None, lockstep_topics: bool = True, listen=()):
-        super().__init__("test_recorder")
+    def __init__(self, setpoint_at=None, lockstep_topics: bool = True, listen=(), **kwargs):
+        super().__init__("test_recorder", **kwargs)
         self.heard = {topic: [] for _, topic in listen}  # every message of the extra (type, topic) pairs
         for cls, topic in listen:  # volatile: matches volatile and transient-local publishers alike
             self.create_subscription(cls, topic, self.heard[topic].append, ifc.DIAGNOSTICS_QOS)

@@ -21,7 +21,7 @@ ROSDEP = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-y
           "pytest": "python3-pytest", "hypothesis": "python3-hypothesis", "PIL": "python3-pil"}
 ROS_PACKAGES = {"rclpy", "builtin_interfaces", "geometry_msgs", "sensor_msgs", "std_msgs", "diagnostic_msgs",
                 "rosgraph_msgs", "visualization_msgs", "std_srvs", "rcl_interfaces", "ament_index_python", "launch",
-                "launch_ros"}
+                "launch_ros", "lifecycle_msgs"}
 PIP_ONLY = {"mcap": "mcap", "mcap_ros2": "mcap-ros2-support"}  # module -> what pip installs
 LOCAL = {"stewart_lm", "ros_support"}
 

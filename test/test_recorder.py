@@ -25,7 +25,7 @@ from stewart_lm.report import analyse  # noqa: E402
 from stewart_lm.ros import graph  # noqa: E402
 from stewart_lm.ros import interface as ifc  # noqa: E402
 
-TOPIC = ifc.actuator_topic(1, "state")
+TOPIC = ifc.join("/", ifc.actuator_topic(1, "state"))  # as the bag names it (resolved)
 RATE = 400.0  # Hz
 SPLIT = 0.5  # s
 
@@ -174,19 +174,20 @@ def test_a_graph_run_records_its_profile_with_the_expected_counts_and_stamps(tmp
         for node in [*nodes, player, recorder]:
             node.destroy_node()
         rclpy.try_shutdown()
+    relative = {ifc.join("/", t): t for t in stewart_topics(profile)}  # the bag has the resolved names
     stamps: dict[str, list[int]] = {}
     decoded: dict[str, list] = {}
     for path in storage_files(out):
         with open(path, "rb") as stream:
             for _, channel, message in make_reader(stream).iter_messages():
-                stamps.setdefault(channel.topic, []).append(message.log_time)
+                stamps.setdefault(relative[channel.topic], []).append(message.log_time)
         # as Foxglove and rosbag2 read it: each message decoded from the ros2msg schema in the file itself
         with open(path, "rb") as stream:
             for schema, channel, _, msg in make_reader(stream, decoder_factories=[DecoderFactory()]
                                                        ).iter_decoded_messages():
                 assert (schema.encoding, channel.message_encoding) == ("ros2msg", "cdr"), channel.topic
-                assert schema.name == msgtype_name(stewart_topics(profile)[channel.topic])
-                decoded.setdefault(channel.topic, []).append(msg)
+                assert schema.name == msgtype_name(stewart_topics(profile)[relative[channel.topic]])
+                decoded.setdefault(relative[channel.topic], []).append(msg)
     assert {t: len(v) for t, v in decoded.items()} == {t: len(v) for t, v in stamps.items()}
     expected = set(stewart_topics(profile)) - {ifc.BALANCE}  # no wind-tunnel model on this platform: no balance
     assert set(stamps) == expected, expected ^ set(stamps)

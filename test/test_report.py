@@ -32,8 +32,9 @@ def synthetic_bag(tmp_path):
     bag = BagWriter(tmp_path / "rec", 0.2, {"parameters": yaml.safe_dump(params),
                                                                "manoeuvre": yaml.safe_dump(manoeuvre)})
     pose, joint = "geometry_msgs/msg/PoseStamped", "sensor_msgs/msg/JointState"
-    for topic, cls in ((ifc.POSE_SETPOINT, pose), (ifc.POSE, pose), (ifc.actuator_topic(1, "state"), joint),
-                       (ifc.actuator_topic(1, "motor"), joint)):
+    for topic, cls in ((ifc.join("/", ifc.POSE_SETPOINT), pose), (ifc.join("/", ifc.POSE), pose),
+                       (ifc.join("/", ifc.actuator_topic(1, "state")), joint),
+                       (ifc.join("/", ifc.actuator_topic(1, "motor")), joint)):
         bag.add_topic(topic, cls)
     bag.add_topic(ifc.CLOCK, "rosgraph_msgs/msg/Clock")
     i_q = 2.0 + 1.5 * np.sin(2 * np.pi * F * t)  # A
@@ -47,11 +48,11 @@ def synthetic_bag(tmp_path):
         true[4] = RATIO * A * np.sin(2 * np.pi * F * tk - LAG)
         if k not in MISSING_CYCLES:
             bag.write(ifc.CLOCK, ns, serialize_message(Clock(clock=ifc.time_msg(ns))))
-        bag.write(ifc.POSE_SETPOINT, ns, serialize_message(ifc.pose_msg(sp, ns)))
-        bag.write(ifc.POSE, ns, serialize_message(ifc.pose_msg(true, ns)))
-        bag.write(ifc.actuator_topic(1, "state"), ns, serialize_message(
+        bag.write(ifc.join("/", ifc.POSE_SETPOINT), ns, serialize_message(ifc.pose_msg(sp, ns)))
+        bag.write(ifc.join("/", ifc.POSE), ns, serialize_message(ifc.pose_msg(true, ns)))
+        bag.write(ifc.join("/", ifc.actuator_topic(1, "state")), ns, serialize_message(
             ifc.joint_state(ns, ["rail_1"], [x[k]], [0.0], [145.5 * i_q[k]])))
-        bag.write(ifc.actuator_topic(1, "motor"), ns, serialize_message(
+        bag.write(ifc.join("/", ifc.actuator_topic(1, "motor")), ns, serialize_message(
             ifc.joint_state(ns, ifc.MOTOR_FIELDS, effort=[0.0, i_q[k], 0.0, u_q[k], i_q[k], u_q[k]])))
     bag.close()
     return tmp_path / "rec", t, i_q, u_q, x
@@ -107,14 +108,14 @@ def test_sweep_frequency_response_of_a_known_first_order_lag(tmp_path):
     sp = man.poses(HOME, t)
     lag = signal.lsim(signal.lti([1.0], [1 / (2 * np.pi * fc), 1.0]), sp[:, 4], t)[1]
     bag = BagWriter(tmp_path / "rec", 5.0, {"manoeuvre": yaml.safe_dump(manoeuvre)})
-    bag.add_topic(ifc.POSE_SETPOINT, "geometry_msgs/msg/PoseStamped")
-    bag.add_topic(ifc.POSE, "geometry_msgs/msg/PoseStamped")
+    bag.add_topic(ifc.join("/", ifc.POSE_SETPOINT), "geometry_msgs/msg/PoseStamped")
+    bag.add_topic(ifc.join("/", ifc.POSE), "geometry_msgs/msg/PoseStamped")
     for k, tk in enumerate(t):
         ns = int(round(tk * 1e9))
         true = sp[k].copy()
         true[4] = lag[k]
-        bag.write(ifc.POSE_SETPOINT, ns, serialize_message(ifc.pose_msg(sp[k], ns)))
-        bag.write(ifc.POSE, ns, serialize_message(ifc.pose_msg(true, ns)))
+        bag.write(ifc.join("/", ifc.POSE_SETPOINT), ns, serialize_message(ifc.pose_msg(sp[k], ns)))
+        bag.write(ifc.join("/", ifc.POSE), ns, serialize_message(ifc.pose_msg(true, ns)))
     bag.close()
     m, _ = analyse(tmp_path / "rec")
     sweep = m["sweep"]["theta"]

@@ -126,10 +126,20 @@ def test_a_silent_recorder_stops_being_waited_for():
         return [node]
 
     duration = 0.05
-    rec, nodes = run_composed(duration, extra_nodes=dead_recorder,
-                              node_overrides={"platform_sim": {"recorder_timeout": 0.3, "recorder_window": 20}})
+    rec, nodes = run_composed(duration, extra_nodes=dead_recorder, start_delay=1.0,
+                              node_overrides={"platform_sim": {"recorder_timeout": 0.6, "recorder_window": 20}})
     assert nodes[0].finished
-    assert "recorder /dead_recorder silent for 0.3 s: no longer waited for" in rec.messages("platform_sim")
+    assert "recorder /dead_recorder silent for 0.6 s: no longer waited for" in rec.messages("platform_sim")
+    # the silence counts from when the simulation began to wait (the gate closed, 20 cycles after cycle 0), not
+    # from the recorder's report at start-up, which lies further back than the timeout (start_delay 1 s); less
+    # the 0.1 s by which /diagnostics may hold back "running"
+    said = {}  # each message of platform_sim, when it first came
+    for (name, _, message), wall in zip(rec.diagnostics, rec.diagnostics_wall, strict=True):
+        if name == "/platform_sim":
+            said.setdefault(message, wall)
+    waited = said["recorder /dead_recorder silent for 0.6 s: no longer waited for"] - said["running"]
+    print(f"from cycle 0 to dropping the silent recorder: {waited:.3f} s (wall)")
+    assert waited >= 0.5
     t_car, _ = rec.series(ifc.CARRIAGES, "position")
     check_complete(t_car, int(round(duration * 1e9 / PERIOD_NS)) + 1)
 

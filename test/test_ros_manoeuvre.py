@@ -83,10 +83,11 @@ def test_recorded_setpoints_are_played_back_onto_the_graph(tmp_path):
     targets = [(0.0, PLAT.home), (0.05, PLAT.home + [0, 0, 0.003, 0, 0, 0]),
                (0.15, PLAT.home + [0, 0, 0.003, 0, 0.01, 0])]
     bag = BagWriter(tmp_path / "rec", 10.0)
-    bag.add_topic(ifc.POSE_SETPOINT, "geometry_msgs/msg/PoseStamped")
+    topic = ifc.join("/rig_a", ifc.POSE_SETPOINT)  # another platform's recording: any namespace plays
+    bag.add_topic(topic, "geometry_msgs/msg/PoseStamped")
     for t, pose in targets:
         ns = int(5e9 + t * 1e9)  # recorded at some other time: only the offsets matter
-        bag.write(ifc.POSE_SETPOINT, ns, serialize_message(ifc.pose_msg(np.asarray(pose, float), ns)))
+        bag.write(topic, ns, serialize_message(ifc.pose_msg(np.asarray(pose, float), ns)))
     bag.close()
     times, poses = recorded_setpoints(tmp_path / "rec")
     np.testing.assert_allclose(times, [0.0, 0.05, 0.15], atol=1e-9)

@@ -202,7 +202,7 @@ def test_a_persistent_fault_does_not_flood_diagnostics_or_the_log():
     rec, nodes = run_composed(1e3, setpoint_at=setpoints, during=during)
     assert nodes[SIM].finished and list(nodes[IK].diag.counts) == ["setpoint"]
     ik = [(w, lvl, m) for (n, lvl, m), w in zip(rec.diagnostics, rec.diagnostics_wall, strict=True)
-          if n == "inverse_kinematics"]
+          if n == "/inverse_kinematics"]
     walls = np.array([w for w, _, _ in ik])
     faulty = [w for w, _, m in ik if "rejected" in m]
     span = faulty[-1] - faulty[0]
@@ -372,7 +372,7 @@ def test_duplicate_command_for_a_pending_cycle_is_reported():
     logged = rec.logged("actuator_1.linear_motor")
     print("drive 1 log:", sorted(set(logged)))
     assert any(re.search(rf"\bcycle {k}\b", m) for m in logged), "two commands for one cycle, none reported"
-    assert any(m.endswith("rejected in the last 1 s: command 1") for m in rec.messages("linear_motor 1"))
+    assert any(m.endswith("rejected in the last 1 s: command 1") for m in rec.messages("actuator_1/linear_motor"))
 
 
 IK_REFERENCE = "/test/inverse_kinematics/reference"
@@ -457,7 +457,7 @@ def test_drives_hold_when_the_controller_dies(tmp_path):
             procs.procs["controller"].kill()
             seen["kill"], seen["kill_wall"] = rec.clock_ns, now
         for name, _, message in rec.diagnostics[seen["read"]:]:
-            if name.startswith("linear_motor") and message.startswith("HOLD") and name not in seen["hold"]:
+            if name.endswith("/linear_motor") and message.startswith("HOLD") and name not in seen["hold"]:
                 seen["hold"][name] = now
         seen["read"] = len(rec.diagnostics)
 
@@ -469,7 +469,7 @@ def test_drives_hold_when_the_controller_dies(tmp_path):
     assert "kill" in seen
     delays = {n: round(w - seen["kill_wall"], 3) for n, w in seen["hold"].items()}
     print("wall time from the kill to HOLD:", delays)
-    assert sorted(delays) == [f"linear_motor {j}" for j in range(1, 7)]
+    assert sorted(delays) == [f"/actuator_{j}/linear_motor" for j in range(1, 7)]
     assert min(delays.values()) > 0.0, delays  # none before the commands stopped
     # Each drive says how long it had been without a command when its watchdog (a 10 ms wall timer) fired: just
     # over command_timeout. Measured 0.501-0.514 s with a second process loading one core, while this test saw
@@ -478,8 +478,8 @@ def test_drives_hold_when_the_controller_dies(tmp_path):
     # 15 ms over the timeout measured in 40 HOLDs under load, ten watchdog periods allowed.
     silent = {}
     for j in range(1, 7):
-        said = [m for m in rec.messages(f"linear_motor {j}")
-                if re.match(r"HOLD: no command for cycle \d+ within 0\.5 s", m)]
+        said = [m for m in rec.messages(f"actuator_{j}/linear_motor")
+                if re.match(r"HOLD: no command within 0\.5 s", m)]
         assert said, j
         silent[j] = float(re.search(r"silent ([0-9.]+) s", said[0]).group(1))
     print("silence each drive measured when it went to HOLD:", silent)
@@ -524,7 +524,7 @@ def test_drive_does_not_hold_on_a_late_first_command():
                               ros_args=remap("controller", ifc.actuator_topic(1, "command"), CTRL_CMD_1),
                               node_overrides={"linear_motor": {"command_timeout": COMMAND_TIMEOUT}})
     assert nodes[SIM].finished
-    print("drive 1 diagnostics:", sorted(set(rec.messages("linear_motor 1"))))
+    print("drive 1 diagnostics:", sorted(set(rec.messages("actuator_1/linear_motor"))))
     assert nodes[DRIVE[1]].state == "ENABLED"
 
 
@@ -567,7 +567,8 @@ def lost_drive_run(tmp_path_factory):
 
 
 def said(diagnostics, node, pattern, level=None) -> bool:
-    return any(n == node and re.search(pattern, m) and (level is None or lvl == level) for n, lvl, m in diagnostics)
+    return any(n.endswith(node) and re.search(pattern, m) and (level is None or lvl == level)
+               for n, lvl, m in diagnostics)
 
 
 def test_lost_drive_is_unpowered_and_the_controller_stops(lost_drive_run):
@@ -575,7 +576,7 @@ def test_lost_drive_is_unpowered_and_the_controller_stops(lost_drive_run):
     assert codes["linear_motor_3"] == -signal.SIGKILL
     assert all(codes[n] in OK_EXIT for n in codes if n != "linear_motor_3"), codes
     diagnostics = seen["diagnostics"]  # what was said while the simulation still ran
-    assert said(diagnostics, "platform_sim", r"^drives \[3\] silent for 0\.3 s: unpowered$")
+    assert said(diagnostics, "/platform_sim", r"^drives \[3\] silent for 0\.3 s: unpowered$")
     # the simulation goes on without drive 3, one cycle per drive_timeout (the recorder sees the first of these
     # late, while it catches up with the backlog, so only the longest gap and the count are checked)
     last_state = max(rec.joint[ifc.actuator_topic(3, "state")])  # drive 3's last cycle
@@ -595,19 +596,19 @@ def test_drives_left_without_commands_hold(lost_drive_run):
     the simulation runs, and never count as unpowered."""
     _, _, seen = lost_drive_run
     diagnostics = seen["diagnostics"]
-    sim = sorted({m for n, _, m in diagnostics if n == "platform_sim" and "silent" in m})
+    sim = sorted({m for n, _, m in diagnostics if n == "/platform_sim" and "silent" in m})
     print("platform_sim while drive 3 was lost:", sim)
-    assert not said(diagnostics, "platform_sim", r"drives \[(?!3\])")  # only drive 3 ever unpowered
+    assert not said(diagnostics, "/platform_sim", r"drives \[(?!3\])")  # only drive 3 ever unpowered
     for j in (1, 2, 4, 5, 6):
-        assert said(diagnostics, f"linear_motor {j}",
-                    r"^HOLD: no command for cycle \d+ within 0\.35 s \(silent [0-9.]+ s\)$", ERROR), j
+        assert said(diagnostics, f"/actuator_{j}/linear_motor",
+                    r"^HOLD: no command within 0\.35 s \(silent [0-9.]+ s\)$", ERROR), j
 
 
 def test_controller_reports_the_lost_drive(lost_drive_run):
     """The other five drives still report (once per drive_timeout, 0.3 s < feedback_timeout, 0.5 s): the
     controller must still report the lost one (ERROR), not stop commanding silently."""
     _, _, seen = lost_drive_run
-    controller = [(lvl, m) for n, lvl, m in seen["diagnostics"] if n == "controller"]
+    controller = [(lvl, m) for n, lvl, m in seen["diagnostics"] if n == "/controller"]
     print("controller diagnostics while the simulation ran:", sorted(set(controller)))
     assert any(lvl == ERROR and "no feedback" in m for lvl, m in controller)
 
@@ -628,31 +629,6 @@ def test_a_watchdog_does_not_count_its_own_pause_as_a_peer_s_silence():
     assert clock.now() - heard == pytest.approx(2.0)  # before the tick: as it would read in a callback
     clock.tick()
     assert clock.paused == pytest.approx(1.99) and clock.now() - heard == pytest.approx(0.01)
-
-
-def test_hold_is_left_only_by_reset_not_by_enable():
-    """docs/ros_interface.md, the drive contract: a drive in HOLD stays there on `enable true` (refused, saying
-    what does leave it) and goes back to ENABLED on `reset`; `enable false` disables from any state."""
-    from rclpy.parameter import Parameter
-    from std_srvs.srv import SetBool, Trigger
-
-    from stewart_lm.ros.linear_motor import LinearMotor
-
-    rclpy.init(args=["test", *graph.ros_args(graph.param_files(), {})])
-    try:
-        drive = LinearMotor(namespace="/actuator_2", parameter_overrides=[Parameter("actuator", value=2)])
-        drive.to_hold("test: commands stopped")
-        enable = drive.on_enable(SetBool.Request(data=True), SetBool.Response())
-        assert not enable.success and enable.message == "HOLD: enable does not leave it; /actuator_2/reset does"
-        assert drive.state == "HOLD"
-        reset = drive.on_reset(Trigger.Request(), Trigger.Response())
-        assert reset.success and reset.message == "HOLD -> ENABLED" and drive.state == "ENABLED"
-        drive.to_hold("test: again")
-        assert drive.on_enable(SetBool.Request(data=False), SetBool.Response()).success and drive.state == "DISABLED"
-        assert drive.on_enable(SetBool.Request(data=True), SetBool.Response()).success and drive.state == "ENABLED"
-        drive.destroy_node()
-    finally:
-        rclpy.try_shutdown()
 
 
 def test_process_overrides_reach_per_node_parameters():
@@ -677,7 +653,7 @@ def test_process_overrides_reach_per_node_parameters():
 
 
 @pytest.mark.parametrize("module, args, names, with_config", [
-    ("linear_motor", ["-p", "actuator:=7"], ["'actuator'", "allowed [1, 6]"], False),
+    ("linear_motor", ["-p", "actuator:=7"], ["'actuator'", "allowed [0, 6]"], False),
     ("platform_sim", ["--params-file", "K_F"], ["'motor.K_F'", "allowed (0.0, 100000.0]"], False),
     ("platform_sim", ["-p", "mode:=fast"], ["'mode'", "allowed: lockstep, wall_clock"], False),
     ("platform_sim", ["-p", "mode:=fast"], ["'mode'", "allowed: lockstep, wall_clock"], True),  # over graph.yaml
@@ -843,7 +819,7 @@ def test_stop_brakes_to_rest_refuses_setpoints_and_resume_is_bumpless():
     assert abs(z[-1] - 0.004) < 1e-9
     t_true, true = rec.pose_series(ifc.POSE)
     assert abs(true[-1, 2] - end[2]) < 1e-5
-    stop_words = [m for n, lvl, m in rec.diagnostics if n == "inverse_kinematics" and "stopped on request" in m]
+    stop_words = [m for n, lvl, m in rec.diagnostics if n == "/inverse_kinematics" and "stopped on request" in m]
     assert stop_words, "no WARN for the stop on /diagnostics"
 
 
@@ -887,7 +863,7 @@ def test_home_brakes_then_returns_home_at_the_limits_and_holds():
     assert at_home.size > 50 and np.all(np.diff(at_home) == 1) and at_home[-1] == len(t) - 1  # home, and held
     _, true = rec.pose_series(ifc.POSE)
     assert np.abs(true[-1] - home).max() < 1e-5
-    words = [m for n, _, m in rec.diagnostics if n == "inverse_kinematics"]
+    words = [m for n, _, m in rec.diagnostics if n == "/inverse_kinematics"]
     assert any(m.startswith("at home (/platform/home)") for m in words), words[-5:]
 
 
@@ -965,7 +941,7 @@ def test_a_following_error_trip_stops_and_holds_the_platform_and_refuses_a_blind
 
     rec, nodes = run_composed(0.4, setpoint_at=setpoints, lockstep_topics=False, during=during, extra_nodes=caller,
                               node_overrides={"controller": {"control.following_error_limit": 2e-7}})
-    trips = [m for n, lvl, m in rec.diagnostics if n == "controller" and lvl == ERROR and "following error" in m]
+    trips = [m for n, lvl, m in rec.diagnostics if n == "/controller" and lvl == ERROR and "following error" in m]
     assert trips, "no ERROR for the trip on /diagnostics"
     assert re.search(r"following error of actuator [1-6]: [+-]\d\.\d{6} m beyond following_error_limit 2e-07 m",
                      trips[0]), trips[0]
@@ -991,7 +967,7 @@ def drill(fault: str, duration: float = 0.45):
 
     rec, _ = run_composed(duration, setpoint_at=setpoints, lockstep_topics=False,
                           node_overrides={"platform_sim": {"faults": fault}, "linear_motor": {"faults": fault}})
-    trips = [m for n, lvl, m in rec.diagnostics if n == "controller" and lvl == ERROR and "following error" in m]
+    trips = [m for n, lvl, m in rec.diagnostics if n == "/controller" and lvl == ERROR and "following error" in m]
     return rec, trips
 
 
@@ -1003,7 +979,7 @@ def tripped_actuator(trips) -> int:
 def test_drill_jam_trips_on_the_jammed_actuator_and_the_platform_comes_to_rest():
     rec, trips = drill("jam:3@0.1")
     assert tripped_actuator(trips) == 3
-    assert any(n == "platform_sim" and "fault drill: jam on actuator 3 at 0.1 s" in m for n, _, m in rec.diagnostics)
+    assert any(n == "/platform_sim" and "fault drill: jam on actuator 3 at 0.1 s" in m for n, _, m in rec.diagnostics)
     t, true = rec.pose_series(ifc.POSE)
     assert np.ptp(true[t > 0.35e9], axis=0).max() < 1e-6  # at rest, the stream notwithstanding
 
@@ -1015,7 +991,8 @@ def test_drill_encoder_trips_on_the_frozen_actuator():
 
 def test_drill_power_the_drive_reports_it_and_the_controller_trips_on_it():
     rec, trips = drill("power:4@0.1", duration=0.3)
-    assert any(n == "linear_motor 4" and lvl == ERROR and "power stage lost" in m for n, lvl, m in rec.diagnostics)
+    assert any(n == "/actuator_4/linear_motor" and lvl == ERROR and "power stage lost" in m
+               for n, lvl, m in rec.diagnostics)
     assert tripped_actuator(trips) == 4
 
 

@@ -1,13 +1,19 @@
-"""``controller``: the cascaded PI controller of Fig. 4 for the six actuators.
+"""``controller``: the cascaded PI controller of Fig. 4 for the six actuators, a managed (lifecycle) node.
 
 Default (``control.current_loop: drive``): position and speed loops here, one force command [N] per drive
 per servo cycle, as a motion controller commands servo drives over a fieldbus; each drive runs its own
 current loop. With ``control.current_loop: controller`` all three loops run here and the drives get
 [u_d, u_q] [V] every current period. Lockstep: the command computed from the states of cycle k is stamped
-for cycle k + ``control.command_delay``. Feedback missing for ``feedback_timeout`` s: no more commands, the
-drives then fall back to HOLD (their safe state) and /diagnostics says why. Every
-``observation_decimation`` cycles it publishes the six synchronized actuator states on /actuators/state
-(what forward_kinematics and a recorder read, as ros2_control's joint_state_broadcaster does).
+for cycle k + ``control.command_delay``. Every ``observation_decimation`` cycles it publishes the six
+synchronized actuator states on actuators/state (what forward_kinematics and a recorder read, as
+ros2_control's joint_state_broadcaster does).
+
+Lifecycle: configure (topics up) -> inactive (no reference is followed; once states flow it holds the actuators
+where they are) -> activate (follows the reference; refused while it holds further than the following-error
+limit from it) -> deactivate (the controlled stop where the actuators are, then held). ``reset`` clears a
+following-error trip (the same rule). Feedback missing for ``feedback_timeout`` s: no more commands (the
+drives fall back to HOLD, their safe state) and /diagnostics says why; ``reset`` or activate resumes it,
+holding where the actuators are.
 """
 
 from __future__ import annotations
@@ -16,7 +22,7 @@ import math
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, State, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -36,7 +42,7 @@ from .node_support import (
 )
 
 
-class Controller(Node):
+class Controller(LifecycleNode):
     def __init__(self, **kwargs):
         super().__init__("controller", **kwargs)
         self.plat = warm_platform(declare_platform(self))
@@ -53,6 +59,21 @@ class Controller(Node):
         self.sg, self.cg = self.plat.servo_array, self.plat.current_array
         self.K_F = self.plat.params.motor.K_F
         self.F0 = self.plat.static_forces(initial_pose)  # holding forces before the first cycle
+        self.guard = trip_guard(ctrl)
+        self.supervision = 0.02 if self.mode == "lockstep" else self.period_ns * 1e-9  # [s] the watchdog's period
+        self.awake = AwakeClock(self.supervision)  # the watchdog's time (node_support.AwakeClock)
+        self.observe_every = declare(self, "observation_decimation", 4, 1, 100000)
+        self.diag = ifc.Diagnostics(self)
+        self.state_cdr = [ifc.state_cdr(j) for j in range(1, 7)]
+        self.command_cdr = [ifc.effort_cdr(j, 2 if self.voltage_mode else 1) for j in range(1, 7)]
+        self.interfaces: list = []
+        self.pubs: list = []
+        self.lifecycle = "unconfigured"
+        self._reset_cycle_state()
+        wall_timer(self, self.supervision, self.on_timer)
+        self.diag.set(DiagnosticStatus.OK, "unconfigured: configure to bring the controller up")
+
+    def _reset_cycle_state(self) -> None:
         self.I_x, self.I_v = np.zeros(6), None
         self.x_prev = None
         self.x_speed = None
@@ -63,33 +84,95 @@ class Controller(Node):
         self.currents: dict[int, np.ndarray] = {}
         self.ref_latest = None
         self.done_cycle = -1
-        self.stopped = False
+        self.stopped = False  # a feedback stop: no commands until reset / activate
         self.over = np.zeros(6, np.int64)  # cycles over the following-error limit, per actuator
-        self.guard = trip_guard(ctrl)
-        self.trip = None  # (servo cycle, x0, v0, F_hold) of a following-error trip: the controlled stop, then hold
+        self.hold_reason: str | None = "inactive"  # why the reference is not followed (None: it is)
+        self.trip = None  # (servo cycle, x0, v0, F_hold) of a hold: the controlled stop from there, then hold
         self.hold_at = None
-        self.create_service(Trigger, ifc.CONTROLLER_RESET, self.on_reset)
-        self.supervision = 0.02 if self.mode == "lockstep" else self.period_ns * 1e-9  # [s] the watchdog's period
-        self.awake = AwakeClock(self.supervision)  # the watchdog's time (node_support.AwakeClock)
         self.last_feedback = np.full(6, self.awake.now())  # per actuator [s, AwakeClock]
-        self.observe_every = declare(self, "observation_decimation", 4, 1, 100000)
         self.steps = 0  # cycles stepped (the observation decimation on the wall clock, where every cycle is 0)
-        self.diag = ifc.Diagnostics(self, "controller")
-        self.state_cdr = [ifc.state_cdr(j) for j in range(1, 7)]
-        self.command_cdr = [ifc.effort_cdr(j, 2 if self.voltage_mode else 1) for j in range(1, 7)]
-        self.pubs = [self.create_publisher(JointState, ifc.actuator_topic(j, "command"), ifc.LOCKSTEP_QOS)
-                     for j in range(1, 7)]
-        self.pub_states = self.create_publisher(JointState, ifc.ACTUATORS_STATE, ifc.LOCKSTEP_QOS)
-        self.create_subscription(JointState, ifc.REFERENCE, self.on_reference, ifc.LOCKSTEP_QOS, raw=True)
-        for j in range(1, 7):
-            self.create_subscription(JointState, ifc.actuator_topic(j, "state"),
-                                     lambda m, j=j: self.on_state(j, m), ifc.LOCKSTEP_QOS, raw=True)
-            if self.voltage_mode:
-                self.create_subscription(JointState, ifc.actuator_topic(j, "motor"),
-                                         lambda m, j=j: self.on_motor(j, m), ifc.LOCKSTEP_QOS, raw=True)
         self.started = False
-        wall_timer(self, self.supervision, self.on_timer)
-        self.diag.set(DiagnosticStatus.OK, "waiting for the drives")
+
+    # lifecycle
+    def on_configure(self, state: State) -> TransitionCallbackReturn:
+        qos, command_qos = ifc.cycle_qos(self.mode), ifc.cycle_qos(self.mode, command=True)
+        self.pubs = [self.create_publisher(JointState, ifc.actuator_topic(j, "command"), command_qos)
+                     for j in range(1, 7)]
+        self.pub_states = self.create_publisher(JointState, ifc.ACTUATORS_STATE, qos)
+        self.interfaces = [*self.pubs, self.pub_states,
+                           self.create_subscription(JointState, ifc.REFERENCE, self.on_reference, qos, raw=True),
+                           self.create_service(Trigger, ifc.CONTROLLER_RESET, self.on_reset)]
+        for j in range(1, 7):
+            self.interfaces.append(self.create_subscription(
+                JointState, ifc.actuator_topic(j, "state"), lambda m, j=j: self.on_state(j, m), qos, raw=True))
+            if self.voltage_mode:
+                self.interfaces.append(self.create_subscription(
+                    JointState, ifc.actuator_topic(j, "motor"), lambda m, j=j: self.on_motor(j, m), qos, raw=True))
+        self._reset_cycle_state()
+        self.lifecycle = "inactive"
+        self.diag.set(DiagnosticStatus.OK, "inactive: waiting for the drives; activate to follow the reference")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: State) -> TransitionCallbackReturn:
+        refused = self._follow("activate")
+        if refused:
+            self.get_logger().error(refused)
+            self.diag.set(self.diag.level, f"{self.diag.message.split(';')[0]}; {refused}")
+            return TransitionCallbackReturn.FAILURE
+        self.lifecycle = "active"
+        self.diag.set(DiagnosticStatus.OK, "active: following the reference" if self.started else
+                      "active: waiting for the drives")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: State) -> TransitionCallbackReturn:
+        self.lifecycle = "inactive"
+        self._hold("deactivated: controlled stop where the actuators are, then held; activate to follow again")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: State) -> TransitionCallbackReturn:
+        for entity in self.interfaces:
+            {"Publisher": self.destroy_publisher, "Subscription": self.destroy_subscription,
+             "Service": self.destroy_service}[type(entity).__name__](entity)
+        self.interfaces, self.pubs = [], []
+        self._reset_cycle_state()
+        self.lifecycle = "unconfigured"
+        self.diag.set(DiagnosticStatus.OK, "unconfigured: configure to bring the controller up")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: State) -> TransitionCallbackReturn:
+        return self.on_cleanup(state) if self.interfaces else TransitionCallbackReturn.SUCCESS
+
+    def _hold(self, reason: str, level=DiagnosticStatus.WARN) -> None:
+        """Stop following the reference: from the next servo cycle the controlled stop where the actuators
+        are, then hold there (a hold already under way goes on)."""
+        if self.hold_reason is None or self.hold_reason == "inactive":
+            self.hold_reason = reason
+        self.diag.set(level, f"{self.lifecycle}: {reason}")
+
+    def _follow(self, by: str) -> str | None:
+        """Clear a feedback stop and follow the reference again, if it is within the following-error limit of
+        where the actuators hold (else following it would be a jump); returns why not, or None."""
+        if self.stopped:
+            self.stopped = False
+            self.last_feedback[:] = self.awake.now()
+            self.states.clear()  # what came while stopped: the next full cycle is the first again
+            self.x_prev = None  # no speed across the gap
+            self.hold_reason = self.trip = None
+            self._hold(f"resumed by {by} after a feedback stop: holding where the actuators are; "
+                       f"reset to follow the reference")
+            return None
+        if self.trip is None:  # nothing held yet (before the first cycle): follow from the start
+            self.hold_reason = None
+            return None
+        if self.ref_latest is None:
+            return f"{by} refused: no reference yet to follow"
+        gap = float(np.abs(self.ref_latest[0] - self.hold_at).max())
+        if gap > self.guard[0]:
+            return (f"{by} refused: the reference is {gap:.6g} m from where the actuators hold (allowed "
+                    f"{self.guard[0]:g} m); bring the reference there first")
+        self.hold_reason = self.trip = None
+        self.over[:] = 0
+        return None
 
     def _cycle(self, ns: int) -> int | None:
         return cycle_of(ns, self.period_ns) if self.mode == "lockstep" else 0
@@ -183,39 +266,41 @@ class Controller(Node):
                 self.pubs[j].publish(self.command_cdr[j].encode(ns, (F[j],)))
 
     def guarded(self, n: int, x: np.ndarray, x_prev: np.ndarray, ref) -> tuple:
-        """The reference the servo follows: the inverse kinematics', until the following error trips; then
-        the controlled stop from where the actuators are, and hold (the same kernels as the core's loop)."""
-        if self.trip is None:
+        """The reference the servo follows: the inverse kinematics', until the following error trips or the
+        controller is told to hold; then the controlled stop from where the actuators are, and hold (the same
+        kernels as the core's loop)."""
+        if self.hold_reason is None:
             j = following_error_guard(x - ref[0], self.over, self.guard[0], self.guard[1])
             if j >= 0:
-                self.trip = (n, x.copy(), (x - x_prev) / self.sg[4], ref[2].copy())
                 message = (f"following error of actuator {j + 1}: {x[j] - ref[0][j]:+.6f} m beyond "
                            f"following_error_limit {self.guard[0]} m for {self.guard[1] * self.sg[4]:.4f} s: "
                            "controlled stop of all six, then holding; 'reset' to follow references again")
                 self.get_logger().error(message)
-                self.diag.set(DiagnosticStatus.ERROR, message)
-        if self.trip is None:
+                self._hold(message, DiagnosticStatus.ERROR)
+        if self.hold_reason is None:
             return ref[0], ref[1], ref[2]
+        if self.trip is None:
+            self.trip = (n, x.copy(), (x - x_prev) / self.sg[4], ref[2].copy())
         n0, x0, v0, F_hold = self.trip
         xr, vr = stop_reference(x0, v0, self.guard[2], (n - n0) * self.sg[4], self.sg[8], self.sg[9])
         self.hold_at = xr
         return xr, vr, F_hold
 
     def on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        """Clears a trip, if the reference is back within the following-error limit of where the actuators
-        hold (else following it would be a jump: bring it there first, e.g. a setpoint at the pose estimate)."""
-        if self.trip is None:
+        """Clears a following-error trip or a feedback stop (``_follow``'s rule); inactive, only activate
+        follows the reference."""
+        if self.lifecycle != "active" and not self.stopped:
+            response.success, response.message = False, "inactive: activate follows the reference, not reset"
+            return response
+        if self.hold_reason is None and not self.stopped:
             response.success, response.message = True, "no trip to reset"
             return response
-        gap = None if self.ref_latest is None else float(np.abs(self.ref_latest[0] - self.hold_at).max())
-        if gap is None or gap > self.guard[0]:
-            response.success = False
-            response.message = (f"reset refused: the reference is {gap} m from where the actuators hold (allowed "
-                                f"{self.guard[0]} m); bring the reference there first")
+        refused = self._follow("reset")
+        if refused:
+            response.success, response.message = False, refused
             return response
-        self.trip = None
-        self.over[:] = 0
-        self.diag.set(DiagnosticStatus.OK, "trip reset: following references again")
+        if self.hold_reason is None:
+            self.diag.set(DiagnosticStatus.OK, "trip reset: following references again")
         response.success, response.message = True, "reset"
         return response
 
@@ -227,7 +312,7 @@ class Controller(Node):
 
     def on_timer(self) -> None:
         self.awake.tick()
-        if self.stopped:
+        if self.stopped or self.lifecycle == "unconfigured":
             return
         if not self.started:
             if all(self.pubs[j].get_subscription_count() > 0 for j in range(6)):
@@ -238,7 +323,8 @@ class Controller(Node):
                     for j in range(6):
                         effort = [0.0, self.cg[3] * self.F0[j] / self.K_F] if self.voltage_mode else [self.F0[j]]
                         self.pubs[j].publish(self.command_cdr[j].encode(ns, effort))
-                self.diag.set(DiagnosticStatus.OK, "running")
+                if self.lifecycle == "active":
+                    self.diag.set(DiagnosticStatus.OK, "active: following the reference")
             return
         if self.mode == "wall_clock":
             state = self.states.pop(max(self.states), None) if self.states else None
@@ -247,7 +333,8 @@ class Controller(Node):
         silent = [j + 1 for j in range(6) if self.awake.now() - self.last_feedback[j] > self.timeout]
         if self.done_cycle >= 0 and silent:
             self.stopped = True
-            msg = f"no feedback from actuator(s) {silent} for {self.timeout} s: commands stopped, the drives hold"
+            msg = (f"no feedback from actuator(s) {silent} for {self.timeout} s: commands stopped, the drives "
+                   "hold; reset or activate resumes")
             self.get_logger().error(msg)
             self.diag.set(DiagnosticStatus.ERROR, msg)
 

@@ -17,7 +17,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from . import interface as ifc
-from .node_support import declare, declare_platform, main_for, warm_platform
+from .node_support import declare, declare_mode, declare_platform, main_for, warm_platform
 
 
 class ForwardKinematics(Node):
@@ -26,9 +26,10 @@ class ForwardKinematics(Node):
         self.plat = warm_platform(declare_platform(self))
         self.tol = declare(self, "tolerance", 1e-12, 1e-15, 1e-3)
         self.guess = np.array(declare(self, "initial_pose", list(self.plat.home)))
-        self.diag = ifc.Diagnostics(self, "forward_kinematics")
-        self.pub = self.create_publisher(PoseStamped, ifc.POSE_ESTIMATE, ifc.LOCKSTEP_QOS)
-        self.create_subscription(JointState, ifc.ACTUATORS_STATE, self.on_states, ifc.LOCKSTEP_QOS, raw=True)
+        self.diag = ifc.Diagnostics(self)
+        qos = ifc.cycle_qos(declare_mode(self))
+        self.pub = self.create_publisher(PoseStamped, ifc.POSE_ESTIMATE, qos)
+        self.create_subscription(JointState, ifc.ACTUATORS_STATE, self.on_states, qos, raw=True)
         self.diag.set(DiagnosticStatus.OK, "waiting for actuator states")
 
     def on_states(self, raw: bytes) -> None:

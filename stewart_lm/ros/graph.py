@@ -75,29 +75,43 @@ def overrides_file(overrides: dict[str, object], node_overrides: dict[str, dict]
     return path
 
 
+def namespace_args(namespace: str, node_namespace: str = "") -> list[str]:
+    """ROS arguments that put a node into ``namespace`` (+ ``node_namespace``, e.g. actuator_3 for a drive);
+    a namespaced lockstep platform keeps its simulated time on <namespace>/clock (remapped from /clock), so
+    that two platforms in one domain do not share a clock."""
+    ns = "/" + "/".join(p for p in (namespace.strip("/"), node_namespace) if p)
+    args = ["-r", f"__ns:={ns}"] if ns != "/" else []
+    if namespace.strip("/"):
+        args += ["-r", f"/clock:=/{namespace.strip('/')}/clock"]
+    return args
+
+
 def node_commands(files: list[str], overrides: dict[str, object], node_overrides=None,
-                  extra: tuple[str, ...] = ()) -> list[tuple[str, list]]:
-    """(name, argv) of the ten processes: platform_sim, inverse_kinematics, controller, forward_kinematics and
-    linear_motor 1..6 (namespace /actuator_j); ``extra`` adds more node modules (e.g. recorder, manoeuvre)."""
+                  extra: tuple[str, ...] = (), namespace: str = "") -> list[tuple[str, list]]:
+    """(name, argv) of the eleven processes: platform_sim, inverse_kinematics, controller, forward_kinematics,
+    linear_motor 1..6 (namespace <namespace>/actuator_j, the index from there) and bringup (which takes the
+    drives and the controller through their lifecycle); ``extra`` adds more node modules (e.g. recorder,
+    manoeuvre). Every node in ``namespace`` (default: the root)."""
     files = [*files, overrides_file(overrides, node_overrides, (*NODE_MODULES, *extra, "linear_motor"))]
     commands = []
-    for module in (*NODE_MODULES, *extra):
-        commands.append((module, [sys.executable, "-m", f"stewart_lm.ros.{module}", *ros_args(files, {})]))
+    for module in (*NODE_MODULES, *extra, "bringup"):
+        commands.append((module, [sys.executable, "-m", f"stewart_lm.ros.{module}", *ros_args(files, {}),
+                                  *namespace_args(namespace)]))
     for j in range(1, 7):
-        argv = [sys.executable, "-m", "stewart_lm.ros.linear_motor", *ros_args(files, {"actuator": j}), "-r",
-                f"__ns:=/actuator_{j}"]
+        argv = [sys.executable, "-m", "stewart_lm.ros.linear_motor", *ros_args(files, {}),
+                *namespace_args(namespace, f"actuator_{j}")]
         commands.append((f"linear_motor_{j}", argv))
     return commands
 
 
 class ProcessGraph:
-    """The ten node processes (and ``extra`` ones); ``stop()`` ends them (SIGINT, then SIGTERM, then SIGKILL)."""
+    """The eleven node processes (and ``extra`` ones); ``stop()`` ends them (SIGINT, then SIGTERM, then SIGKILL)."""
 
     def __init__(self, files: list[str], overrides: dict[str, object], env: dict[str, str], log_dir: Path | None,
-                 node_overrides=None, extra: tuple[str, ...] = ()):
+                 node_overrides=None, extra: tuple[str, ...] = (), namespace: str = ""):
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs = []
-        for name, argv in node_commands(files, overrides, node_overrides, extra):
+        for name, argv in node_commands(files, overrides, node_overrides, extra, namespace):
             out = subprocess.DEVNULL
             if log_dir is not None:
                 log_dir.mkdir(parents=True, exist_ok=True)
@@ -128,13 +142,16 @@ class ProcessGraph:
         return {name: p.returncode for name, p in self.procs.items()}
 
 
-def composed_nodes(files: list[str], overrides: dict[str, object], node_overrides=None, extra: tuple[str, ...] = ()):
-    """All ten nodes in this process (rclpy must be initialised with the same parameter files); ``extra`` adds
-    more node modules after them, as in ``ProcessGraph`` (e.g. recorder, manoeuvre)."""
+def composed_nodes(files: list[str], overrides: dict[str, object], node_overrides=None, extra: tuple[str, ...] = (),
+                   namespace: str = ""):
+    """All ten nodes in this process (rclpy must be initialised with the same parameter files), in
+    ``namespace``, the drives and the controller brought up (configured, then activated: bringup.bring_up);
+    ``extra`` adds more node modules after them, as in ``ProcessGraph`` (e.g. recorder, manoeuvre)."""
     import importlib
 
     from rclpy.parameter import Parameter
 
+    from .bringup import bring_up
     from .controller import Controller
     from .forward_kinematics import ForwardKinematics
     from .inverse_kinematics import InverseKinematics
@@ -147,20 +164,24 @@ def composed_nodes(files: list[str], overrides: dict[str, object], node_override
         values = {**overrides, **node_overrides.get(name, {}), **extra}
         return [Parameter(k, value=v) for k, v in values.items()]
 
-    nodes = [PlatformSim(parameter_overrides=params("platform_sim")),
-             InverseKinematics(parameter_overrides=params("inverse_kinematics")),
-             Controller(parameter_overrides=params("controller")),
-             ForwardKinematics(parameter_overrides=params("forward_kinematics"))]
-    nodes += [LinearMotor(namespace=f"/actuator_{j}", parameter_overrides=params("linear_motor", actuator=j))
-              for j in range(1, 7)]
+    def where(node_namespace: str = "") -> dict:
+        args = namespace_args(namespace, node_namespace)
+        return {"cli_args": ["--ros-args", *args]} if args else {}
+
+    nodes = [PlatformSim(parameter_overrides=params("platform_sim"), **where()),
+             InverseKinematics(parameter_overrides=params("inverse_kinematics"), **where()),
+             Controller(parameter_overrides=params("controller"), **where()),
+             ForwardKinematics(parameter_overrides=params("forward_kinematics"), **where())]
+    nodes += [LinearMotor(parameter_overrides=params("linear_motor"), **where(f"actuator_{j}")) for j in range(1, 7)]
+    bring_up([*nodes[4:10], nodes[2]])
     for module in extra:
         factory = getattr(importlib.import_module(f"stewart_lm.ros.{module}"), EXTRA_NODES[module])
-        nodes.append(factory(parameter_overrides=params(module)))
+        nodes.append(factory(parameter_overrides=params(module), **where()))
     return nodes
 
 
 def run_composed(files: list[str], overrides: dict[str, object], node_overrides=None, extra: tuple[str, ...] = (),
-                 progress=None, linger: float = 1.0, stop_then_home: bool = False) -> bool:
+                 progress=None, linger: float = 1.0, stop_then_home: bool = False, namespace: str = "") -> bool:
     """Spin all nodes (and the ``extra`` node modules) in one process with the EventsExecutor until
     platform_sim finishes or SIGINT / SIGTERM; ``progress(sim)`` is called every 2 s of wall time. With
     ``stop_then_home`` the first SIGINT / SIGTERM ends the manoeuvre and asks for /platform/home (the reference
@@ -172,7 +193,7 @@ def run_composed(files: list[str], overrides: dict[str, object], node_overrides=
     from .node_support import init_stoppable, spin, wall_timer
 
     stop = init_stoppable(["stewart_lm_graph", *ros_args(files, {})])
-    nodes = composed_nodes(files, overrides, node_overrides, extra)
+    nodes = composed_nodes(files, overrides, node_overrides, extra, namespace)
     if progress is not None:
         wall_timer(nodes[0], 2.0, lambda: progress(nodes[0]))
     ik, homing = nodes[1], {"asked": False}

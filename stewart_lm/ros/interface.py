@@ -9,6 +9,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -22,38 +23,70 @@ FIXED_FRAME = "world"
 RAILS = tuple(f"rail_{j}" for j in range(1, 7))
 MOTOR_FIELDS = ("i_d", "i_q", "u_d", "u_q", "i_q_peak", "u_peak")
 
-POSE_SETPOINT = "/platform/pose_setpoint"
-POSE = "/platform/pose"
-POSE_REFERENCE = "/platform/pose_reference"
-POSE_ESTIMATE = "/platform/pose_estimate"
-REFERENCE = "/actuators/reference"
-ACTUATORS_STATE = "/actuators/state"
-CARRIAGES = "/sim/carriages"
+# Names are relative: every node of a platform runs in the platform's namespace (``-r __ns:=/rig_a``, a launch
+# namespace, ``stewart-lm sim --namespace``) and a drive in ``<platform>/actuator_<j>``; in the root namespace they
+# resolve to /platform/pose_setpoint etc. /clock and /diagnostics stay absolute (rclpy's time source and the
+# diagnostic aggregator read them there); a namespaced lockstep platform remaps /clock into its namespace.
+POSE_SETPOINT = "platform/pose_setpoint"
+POSE = "platform/pose"
+POSE_REFERENCE = "platform/pose_reference"
+POSE_ESTIMATE = "platform/pose_estimate"
+REFERENCE = "actuators/reference"
+ACTUATORS_STATE = "actuators/state"
+CARRIAGES = "sim/carriages"
 CLOCK = "/clock"
 DIAGNOSTICS = "/diagnostics"
-MARKERS = "/platform/markers"
-RECORDER_PROGRESS = "/sim/recorder_progress"
-BALANCE = "/balance/wrench"
-PLATFORM_STOP = "/platform/stop"  # std_srvs/Trigger, served by inverse_kinematics
-PLATFORM_RESUME = "/platform/resume"
-PLATFORM_HOME = "/platform/home"  # std_srvs/Trigger: the controlled stop, then home at the motion limits
-CONTROLLER_RESET = "/controller/reset"  # std_srvs/Trigger: clears a following-error trip
+MARKERS = "platform/markers"
+RECORDER_PROGRESS = "sim/recorder_progress"
+BALANCE = "balance/wrench"
+PLATFORM_STOP = "platform/stop"  # std_srvs/Trigger, served by inverse_kinematics
+PLATFORM_RESUME = "platform/resume"
+PLATFORM_HOME = "platform/home"  # std_srvs/Trigger: the controlled stop, then home at the motion limits
+CONTROLLER_RESET = "controller/reset"  # std_srvs/Trigger: clears a following-error trip or a feedback stop
+MANAGED_NODES = tuple(f"actuator_{j}/linear_motor" for j in range(1, 7)) + ("controller",)  # lifecycle nodes,
+# relative to the platform's namespace, in the order of their activation
 
 
 def actuator_topic(j: int, leaf: str) -> str:
-    """``/actuator_<j>/<leaf>`` for state, command, motor; j = 1..6."""
-    return f"/actuator_{j}/{leaf}"
+    """``actuator_<j>/<leaf>`` for state, command, motor, reset; j = 1..6 (the drive's own namespace)."""
+    return f"actuator_{j}/{leaf}"
 
 
 def force_topic(j: int) -> str:
     """Simulation-only coupling: the mean force drive j puts on the mechanism over a cycle."""
-    return f"/sim/actuator_{j}/force"
+    return f"sim/actuator_{j}/force"
+
+
+def join(namespace: str, name: str) -> str:
+    """The absolute name of ``name`` in ``namespace`` (an absolute name stays as it is)."""
+    return name if name.startswith("/") else f"{namespace.rstrip('/')}/{name}"
 
 
 # Lockstep traffic: reliable and deep enough that no cycle's message is ever dropped under load; transient
 # local, so that a node whose subscription matches late still receives the first cycles (start-up races).
+# Exactness needs every message: this is what makes the graph equal the in-process simulation.
 LOCKSTEP_QOS = QoSProfile(depth=200, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# Wall-clock commands: volatile (never latched: a drive that (re)starts gets no old command), keep-last 1 (only
+# the newest counts), reliable, and a lifespan: a command older than COMMAND_LIFESPAN is never delivered.
+COMMAND_LIFESPAN = 0.1  # [s]
+WALL_COMMAND_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                              durability=DurabilityPolicy.VOLATILE,
+                              lifespan=Duration(nanoseconds=int(COMMAND_LIFESPAN * 1e9)))
+# Wall-clock measurements and the other per-cycle streams: sensor-data style (best effort, volatile, keep-last
+# 5): a lost sample is replaced by the next one and never holds a writer back.
+WALL_STREAM_QOS = QoSProfile(depth=5, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT,
+                             durability=DurabilityPolicy.VOLATILE)
+
+
+def cycle_qos(mode: str, command: bool = False) -> QoSProfile:
+    """The QoS of a per-cycle topic in ``mode`` (docs/ros_interface.md, "QoS"): lockstep: every message,
+    latched for late joiners; wall_clock: commands volatile keep-last 1 with a lifespan, the rest sensor-data."""
+    if mode == "lockstep":
+        return LOCKSTEP_QOS
+    return WALL_COMMAND_QOS if command else WALL_STREAM_QOS
+
+
 # User setpoints: reliable, a short queue (only the newest matters).
 SETPOINT_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
 DIAGNOSTICS_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
@@ -176,7 +209,8 @@ class RecorderProgress:
 
 
 class Diagnostics:
-    """One node's /diagnostics status, in diagnostic_updater's manner (docs/ros_interface.md, "Diagnostics").
+    """One node's /diagnostics status, in diagnostic_updater's manner (docs/ros_interface.md, "Diagnostics"),
+    named by the node's fully qualified name (two platforms in one domain keep theirs apart).
 
     The node's state (``set``: level, message, values: what it is doing, its safe state included) and its
     rejected inputs (``reject``: counted per kind) make one DiagnosticStatus, recomputed and published every
@@ -190,9 +224,8 @@ class Diagnostics:
 
     LOG_PER_PERIOD = 10
 
-    def __init__(self, node: Node, name: str, hardware_id: str = "stewart_lm", period: float = 1.0,
-                 min_interval: float = 0.1):
-        self.node, self.name, self.hardware_id = node, name, hardware_id
+    def __init__(self, node: Node, hardware_id: str = "stewart_lm", period: float = 1.0, min_interval: float = 0.1):
+        self.node, self.name, self.hardware_id = node, node.get_fully_qualified_name(), hardware_id
         self.period, self.min_interval = period, min_interval
         self.level = DiagnosticStatus.OK
         self.message = "starting"

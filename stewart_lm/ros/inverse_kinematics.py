@@ -68,9 +68,9 @@ class InverseKinematics(Node):
         self.model = self.plat.reference_model(pose0, np.zeros(6), np.zeros(6))  # (dV, model force) of t_k-1
         self.last_good = pose0.copy()
         self.per_cycle = 0
-        self.diag = ifc.Diagnostics(self, "inverse_kinematics")
-        self.pub_ref = self.create_publisher(JointState, ifc.REFERENCE, ifc.LOCKSTEP_QOS)
-        self.pub_pose = self.create_publisher(PoseStamped, ifc.POSE_REFERENCE, ifc.LOCKSTEP_QOS)
+        self.diag = ifc.Diagnostics(self)
+        self.pub_ref = self.create_publisher(JointState, ifc.REFERENCE, ifc.cycle_qos(self.mode))
+        self.pub_pose = self.create_publisher(PoseStamped, ifc.POSE_REFERENCE, ifc.cycle_qos(self.mode))
         self.create_subscription(PoseStamped, ifc.POSE_SETPOINT, self.on_setpoint, ifc.SETPOINT_QOS)
         self.stopped, self.refused = False, 0  # /platform/stop: braking or at rest, setpoints refused until resume
         self.pose, self.rates = pose0.copy(), np.zeros(6)

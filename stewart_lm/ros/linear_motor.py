@@ -1,12 +1,17 @@
 """``linear_motor``: one simulated servo drive (current loop, inverter, linear PMSM, encoder) for actuator j.
 
-It offers the topics a hardware drive node would (docs/ros_interface.md, "Drive contract"): it publishes
-``/actuator_j/state`` and ``/actuator_j/motor`` and takes ``/actuator_j/command`` (force [N] in effort, or
-[u_d, u_q] [V] when the controller runs the current loop); the simulation coupling is /sim/carriages in and
-/sim/actuator_j/force out. States: ENABLED (follows commands), HOLD (safe state: the drive's own position
-and speed loops hold the carriage where it was; entered when commands stop for ``command_timeout`` s or a
-command is invalid; left by the ``reset`` service), DISABLED (no current; ``enable`` service). A cycle runs
-when the drive has the carriage state and its command: in lockstep the command stamped for that cycle, on the
+A managed (lifecycle) node offering what a hardware drive node would (docs/ros_interface.md, "Drive
+contract"), in its namespace ``<platform>/actuator_<j>``: ``state`` and ``motor`` out, ``command`` in (force [N]
+in effort, or [u_d, u_q] [V] when the controller runs the current loop), the ``reset`` service; the
+simulation coupling is ``<platform>/sim/carriages`` in and ``<platform>/sim/actuator_<j>/force`` out.
+
+Lifecycle: unconfigured (no topics) -> configure (interfaces up; refused when another drive already publishes
+this actuator's state) -> inactive (encoder read and published; the drive's own position and speed loops
+hold the carriage where it is, commands are not followed) -> activate (power stage on: ENABLED, commands
+followed) -> deactivate (a controlled stop where the carriage is, then held: inactive). While active, HOLD is
+the safe state (the drive's own loops hold the carriage): entered when commands stop for ``command_timeout``
+s, a command is invalid or a second drive claims the same actuator; left only by ``reset``. A cycle runs when
+the drive has the carriage state and its command: in lockstep the command stamped for that cycle, on the
 wall clock the newest one, applied on arrival (as a fieldbus drive applies the command of each bus cycle).
 """
 
@@ -16,9 +21,9 @@ import math
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, State, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
-from std_srvs.srv import SetBool, Trigger
+from std_srvs.srv import Trigger
 
 from ..control import quantize, servo_step
 from ..drive import drive_cycle, initial_drive_state, voltage_period
@@ -31,20 +36,21 @@ from .node_support import (
     declare,
     declare_mode,
     declare_platform,
+    drive_index,
     exchange_period_ns,
     main_for,
     wall_timer,
     warm_platform,
 )
 
-ENABLED, HOLD, DISABLED = "ENABLED", "HOLD", "DISABLED"
+ENABLED, HOLD, INACTIVE, UNCONFIGURED = "ENABLED", "HOLD", "INACTIVE", "UNCONFIGURED"
 
 
-class LinearMotor(Node):
+class LinearMotor(LifecycleNode):
     def __init__(self, **kwargs):
         super().__init__("linear_motor", **kwargs)
         self.plat = warm_platform(declare_platform(self))
-        self.j = declare(self, "actuator", 1, 1, 6)
+        self.j, self.platform_ns = drive_index(self)
         self.mode = declare_mode(self)
         self.timeout = declare(self, "command_timeout", 3.0, 0.001, 3600.0)
         try:  # fault drills of this drive (its power stage, its encoder)
@@ -65,34 +71,101 @@ class LinearMotor(Node):
         ratio = self.period_ns * 1e-9 / self.sg[4]  # the hold loops run at the exchange rate:
         self.sg[[1, 3, 4]] *= ratio  # ki dt of both integrals and the period scale with it
         self.K_F = self.plat.params.motor.K_F
-        self.el = None  # electrical state, set at the first command
-        self.state = ENABLED
+        self.state = UNCONFIGURED
+        self.latched: str | None = None  # the reason of a HOLD, until reset
+        self.awake = AwakeClock(0.01)  # the watchdog's time (node_support.AwakeClock)
+        j = self.j
+        self.names = {leaf: ifc.join(self.platform_ns, ifc.actuator_topic(j, leaf)) for leaf in
+                      ("state", "motor", "command", "reset")}
+        self.names.update(carriages=ifc.join(self.platform_ns, ifc.CARRIAGES),
+                          force=ifc.join(self.platform_ns, ifc.force_topic(j)))
+        hardware = ifc.join(self.platform_ns, f"actuator_{j}").lstrip("/")
+        self.diag = ifc.Diagnostics(self, hardware_id=hardware)
+        self.state_cdr, self.force_cdr = ifc.state_cdr(j), ifc.effort_cdr(j)
+        self.command_cdr = ifc.effort_cdr(j, 2 if self.voltage_mode else 1)
+        self.dt = self.period_ns * 1e-9
+        self.resolution = float(self.sg[10])
+        self.interfaces: list = []
+        self._reset_cycle_state()
+        wall_timer(self, 0.01, self.on_timer)  # the watchdog, and the duplicate-index check
+        self.checked = self.awake.now()
+        self.diag.set(DiagnosticStatus.OK, f"{UNCONFIGURED}: configure to bring the drive up")
+
+    def _reset_cycle_state(self) -> None:
+        self.el = None  # electrical state, set at the first cycle
         self.commands: dict[int, tuple[float, ...]] = {}
         self.pending: tuple[int, float, float] | None = None  # (cycle, encoder position, true speed)
         self.last_run = -1
         self.x_prev = None
         self.force = 0.0
         self.x_last = None  # encoder position of the last cycle run
-        self.hold = (0.0, np.zeros(1), np.zeros(1), 0.0)  # HOLD target, integrals, force feed-forward
-        self.awake = AwakeClock(0.01)  # the watchdog's time (node_support.AwakeClock)
+        self.hold = (0.0, np.zeros(1), np.zeros(1), 0.0)  # hold target, integrals, force feed-forward
         self.last_command_wall = self.awake.now()
         self.first_cycle_wall: float | None = None
-        self.diag = ifc.Diagnostics(self, f"linear_motor {self.j}", hardware_id=f"actuator_{self.j}")
-        j = self.j
-        self.state_cdr, self.force_cdr = ifc.state_cdr(j), ifc.effort_cdr(j)
-        self.command_cdr = ifc.effort_cdr(j, 2 if self.voltage_mode else 1)
-        self.dt = self.period_ns * 1e-9
-        self.resolution = float(self.sg[10])
-        self.pub_state = self.create_publisher(JointState, ifc.actuator_topic(j, "state"), ifc.LOCKSTEP_QOS)
-        self.pub_motor = self.create_publisher(JointState, ifc.actuator_topic(j, "motor"), ifc.LOCKSTEP_QOS)
-        self.pub_force = self.create_publisher(JointState, ifc.force_topic(j), ifc.LOCKSTEP_QOS)
-        self.create_subscription(JointState, ifc.CARRIAGES, self.on_carriages, ifc.LOCKSTEP_QOS, raw=True)
-        self.create_subscription(JointState, ifc.actuator_topic(j, "command"), self.on_command, ifc.LOCKSTEP_QOS,
-                                 raw=True)
-        self.create_service(SetBool, ifc.actuator_topic(j, "enable"), self.on_enable)
-        self.create_service(Trigger, ifc.actuator_topic(j, "reset"), self.on_reset)
-        wall_timer(self, 0.01, self.on_timer)  # the watchdog
-        self.diag.set(DiagnosticStatus.OK, f"{ENABLED}: waiting for the first command")
+
+    # lifecycle
+    def on_configure(self, state: State) -> TransitionCallbackReturn:
+        others = [ifc.join(i.node_namespace, i.node_name) for i in
+                  self.get_publishers_info_by_topic(self.names["state"])]
+        if others:
+            message = (f"configure refused: actuator {self.j} already has a drive ({', '.join(others)} publishes "
+                       f"{self.names['state']}); allowed: one drive per actuator index")
+            self.get_logger().error(message)
+            self.diag.set(DiagnosticStatus.ERROR, message)
+            return TransitionCallbackReturn.FAILURE
+        qos, command_qos = ifc.cycle_qos(self.mode), ifc.cycle_qos(self.mode, command=True)
+        self.pub_state = self.create_publisher(JointState, self.names["state"], qos)
+        self.pub_motor = self.create_publisher(JointState, self.names["motor"], qos)
+        self.pub_force = self.create_publisher(JointState, self.names["force"], qos)
+        self.interfaces = [
+            self.pub_state, self.pub_motor, self.pub_force,
+            self.create_subscription(JointState, self.names["carriages"], self.on_carriages, qos, raw=True),
+            self.create_subscription(JointState, self.names["command"], self.on_command, command_qos, raw=True),
+            self.create_service(Trigger, self.names["reset"], self.on_reset)]
+        self._reset_cycle_state()
+        self.latched = None
+        self._enter(INACTIVE, "holding where it is, commands not followed; activate to follow them")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: State) -> TransitionCallbackReturn:
+        if self.latched is not None:
+            self._enter(HOLD, f"{self.latched} (activated: HOLD stays until reset)")
+        else:
+            self._enter(ENABLED, "power stage on, following commands"
+                        if self.el is not None else "waiting for the first command")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: State) -> TransitionCallbackReturn:
+        self._hold_here()
+        self._enter(INACTIVE, "controlled stop: holding where it is, commands not followed")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: State) -> TransitionCallbackReturn:
+        for entity in self.interfaces:
+            destroy = {"Publisher": self.destroy_publisher, "Subscription": self.destroy_subscription,
+                       "Service": self.destroy_service}[type(entity).__name__]
+            destroy(entity)
+        self.interfaces = []
+        self._reset_cycle_state()
+        self._enter(UNCONFIGURED, "interfaces down; configure to bring the drive up")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: State) -> TransitionCallbackReturn:
+        return self.on_cleanup(state) if self.interfaces else TransitionCallbackReturn.SUCCESS
+
+    def _enter(self, state: str, why: str) -> None:
+        self.state = state
+        self.last_command_wall = self.awake.now()
+        level = {ENABLED: DiagnosticStatus.OK, INACTIVE: DiagnosticStatus.OK, UNCONFIGURED: DiagnosticStatus.OK,
+                 HOLD: DiagnosticStatus.ERROR}[state]
+        self.diag.set(level, f"{state}: {why}")
+        self.try_run()
+
+    def _hold_here(self) -> None:
+        """Hold the carriage where it is now: the drive's own loops, from the force it gives now (no jump)."""
+        x = self.x_last if self.x_last is not None else (self.x_prev or 0.0)
+        self.x_last = x
+        self.hold = (x, np.zeros(1), np.zeros(1), self.force)
 
     # inputs
     def on_carriages(self, raw: bytes) -> None:
@@ -139,7 +212,7 @@ class LinearMotor(Node):
     # the cycle
     def try_run(self) -> None:
         """Run the pending cycle once its command is there (lockstep: the command for that cycle; wall clock:
-        the newest one, as a drive applies a command on arrival); in HOLD and DISABLED at once."""
+        the newest one, as a drive applies a command on arrival); inactive and in HOLD at once."""
         if self.pending is None:
             return
         k = self.pending[0]
@@ -155,8 +228,8 @@ class LinearMotor(Node):
         command = self.commands.pop(k if self.mode == "lockstep" else 0, None)
         for stale in [c for c in self.commands if c < k]:
             del self.commands[stale]
-        if self.el is None:
-            if command is None:
+        if self.el is None:  # the first cycle: the current of the first command followed, else none
+            if command is None or self.state != ENABLED:
                 i0 = 0.0
             elif self.voltage_mode:  # the holding voltage u_q = R_s i_q at standstill
                 i0 = command[1] / self.plat.params.motor.R_s
@@ -169,12 +242,12 @@ class LinearMotor(Node):
             else:
                 self.force = drive_cycle(self.el, command[0] / self.K_F, v, self.n_c, self.cg)
             self.x_last = x
-        elif self.state == DISABLED:
-            self.force = drive_cycle(self.el, 0.0, v, self.n_c, self.cg)
-        else:  # HOLD: the drive's own position and speed loops on its encoder
+        else:  # INACTIVE and HOLD: the drive's own position and speed loops on its encoder
+            if self.x_last is None:  # the first cycle: hold where the carriage is
+                self._hold_here()
             target, I_x, I_v, F_ff = self.hold
             iq, _ = servo_step(np.array([x]), np.array([self.x_last]), np.array([target]), np.zeros(1),
-                                  np.array([F_ff]), I_x, I_v, self.sg)
+                               np.array([F_ff]), I_x, I_v, self.sg)
             self.x_last = x
             self.force = drive_cycle(self.el, float(iq[0]), v, self.n_c, self.cg)
         if self.unpowered:  # a power drill: the power stage is gone
@@ -202,49 +275,48 @@ class LinearMotor(Node):
         return x if self.frozen is None else self.frozen
 
     def to_hold(self, reason: str) -> None:
-        if self.state != HOLD:
+        """Into HOLD (latched until ``reset``); inactive the drive holds anyway, and the reason waits for
+        activation."""
+        if self.latched is None:
             self.get_logger().error(f"{reason}; entering {HOLD} (holding position)")
-            x = self.x_last if self.x_last is not None else (self.x_prev or 0.0)
-            self.x_last = x
-            self.hold = (x, np.zeros(1), np.zeros(1), self.force)
-        self.state = HOLD
-        self.diag.set(DiagnosticStatus.ERROR, f"{HOLD}: {reason}")
-        self.try_run()
+            self.latched = reason
+            if self.state == ENABLED:
+                self._hold_here()
+        if self.state == ENABLED:
+            self._enter(HOLD, reason)
 
     def on_timer(self) -> None:
         self.awake.tick()
+        if self.state != UNCONFIGURED and self.awake.now() - self.checked >= 1.0:
+            self.checked = self.awake.now()
+            drives = self.count_publishers(self.names["state"])
+            if drives > 1:
+                message = (f"{drives} drives publish {self.names['state']}: two claim actuator {self.j} "
+                           "(one drive per index allowed)")
+                self.diag.set(DiagnosticStatus.ERROR, message)
+                self.to_hold(message)
+        if self.state != ENABLED or self.el is None:
+            return
         if self.mode == "wall_clock":  # supervision only: the cycles run on the carriage states and commands
-            if self.pending is not None and self.state == ENABLED and self.el is not None and \
-                    self.awake.now() - self.last_command_wall > self.timeout:
+            if self.pending is not None and self.awake.now() - self.last_command_wall > self.timeout:
                 self.to_hold(f"no command for {self.timeout} s")  # runs the pending cycle in HOLD
             return
-        waiting = self.pending is not None and self.state == ENABLED and self.el is not None
+        waiting = self.pending is not None
         silent = self.awake.now() - max(self.last_command_wall, self.first_cycle_wall) if waiting else 0.0
         if silent > self.timeout:
-            self.to_hold(f"no command for cycle {self.pending[0]} within {self.timeout} s (silent {silent:.3f} s)")
-        elif self.state == ENABLED and self.el is not None and self.diag.message.startswith(ENABLED + ": wait"):
+            self.diag.values["waited_for_cycle"] = str(self.pending[0])  # the status message carries no cycle
+            self.to_hold(f"no command within {self.timeout} s (silent {silent:.3f} s)")
+        elif self.diag.message.startswith(ENABLED + ": wait"):
             self.diag.set(DiagnosticStatus.OK, f"{ENABLED}: running")
 
     # services
-    def on_enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
-        """true: DISABLED -> ENABLED; false: -> DISABLED (no current). HOLD is left only by ``reset``."""
-        if request.data and self.state == HOLD:
-            response.success = False
-            response.message = f"{HOLD}: enable does not leave it; /actuator_{self.j}/reset does"
-            return response
-        self.state = ENABLED if request.data else DISABLED
-        self.last_command_wall = self.awake.now()
-        response.success, response.message = True, self.state
-        self.diag.set(DiagnosticStatus.OK if request.data else DiagnosticStatus.WARN, self.state)
-        self.try_run()
-        return response
-
     def on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        """Clears a HOLD: ENABLED again if active (following commands from the next one), else inactive."""
         was = self.state
-        if self.state == HOLD:
-            self.state = ENABLED
-            self.last_command_wall = self.awake.now()
-            self.diag.set(DiagnosticStatus.OK, f"{ENABLED}: reset from {HOLD}")
+        if self.latched is not None:
+            self.latched = None
+            if self.state == HOLD:
+                self._enter(ENABLED, f"reset from {HOLD}")
         response.success, response.message = True, f"{was} -> {self.state}"
         return response
 

@@ -45,7 +45,7 @@ class ManoeuvrePlayer(Node):
         self.t0_ns = None
         self.next_ns = 0
         self.finished = False
-        self.diag = ifc.Diagnostics(self, "manoeuvre")
+        self.diag = ifc.Diagnostics(self)
         self.pub = self.create_publisher(PoseStamped, ifc.POSE_SETPOINT, ifc.SETPOINT_QOS)
         on_time(self, declare_mode(self), min(1.0 / self.rate, 0.005), self.advance)
         self.diag.set(DiagnosticStatus.OK, f"'{self.man.name}' checked, all limits kept; waiting for the clock")

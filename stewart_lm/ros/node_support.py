@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import signal
 import sys
 import threading
@@ -59,9 +60,47 @@ def declare_platform(node: Node) -> PlatformParams:
     for name, default in PlatformParams().as_ros_parameters().items():
         descriptor = ParameterDescriptor(dynamic_typing=True, read_only=True,
                                          description=f"platform parameter {name} (config/platform.yaml, SI units; "
-                                                     "docs/model.md), read at start-up")
+                                                     "docs/model.md) (read at start-up)")
         values[name] = node.declare_parameter(name, default, descriptor).value
     return params_from_dict(values)
+
+
+# What each node parameter means (``ros2 param describe``); units SI, the ranges are in the declarations.
+DESCRIPTIONS = {
+    "mode": "lockstep: simulated time, cycle by cycle; wall_clock: timers, what hardware needs",
+    "actuator": "the actuator index j (1..6); 0: from the namespace <platform>/actuator_<j>",
+    "command_timeout": "[s] wall time without a command before the drive goes to HOLD",
+    "feedback_timeout": "[s] wall time without actuator states before the controller stops commanding",
+    "drive_timeout": "[s] wall time a drive may stay silent before the simulation counts it unpowered",
+    "recorder_timeout": "[s] wall time a recorder may stay silent while the simulation waits on it",
+    "recorder_window": "[cycles] how far the simulation may run ahead of the slowest recorder",
+    "recorders": "how many recorders must have reported before cycle 0",
+    "initial_pose": "[m, m, m, rad, rad, rad] the pose at start-up (x, y, z, phi, theta, psi)",
+    "observation_decimation": "observation-rate topics (poses, actuators/state, motor values) every n cycles",
+    "clock_decimation": "lockstep: /clock every n cycles",
+    "real_time_factor": "simulated over wall time to keep; 0: as fast as possible",
+    "mechanism_substeps": "RK4 steps of the mechanism per cycle",
+    "start_delay": "[s] wall time between everything being ready and the first cycle / setpoint",
+    "balance_seed": "seed of the balance's measurement noise",
+    "marker_decimation": "platform/markers every n cycles",
+    "faults": "fault drills, KIND:ACTUATOR@T[,...] (jam, power, encoder, overload)",
+    "tolerance": "[m] forward kinematics: Newton's tolerance on the actuator positions",
+    "fixed_frame": "the frame setpoints must be in",
+    "max_setpoint_age": "[s] setpoints stamped longer ago are stale",
+    "max_setpoint_future": "[s] setpoints stamped further ahead are rejected (up to it: a preview)",
+    "quaternion_tolerance": "allowed |1 - |q|| of a setpoint's orientation",
+    "min_conditioning": "setpoints whose Jacobian conditioning is below are rejected (near a singularity)",
+    "stream_gap": "[s] setpoints closer than this form a stream whose velocity is followed",
+    "manoeuvre": "a manoeuvre YAML file or a shipped name (config/manoeuvres)",
+    "rate": "setpoints per second (manoeuvre) or playback speed factor (player)",
+    "preview": "[s] how long before its time a setpoint is sent, stamped with its time",
+    "bag": "the recording whose setpoints are played",
+    "output": "the bag folder to write (never overwritten)",
+    "split_seconds": "[s] wall time per MCAP file of the bag",
+    "profile": "analysis: the observation-rate topics; all: every topic",
+    "node_names": "the managed nodes, in the order of activation, relative to this node's namespace",
+    "exit_when_done": "end once every managed node is active",
+}
 
 
 def declare(node: Node, name: str, default, low=None, high=None, choices: Sequence | None = None,
@@ -71,6 +110,7 @@ def declare(node: Node, name: str, default, low=None, high=None, choices: Sequen
     decides."""
     allowed = (", ".join(map(str, choices)) if choices is not None else
                f"[{low}, {high}]" if low is not None or high is not None else "")
+    description = description or DESCRIPTIONS.get(name, "")
     descriptor = ParameterDescriptor(
         dynamic_typing=True, read_only=read_only, additional_constraints=f"allowed: {allowed}" if allowed else "",
         description=" ".join(filter(None, [description, "(read at start-up)" if read_only else "(may change live)"])))
@@ -79,11 +119,19 @@ def declare(node: Node, name: str, default, low=None, high=None, choices: Sequen
         if value not in choices:
             raise ParameterError(f"parameter '{name}' = {value!r}; allowed: {', '.join(map(str, choices))}")
         return value
+    if isinstance(default, list) and default and isinstance(default[0], str):
+        if not isinstance(value, (list, tuple)) or not value or not all(isinstance(v, str) for v in value):
+            raise ParameterError(f"parameter '{name}' = {value!r}; allowed: a list of names")
+        return list(value)
     if isinstance(default, list):
         if not isinstance(value, (list, tuple)) or len(value) != len(default):
             raise ParameterError(f"parameter '{name}' = {value!r}; allowed: a list of {len(default)} numbers")
         return [float(v) for v in value]
     kind = type(default)
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise ParameterError(f"parameter '{name}' = {value!r}; allowed: true, false")
+        return value
     try:
         if isinstance(value, bool) or (kind is int and float(value) != int(value)):
             raise TypeError
@@ -100,14 +148,32 @@ def declare_mode(node: Node, owns_clock: bool = False) -> str:
     /clock (use_sim_time true; platform_sim, which owns the clock, either), wall_clock nodes on the system clock
     (false). Without the match a lockstep node would judge simulated stamps by the wall clock (every setpoint
     stale) or the reverse."""
-    mode = declare(node, "mode", "lockstep", choices=MODES,
-                   description="lockstep: simulated time, cycle by cycle; wall_clock: timers, what hardware needs")
+    mode = declare(node, "mode", "lockstep", choices=MODES)
     sim_time = bool(node.get_parameter("use_sim_time").value)
     if mode == "wall_clock" and sim_time or mode == "lockstep" and not sim_time and not owns_clock:
         want = "false" if mode == "wall_clock" else "true"
         raise ParameterError(f"parameter 'mode' = {mode!r} needs use_sim_time = {want} (it is {str(sim_time).lower()}"
                              "): config/graph.yaml sets both")
     return mode
+
+
+def drive_index(node: Node) -> tuple[int, str]:
+    """(j, the platform's namespace) of a drive: a drive runs in ``<platform>/actuator_<j>`` (j from there) or
+    names j in its ``actuator`` parameter (then its namespace is the platform's); both given must agree, and one
+    is required: a drive that guessed would publish beside another drive's topics."""
+    given = declare(node, "actuator", 0, 0, 6)
+    namespace = node.get_namespace()
+    parent, _, last = namespace.rpartition("/")
+    match = re.fullmatch(r"actuator_([1-6])", last)
+    if match is None:
+        if not given:
+            raise ParameterError(f"parameter 'actuator' is required: this drive's namespace {namespace!r} does not "
+                                 "name it (<platform>/actuator_<j>); allowed: 1..6")
+        return given, namespace
+    if given and given != int(match.group(1)):
+        raise ParameterError(f"parameter 'actuator' = {given} but the namespace {namespace!r} says "
+                             f"{match.group(1)}; allowed: the namespace's index, or 0 (from the namespace)")
+    return int(match.group(1)), parent or "/"
 
 
 def wall_timer(node: Node, period: float, callback: Callable[[], None]):

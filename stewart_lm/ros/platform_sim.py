@@ -12,6 +12,9 @@ and never runs more than ``recorder_window`` cycles ahead of the slowest one (th
 200), so a recording is complete however slow the recorder is; a recorder silent for ``recorder_timeout``
 s (wall) while the sim waits on it is dropped with a warning.
 
+Lockstep cycle 0 waits until the six drives and the controller are active (their lifecycle ``get_state``):
+simulated time starts with the platform powered and controlled.
+
 Wall-clock mode: integrates on a timer with the latest forces (what hardware-in-the-loop needs); there is no
 /clock and no gate.
 """
@@ -24,6 +27,8 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, WrenchStamped
+from lifecycle_msgs.msg import State as LifecycleState
+from lifecycle_msgs.srv import GetState
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -75,6 +80,7 @@ class PlatformSim(Node):
                                  f"= {4 * self.clock_every}: a recorder reports its progress on /clock")
         self.progress: dict[str, tuple[int, float]] = {}  # recorder -> (newest clock it took [ns], wall time)
         self.gated = False  # cycle k is integrated and waits for a recorder before it is published
+        self.gated_since = 0.0  # since when (AwakeClock)
         self.ready_since = None
         self.pose = np.array(declare(self, "initial_pose", list(self.plat.home)))
         self.twist = np.zeros(6)
@@ -90,27 +96,32 @@ class PlatformSim(Node):
         self.got = np.zeros(6, bool)
         self.finished = False
         self.powered = False  # wall-clock mode: all six drives have reported a force
-        self.diag = ifc.Diagnostics(self, "platform_sim")
+        self.diag = ifc.Diagnostics(self)
         self.legs = self._legs()  # (dV, dV') of the current state; raises on an unreachable initial pose
         aero = self.plat.params.aero
         self.air = AirState(aero, self.period_ns * 1e-9)
         self.wext, air_loads = self.air.wrench(self.pose, self.twist)  # acts over the next cycle
         self.balance = BalanceModel(aero, declare(self, "balance_seed", 0, 0, 2**31 - 1))
         self.balance.add(self.pose, self.twist, np.zeros(6), air_loads)
-        self.pub_balance = (self.create_publisher(WrenchStamped, ifc.BALANCE, ifc.LOCKSTEP_QOS)
+        self.pub_balance = (self.create_publisher(WrenchStamped, ifc.BALANCE, ifc.cycle_qos(self.mode))
                             if aero.model_mass > 0.0 or aero.airspeed > 0.0 else None)
         self.slow_reported = False
-        self.pub_clock = self.create_publisher(Clock, ifc.CLOCK, ifc.LOCKSTEP_QOS)
-        self.pub_carriages = self.create_publisher(JointState, ifc.CARRIAGES, ifc.LOCKSTEP_QOS)
-        self.pub_pose = self.create_publisher(PoseStamped, ifc.POSE, ifc.LOCKSTEP_QOS)
+        qos = ifc.cycle_qos(self.mode)
+        self.pub_clock = self.create_publisher(Clock, ifc.CLOCK, qos) if self.mode == "lockstep" else None
+        self.pub_carriages = self.create_publisher(JointState, ifc.CARRIAGES, qos)
+        self.pub_pose = self.create_publisher(PoseStamped, ifc.POSE, qos)
         self.pub_markers = self.create_publisher(MarkerArray, ifc.MARKERS, 10)
         self.markers_every = declare(self, "marker_decimation", 100, 1, 1000000)
         self.force_cdr = [ifc.effort_cdr(j) for j in range(1, 7)]
         for j in range(1, 7):
-            self.create_subscription(JointState, ifc.force_topic(j), lambda m, j=j: self.on_force(j, m),
-                                     ifc.LOCKSTEP_QOS, raw=True)
+            self.create_subscription(JointState, ifc.force_topic(j), lambda m, j=j: self.on_force(j, m), qos,
+                                     raw=True)
         if self.mode == "lockstep":
             self.create_subscription(Header, ifc.RECORDER_PROGRESS, self.on_progress, ifc.PROGRESS_QOS)
+        # lockstep: cycle 0 waits until the drives and the controller are active (lifecycle GetState)
+        self.managed = {name: self.create_client(GetState, f"{name}/get_state") for name in ifc.MANAGED_NODES}
+        self.active: set[str] = set()
+        self.asking: dict = {}  # name -> (the GetState future under way, when it was sent)
         self.started = False
         self.wall0 = 0.0
         self.cycle_wall = 0.0
@@ -218,6 +229,23 @@ class PlatformSim(Node):
                 self.diag.set(DiagnosticStatus.WARN, message)
         self.release()
 
+    def all_active(self) -> bool:
+        """Whether every managed node (ifc.MANAGED_NODES) has said it is active; asks those that have not."""
+        for name, client in self.managed.items():
+            future, sent = self.asking.get(name, (None, 0.0))
+            waited = time.monotonic() - sent  # ask every 0.2 s, and again after 1 s without an answer (lost)
+            again = future is None or (future.done() and waited > 0.2) or waited > 1.0
+            if name not in self.active and again and client.service_is_ready():
+                future = client.call_async(GetState.Request())
+                future.add_done_callback(lambda f, name=name: self._on_state(name, f))
+                self.asking[name] = (future, time.monotonic())
+        return len(self.active) == len(self.managed)
+
+    def _on_state(self, name: str, future) -> None:
+        result = future.result()
+        if result is not None and result.current_state.id == LifecycleState.PRIMARY_STATE_ACTIVE:
+            self.active.add(name)
+
     def lagging_recorders(self) -> list[str]:
         """The recorders more than ``recorder_window`` cycles behind cycle k."""
         oldest = (self.k - self.window) * self.period_ns
@@ -225,7 +253,10 @@ class PlatformSim(Node):
 
     def release(self) -> None:
         """Publish cycle k unless a recorder is too far behind (then ``on_progress`` or the timeout will)."""
-        self.gated = self.mode == "lockstep" and bool(self.lagging_recorders())
+        gated = self.mode == "lockstep" and bool(self.lagging_recorders())
+        if gated and not self.gated:
+            self.gated_since = self.awake.now()  # a recorder's silence counts from here, not from its last report
+        self.gated = gated
         if not self.gated:
             self.publish_cycle()
 
@@ -249,7 +280,7 @@ class PlatformSim(Node):
             peers = [ifc.force_topic(j) for j in range(1, 7)] + [ifc.actuator_topic(j, "command") for j in
                                                                   range(1, 7)] + [ifc.REFERENCE]
             ready = (self.pub_carriages.get_subscription_count() >= 6 and len(self.progress) >= self.recorders
-                     and all(self.count_publishers(t) > 0 for t in peers))
+                     and all(self.count_publishers(t) > 0 for t in peers) and self.all_active())
             self.ready_since = (self.ready_since or time.monotonic()) if ready else None
             if ready and time.monotonic() - self.ready_since >= self.start_delay:
                 self.started = True
@@ -259,7 +290,7 @@ class PlatformSim(Node):
             return
         if self.gated:
             silent = [name for name in self.lagging_recorders()
-                      if self.awake.now() - self.progress[name][1] > self.recorder_timeout]
+                      if self.awake.now() - max(self.progress[name][1], self.gated_since) > self.recorder_timeout]
             for name in silent:
                 del self.progress[name]
                 self.diag.set(DiagnosticStatus.WARN, f"recorder {name} silent for {self.recorder_timeout} s: "

@@ -25,7 +25,7 @@ from .node_support import declare, declare_mode, main_for, on_time
 def recorded_setpoints(folder) -> tuple[np.ndarray, np.ndarray]:
     """(stamps [s] from the first, poses (n, 6)) of a recording's setpoints, in stamp order."""
     rows = []
-    for _, _, msg in read_messages(folder, {ifc.POSE_SETPOINT}):
+    for _, _, msg in read_messages(folder, lambda name: name.endswith("/" + ifc.POSE_SETPOINT)):  # any namespace
         p, o = msg.pose.position, msg.pose.orientation
         rows.append([msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9, p.x, p.y, p.z,
                      *quaternion_to_angles(o.x, o.y, o.z, o.w)])
@@ -49,7 +49,7 @@ class Player(Node):
         self.next = 0
         self.t0_ns = None
         self.finished = False
-        self.diag = ifc.Diagnostics(self, "player")
+        self.diag = ifc.Diagnostics(self)
         self.pub = self.create_publisher(PoseStamped, ifc.POSE_SETPOINT, ifc.SETPOINT_QOS)
         on_time(self, declare_mode(self), 0.002, self.advance)
         self.diag.set(DiagnosticStatus.OK, f"{len(self.times)} setpoints over {self.times[-1]:.2f} s from {bag}")

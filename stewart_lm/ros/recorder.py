@@ -37,9 +37,14 @@ from ..manoeuvre import ManoeuvreError, load_manoeuvre
 from ..params import ParameterError
 from . import cdr
 from . import interface as ifc
-from .node_support import declare, declare_platform, main_for, wall_timer
+from .node_support import declare, declare_mode, declare_platform, main_for, wall_timer
 
-RECORD_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+# lockstep: reliable (with the recording gate, nothing is lost); wall_clock: best effort, which matches the
+# sensor-data streams as well as the reliable topics (a reliable reader would not match a best-effort writer)
+RECORD_QOS = {"lockstep": QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
+                                     reliability=ReliabilityPolicy.RELIABLE),
+              "wall_clock": QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
+                                       reliability=ReliabilityPolicy.BEST_EFFORT)}
 
 PROFILES = ("analysis", "all")
 # the recording gate's progress (interface.RecorderProgress): the densest recorded topic that names the cycle,
@@ -101,13 +106,16 @@ class Recorder(Node):
             raise ParameterError(f"parameter 'output' = {out!r} exists already; a recording never overwrites")
         self.bag = BagWriter(out, seconds, info)
         self.finished = False
-        self.msgtypes = {topic: msgtype_name(cls) for topic, cls in stewart_topics(self.profile).items()}
-        for topic, cls in stewart_topics(self.profile).items():
-            self.create_subscription(cls, topic, lambda raw, t=topic: self.on_message(t, raw), RECORD_QOS, raw=True)
+        qos = RECORD_QOS[declare_mode(self, owns_clock=True)]  # lockstep with either clock: it only stamps
+        topics = {self.resolve_topic_name(topic): cls for topic, cls in stewart_topics(self.profile).items()}
+        self.msgtypes = {topic: msgtype_name(cls) for topic, cls in topics.items()}  # the bag's names: resolved
+        for topic, cls in topics.items():
+            self.create_subscription(cls, topic, lambda raw, t=topic: self.on_message(t, raw), qos, raw=True)
         wall_timer(self, min(seconds / 4, 0.25), self.bag.close_if_due)  # a quiet file is closed too
-        self.progress_topic, every = PROGRESS_TOPIC[self.profile]
+        progress_topic, every = PROGRESS_TOPIC[self.profile]
+        self.progress_topic = self.resolve_topic_name(progress_topic)
         self.progress = ifc.RecorderProgress(self, every)
-        self.diag = ifc.Diagnostics(self, "recorder")
+        self.diag = ifc.Diagnostics(self)
         self.diag.set(DiagnosticStatus.OK, f"recording ({self.profile}) to {out} (MCAP, split every {seconds} s)")
         self.get_logger().info(f"recording to {Path(out).resolve()}")
 
