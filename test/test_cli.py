@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 
 from stewart_lm.cli import main
@@ -107,3 +108,63 @@ def test_ctrl_c_during_a_run_stops_the_platform_and_returns_it_home(tmp_path, mo
     assert true[-1, 0] < 30.0  # stopped early
     assert np.abs(true[-1, 1:] - Platform.default().home).max() < 1e-5, true[-1]  # back home
     assert (bag.parent / "report" / "metrics.json").is_file()
+
+
+def test_sizing_of_a_shipped_manoeuvre_and_of_one_beyond_the_limits(tmp_path, capsys):
+    """`stewart-lm sizing`: exit 0 and the peak current the core computes; exit 1 naming the limit broken."""
+    from stewart_lm.manoeuvre import load_manoeuvre
+    from stewart_lm.platform import Platform
+    from stewart_lm.sizing import manoeuvre_requirements
+
+    assert main(["sizing", "pitch_oscillation"]) == 0
+    out = capsys.readouterr().out
+    report = manoeuvre_requirements(Platform.default(), load_manoeuvre("pitch_oscillation"))
+    line = next(row for row in out.splitlines() if row.startswith("peak current i_q"))
+    assert float(line.split()[4]) == pytest.approx(np.abs(report.i_q[:, 0]).max(), rel=5e-4)  # act 1, 4 digits
+    assert "all limits kept" in out
+    fast = tmp_path / "fast.yaml"
+    fast.write_text("/**:\n  ros__parameters:\n    manoeuvre:\n      kind: sine\n"
+                    "      amplitude: [0, 0, 0.02, 0, 0, 0]\n      frequency: 8.0\n      duration: 1.0\n"
+                    "      fade: 0.1\n")
+    assert main(["sizing", str(fast)]) == 1  # 20 mm at 8 Hz needs ~2.6x i_peak
+    assert "current" in capsys.readouterr().out
+
+
+def test_bode_writes_its_summary_and_the_hydraulic_ratio(tmp_path, capsys):
+    """`stewart-lm bode`: bode.png and bode.json; the heave bandwidth equals the core's on the same curve."""
+    from stewart_lm.frequency import bandwidth, linear_response
+    from stewart_lm.platform import Platform
+
+    assert main(["bode", "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "bode.json").read_text())
+    f = np.logspace(-1, np.log10(500.0), 300)
+    heave = bandwidth(f, linear_response(Platform.default(), f, "none")[:, 2])
+    assert summary["dof"]["z"]["bandwidth_feedback_Hz"] == pytest.approx(heave, rel=1e-12)
+    hydraulic = summary["reference_actuators"]
+    first = next(iter(hydraulic.values()))["bandwidth_Hz"]
+    assert summary["dof"]["z"]["ratio_to_hydraulic"] == pytest.approx(heave / first, rel=1e-12)
+    assert summary["dof"]["z"]["ratio_to_hydraulic"] > 1.0  # faster than the hydraulic reference
+    assert (tmp_path / "bode.png").stat().st_size > 10_000
+    assert "x hydraulic" in capsys.readouterr().out
+
+
+def test_analyze_a_recording(tmp_path, capsys):
+    """`stewart-lm analyze` on a small synthetic recording: exit 0, the report and metrics written, and the
+    tracking error it reports is the one built into the recording."""
+    from test_report import LAG, RATIO, A, synthetic_bag
+
+    bag = synthetic_bag(tmp_path)[0]
+    assert main(["analyze", str(bag), "--out", str(tmp_path / "report")]) == 0
+    metrics = json.loads((tmp_path / "report" / "metrics.json").read_text())
+    assert "report:" in capsys.readouterr().out
+    built = A * abs(RATIO * np.exp(-1j * LAG) - 1)  # the pitch error's amplitude put into the recording
+    assert metrics["true_vs_setpoint"]["theta"]["max_error"] == pytest.approx(built, rel=1e-3)
+    assert (tmp_path / "report" / "report.md").exists()
+
+
+def test_sim_runs_a_short_simulation_in_a_namespace(capfd):
+    """`stewart-lm sim --composed --namespace rig_c --duration 0.05`: exit 0, says where its topics are."""
+    pytest.importorskip("rclpy")
+    assert main(["sim", "--composed", "--namespace", "rig_c", "--duration", "0.05", "--real-time-factor", "0"]) == 0
+    out = capfd.readouterr().out  # rclpy's logging needs real file descriptors
+    assert "in namespace /rig_c" in out and "/rig_c/platform/pose_setpoint" in out

@@ -4,28 +4,14 @@ Default platform (config/platform.yaml): 16 kHz current / 4 kHz servo, 0.1 um en
 computed at t_k acts from t_k+1), speed loop tuned for Platform.nominal_tuning_mass() = 33.2 kg (kp_v 24167 N s/m),
 feed-forward on the measurement's time base (control.servo_feedforward), start_on_reference=True, one RK4 step per
 servo period. Figures after the first period; gain and lag from a least-squares sine fit (analysis.gain_and_lag,
-lag > 0 = response behind). Regenerate all numbers below with ``python test/test_closed_loop.py`` (~1 min).
+lag > 0 = response behind). The figures in the prose below come from ``python test/test_closed_loop.py`` (~1 min).
 
 Fig. 6 sinusoids (1 and 5 Hz: the Fig. 6 amplitudes 20 mm / 3 deg; 20 Hz: a tenth of them, 2 mm / 0.3 deg,
-since 20 mm at 20 Hz needs 316 m/s^2, far past i_peak):
-
-    case          feed-fwd  DOF    RMS error      max error      1 - gain    lag [deg]   cross-coupling max
-    heave 1 Hz    full      z        0.018 um       0.058 um    -3.2e-08    -0.000002   4.4e-08 m, 1.3e-07 rad
-    heave 1 Hz    velocity  z        0.058 um       0.131 um    +3.6e-06    -0.000076   3.3e-08 m, 1.5e-07 rad
-    heave 5 Hz    full      z        0.058 um       0.141 um    +3.5e-06    +0.000075   3e-15 (m, rad)
-    heave 5 Hz    velocity  z       10.65 um       16.03 um     +2.3e-04    -0.0409     3e-15
-    heave 20 Hz   full      z        1.19 um        1.78 um     +6.5e-04    -0.0305     1e-15
-    heave 20 Hz   velocity  z       60.0 um        85.4 um      -2.9e-02    -1.737      6e-16
-    pitch 1 Hz    full      theta    0.047 urad     0.183 urad  +1.6e-08    -0.000002   0.043 um (x, z)
-    pitch 1 Hz    velocity  theta    0.125 urad     0.273 urad  +3.0e-06    -0.000061   0.045 um
-    pitch 5 Hz    full      theta    0.105 urad     0.252 urad  +2.4e-06    +0.000047   0.047 um
-    pitch 5 Hz    velocity  theta   18.45 urad     26.87 urad   +1.5e-04    -0.0272     0.64 um
-    pitch 20 Hz   full      theta    2.02 urad      3.13 urad   +4.2e-04    -0.0200     0.078 um
-    pitch 20 Hz   velocity  theta  101.3 urad     144.6 urad    -1.9e-02    -1.120      2.7 um
-    all 1 Hz      full      x,y,z   0.008-0.009 um  0.031-0.035 um  |1-g| <= 3.9e-08  |lag| <= 2.5e-06
-                            angles  0.025-0.032 urad 0.097-0.117 urad
-    all 1 Hz      velocity  x,y,z   0.049-0.057 um  0.092-0.123 um  1.0e-06..3.6e-06  -0.000021..-0.000075
-                            angles  0.047-0.132 urad 0.125-0.322 urad
+since 20 mm at 20 Hz needs 316 m/s^2, far past i_peak): their max errors, gains and lags, and the amplitudes at
+which the current, voltage and speed limits bind, are the README's closed-loop table, printed by
+``python benchmarks/closed_loop_table.py`` and held there by test_readme_figures.py (one place for that table).
+The bounds here (BOUNDS, CURRENT_THRESHOLD) guard the same runs for what the table does not show (RMS,
+cross-coupling, the behaviour around the limits).
 
 'full' beats 'velocity' by 50-185x in RMS at 5 and 20 Hz, 1.9-7x at 1 Hz. At 1 Hz the error is the encoder's (max
 0.06 um against a 0.1 um count). At 5 and 20 Hz it is mostly the command delay: with command_delay 0 heave 5 Hz is
@@ -40,15 +26,6 @@ cross-coupling of single-DOF cases is the encoder's: a 1e-16 asymmetry between t
 and a flipped count moves the platform by ~0.05 um / 0.15 urad; with an ideal encoder heave moves nothing else, and
 pitch nothing out of its plane (y, phi, psi), to <= 3e-16 (its x, z coupling is physical: <= 0.05 um full FF). The
 Fig. 6 combination of all six DOFs at 5 Hz reaches i_peak (not in the table).
-
-Motor limits (single-DOF sines, four periods; peaks over every 62.5 us current period from SimulationResult.i_q_peak
-and u_peak, which match a period-by-period drive replay exactly for i_q and the force, to 6e-14 V for |u_dq|):
-
-    sine          i_q ref reaches i_peak   |u_dq| reaches u_max   v_cmd reaches v_max
-    heave 5 Hz    47.39 mm   (47.36-47.42)     51.07 mm           53.72 mm
-    heave 20 Hz   3.472 mm   (3.467-3.476)     4.07 mm            4.43 mm
-    pitch 5 Hz    8.597 deg  (8.591-8.604)     9.20 deg           9.170 deg
-    pitch 20 Hz   0.6659 deg (0.6653-0.6666)   0.763 deg          0.847 deg
 
 The current limit always binds first; at pitch 5 Hz the speed clamp (v_max 2 m/s) comes before the voltage. The
 thresholds are fuzzy (bracketed ranges above for the current, about +-0.4 % for the voltage and speed): near them the
@@ -95,86 +72,39 @@ sample k of the first unreachable pose (both were broken for a while and are kep
 
 from __future__ import annotations
 
-import dataclasses
-import functools
 import math
 
 import numpy as np
 import pytest
+
+# the shared helpers: benchmarks/closed_loop_table.py (prints the README's closed-loop table; conftest puts it on
+# the path)
+from closed_loop_table import (
+    CASES,
+    CONVERGENCE_CASES,
+    HEAVE,
+    default_platform,
+    feedforward_mismatch_run,
+    limit_peaks,
+    sine_run,
+    step_probe,
+    substep_runs,
+    tracking,
+    tracking_summary,
+    variant,
+)
 from scipy.integrate import solve_ivp
 
-from stewart_lm import simulation
-from stewart_lm.analysis import gain_and_lag
-from stewart_lm.control import servo_feedforward
 from stewart_lm.drive import drive_cycle, initial_drive_state
 from stewart_lm.kinematics import UnreachablePoseError, twist_jacobian
 from stewart_lm.platform import Platform
 from stewart_lm.reference import DOF_NAMES, FIG6_AMPLITUDES, sine_reference, single_dof
-from stewart_lm.simulation import reference_motion
-
-# ---------------------------------------------------------------------------------------------------------------
-# shared helpers (also used by ``__main__`` to regenerate the numbers of the module docstring)
-
-PITCH = DOF_NAMES.index("theta")
-HEAVE = DOF_NAMES.index("z")
-
-# Tracking cases: (amplitude vector, frequency [Hz], duration [s]). At 1 and 5 Hz the Fig. 6 amplitudes; at 20 Hz a
-# tenth of them (20 mm at 20 Hz would need 316 m/s^2, far beyond i_peak; see the limit thresholds).
-CASES = {
-    "heave 1 Hz": (single_dof("z", 0.02), 1.0, 2.0),
-    "heave 5 Hz": (single_dof("z", 0.02), 5.0, 0.6),
-    "heave 20 Hz": (single_dof("z", 0.002), 20.0, 0.25),
-    "pitch 1 Hz": (single_dof("theta", math.radians(3.0)), 1.0, 2.0),
-    "pitch 5 Hz": (single_dof("theta", math.radians(3.0)), 5.0, 0.6),
-    "pitch 20 Hz": (single_dof("theta", math.radians(0.3)), 20.0, 0.25),
-    "all 1 Hz": (FIG6_AMPLITUDES.copy(), 1.0, 2.0),
-}
-
-
-@functools.lru_cache(maxsize=1)
-def default_platform() -> Platform:
-    """The shipped platform with the following-error trip off (limit 1 m): these tests measure the loop itself,
-    at and beyond its limits, where the trip would stop it (the trip: test_trip.py)."""
-    plat = Platform.default()
-    return variant(plat, control={"following_error_limit": 1.0})
-
-
-def variant(plat: Platform, **sections) -> Platform:
-    """A platform with some fields of some parameter sections replaced: variant(p, control={'tuning_mass': 40})."""
-    params = plat.params
-    for name, changes in sections.items():
-        params = dataclasses.replace(params, **{name: dataclasses.replace(getattr(params, name), **changes)})
-    return Platform(params)
 
 
 def constant_reference(pose: np.ndarray):
     """A constant pose as a (vectorised) callable reference."""
     pose = np.asarray(pose, float)
     return lambda t: np.tile(pose, (np.size(t), 1))
-
-
-def tracking_summary(result, frequency: float, excited: np.ndarray) -> dict:
-    """Per DOF after the first period: RMS and max |error|, and for excited DOFs gain and lag [deg]."""
-    keep = result.t >= 1.0 / frequency - 1e-12
-    t, err = result.t[keep], result.pose_error[keep]
-    out = {}
-    for k, name in enumerate(DOF_NAMES):
-        entry = {"rms": float(np.sqrt(np.mean(err[:, k] ** 2))), "max": float(np.max(np.abs(err[:, k])))}
-        if excited[k] != 0.0:
-            gain, lag = gain_and_lag(t, result.pose_ref[keep, k], result.pose[keep, k], frequency)
-            entry.update(gain=gain, lag_deg=math.degrees(lag))
-        out[name] = entry
-    return out
-
-
-@functools.cache
-def tracking(case: str, feedforward: str, encoder_resolution: float | None = None):
-    amp, f, t_end = CASES[case]
-    plat = default_platform()
-    if encoder_resolution is not None:
-        plat = variant(plat, control={"encoder_resolution": encoder_resolution})
-    result = plat.simulate(sine_reference(plat.home, amp, f), t_end, feedforward=feedforward)
-    return result, tracking_summary(result, f, amp)
 
 
 def drive_replay(plat: Platform, result):
@@ -204,39 +134,8 @@ def drive_replay(plat: Platform, result):
     return iq, u, F
 
 
-def sine_run(dof: str, amplitude: float, frequency: float, periods: float = 4.0):
-    plat = default_platform()
-    return plat.simulate(sine_reference(plat.home, single_dof(dof, amplitude), frequency), periods / frequency)
 
 
-def limit_peaks(result) -> dict:
-    """Peaks of a four-period single-DOF run; i_q and |u_dq| from the result's per-cycle maxima, i.e. over every
-    62.5 us current period (test_peaks_match_drive_replay checks those against a period-by-period replay)."""
-    k = HEAVE if np.ptp(result.pose_ref[:, HEAVE]) > 0 else PITCH
-    f_err = result.pose_error[result.t >= (result.t[-1] / 4.0) - 1e-12, k]  # after the first of four periods
-    return {
-        "iq_ref": float(np.max(np.abs(result.i_q_ref))),
-        "iq": float(np.max(result.i_q_peak)),
-        "u": float(np.max(result.u_peak)),
-        "v_cmd": float(np.max(np.abs(result.v_cmd))),
-        "F": float(np.max(np.abs(result.F))),
-        "err": float(np.max(np.abs(f_err))),
-    }
-
-
-def step_probe(plat: Platform, t_end: float = 0.6) -> list[float]:
-    """Stability probe of the bare feedback: ideal encoder, no feed-forward, a small step (~1 um / 1 urad, all six
-    DOFs) at 5 ms. Returns max |error| / step in the windows [0, 0.1), [0.1, 0.2), ... s: they decay if stable."""
-    step = np.array([1.0, -0.7, 0.5, 0.8, -0.6, 0.9]) * 1e-6
-    home = plat.home
-
-    def ref(t):
-        return home + (np.asarray(t, float)[..., None] >= 0.005) * step
-
-    result = variant(plat, control={"encoder_resolution": 0.0}).simulate(ref, t_end, feedforward="none")
-    e = np.max(np.abs(result.pose_error / step), axis=1)
-    starts = np.arange(0.0, t_end - 1e-9, 0.1)
-    return [float(np.max(e[(result.t >= a - 1e-12) & (result.t < a + 0.1 - 1e-12)])) for a in starts]
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -393,19 +292,6 @@ def test_threshold_brackets():
 
 # ---------------------------------------------------------------------------------------------------------------
 # 3. convergence of the fixed-step scheme
-
-CONVERGENCE_CASES = ["heave 5 Hz", "pitch 20 Hz", "all 1 Hz"]
-
-
-@functools.cache
-def substep_runs(case: str, encoder_resolution: float | None):
-    amp, f, t_end = CASES[case]
-    plat = default_platform()
-    if encoder_resolution is not None:
-        plat = variant(plat, control={"encoder_resolution": encoder_resolution})
-    ref = sine_reference(plat.home, amp, f)
-    return {n: plat.simulate(ref, t_end, mechanism_substeps=n) for n in (1, 2, 4, 8)}
-
 
 @pytest.mark.parametrize("case", CONVERGENCE_CASES)
 def test_mechanism_substeps_ideal_encoder(case):
@@ -612,26 +498,6 @@ def test_plant_mass_mismatch_velocity_feedforward(platform_mass):
     assert np.max(np.abs(result.i_q_ref)) < 0.4 * plat.params.motor.i_peak  # measured 4.4 A at 225 kg
 
 
-def feedforward_mismatch_run(plant: Platform, model: Platform, case: str):
-    """The cascade on ``plant`` with the force feed-forward computed from ``model`` (the controller's belief), built
-    the way simulate() builds it: references on the servo instants, the sample before t_0 extrapolated linearly,
-    control.servo_feedforward with the platform's feed-forward lead, speed integrals at the model error."""
-    amp, f, t_end = CASES[case]
-    T_s = 1.0 / plant.params.control.servo_rate
-    t = np.arange(int(round(t_end / T_s)) + 1) * T_s
-    pose = sine_reference(plant.home, amp, f)(t)
-    dV = plant.inverse_kinematics(pose)
-    twist, twist_dot = reference_motion(pose, T_s)
-    F_model = np.array([model.mechanism.inverse_dynamics(pose[k], twist[k], twist_dot[k]) for k in range(t.size)])
-    dV_prev = np.vstack([2 * dV[0] - dV[1], dV[:-1]])
-    F_prev = np.vstack([2 * F_model[0] - F_model[1], F_model[:-1]])
-    v_ref, F_ff = servo_feedforward("full", dV, dV_prev, F_model, F_prev, T_s, plant.feedforward_lead)
-    F0 = plant.mechanism.inverse_dynamics(pose[0], twist[0], twist_dot[0])  # running on the reference
-    result = simulation.run_cascade(plant, dV, v_ref, F_ff, pose[0], twist[0], F0, I_v0=F0 - F_model[0])
-    result.pose_ref = pose
-    return result, tracking_summary(result, f, amp)
-
-
 # case: max |error| bound (m, rad); measured at 120 / 180 kg: 2.93 / 2.92 um, 15.2 / 15.1 um, <= 0.050 um, 0.15 urad
 MISMATCH_BOUNDS = {"heave 5 Hz": (5e-6, 0), "heave 20 Hz": (2.5e-5, 0), "all 1 Hz": (1e-7, 2.5e-7)}
 
@@ -701,18 +567,6 @@ def _print_tables() -> None:  # pragma: no cover - regenerates the docstring num
     m = plat.params.motor
     print(f"tuning mass {plat.gains.tuning_mass:.2f} kg, command_delay {plat.params.control.command_delay}, "
           f"kp_v {plat.gains.kp_v:.0f} N s/m")
-    print("case         ff        DOF     rms err         max err        1-gain     lag [deg]  cross max (m, rad)")
-    for case in CASES:
-        amp = CASES[case][0]
-        for ff in ("full", "velocity"):
-            s = tracking(case, ff)[1]
-            cl = max((s[n]["max"] for k, n in enumerate(DOF_NAMES) if amp[k] == 0.0 and k < 3), default=0.0)
-            ca = max((s[n]["max"] for k, n in enumerate(DOF_NAMES) if amp[k] == 0.0 and k >= 3), default=0.0)
-            for k, name in enumerate(DOF_NAMES):
-                if amp[k] != 0.0:
-                    e, u = s[name], "um" if k < 3 else "urad"
-                    print(f"{case:12s} {ff:9s} {name:6s} {e['rms'] * 1e6:9.4f} {u:4s} {e['max'] * 1e6:9.4f} {u:4s} "
-                          f"{1 - e['gain']:+.2e}  {e['lag_deg']:+.6f}  {cl:.1e} {ca:.1e}")
     for case in ("heave 5 Hz", "heave 20 Hz", "pitch 5 Hz", "pitch 20 Hz"):
         amp = CASES[case][0]
         r = tracking(case, "full")[0]
@@ -731,21 +585,7 @@ def _print_tables() -> None:  # pragma: no cover - regenerates the docstring num
     print(f"no FF heave 5 Hz: rms ratio {s['rms'] / tracking('heave 5 Hz', 'full')[1]['z']['rms']:.3g}, "
           f"lag {s['lag_deg']:.3f} deg, gain {s['gain']:.4f}")
 
-    hits = {"i_peak": lambda p: p["iq_ref"] >= m.i_peak * (1 - 1e-12),
-            "u_max": lambda p: p["u"] >= m.u_max * (1 - 1e-9),
-            "v_max": lambda p: p["v_cmd"] >= m.v_max * (1 - 1e-12)}
     for (dof, f), guess in CURRENT_THRESHOLD.items():
-        sc, unit = (1e3, "mm") if dof == "z" else (math.degrees(1.0), "deg")
-        for label, hit in hits.items():
-            lo, hi = 0.5 * guess, 3.0 * guess
-            for _ in range(20):
-                mid = 0.5 * (lo + hi)
-                lo, hi = (lo, mid) if hit(limit_peaks(sine_run(dof, mid, f))) else (mid, hi)
-            grid = lo * np.linspace(0.99, 1.01, 41)  # the fuzzy band
-            h = np.array([hit(limit_peaks(sine_run(dof, a, f))) for a in grid])
-            print(f"{dof} {f:4.0f} Hz {label:6s} binds at {lo * sc:.5f} {unit}; +-1 %: lowest hit "
-                  f"{grid[h].min() * sc if h.any() else np.nan:.5f}, highest miss "
-                  f"{grid[~h].max() * sc if (~h).any() else np.nan:.5f}")
         below = None
         for scale in (0.95, 1.01, 1.02, 1.1, 1.5):
             pk = limit_peaks(sine_run(dof, scale * guess, f))
@@ -830,3 +670,21 @@ def _print_tables() -> None:  # pragma: no cover - regenerates the docstring num
 
 if __name__ == "__main__":  # pragma: no cover
     _print_tables()
+
+
+@pytest.mark.parametrize("case", ["heave 5 Hz", "pitch 20 Hz", "all 1 Hz"])
+def test_energy_balance_over_a_closed_loop_run(case):
+    """Independent of the equations of motion the mechanism integrates (eq. 34-37, Newton-Euler in actuator
+    space): over a whole closed-loop run the platform's kinetic + potential energy (Mechanism.energy, checked
+    against an independently written energy in test_mechanism.py) changes by exactly the work the drives do on
+    the carriages, sum_k F_k . (dV_k+1 - dV_k) (each cycle's mean force acts constant over the cycle; no
+    friction, no air). Measured: 4.3e-12 J of 63 J (heave 5 Hz), 3.9e-13 J of 36 J (all 1 Hz)."""
+    plat = default_platform()
+    assert plat.params.mass.viscous_friction == 0.0 and plat.params.aero.airspeed == 0.0
+    result = tracking(case, "full")[0]
+    energy = np.array([plat.mechanism.energy(q, np.linalg.solve(twist_jacobian(plat.geometry, q), v))
+                       for q, v in zip(result.pose, result.dV_dot, strict=True)])
+    work = np.concatenate([[0.0], np.cumsum(np.sum(result.F * np.diff(result.dV, axis=0), axis=1))])
+    print(f"{case}: |dE - W| <= {np.abs(energy - energy[0] - work).max():.2g} J of {np.abs(work).max():.3g} J")
+    assert np.abs(work).max() > 1.0  # J: the drives do real work
+    assert np.abs(energy - energy[0] - work).max() < 1e-9

@@ -153,3 +153,37 @@ def test_a_real_time_factor_it_cannot_hold_is_reported_once():
     held = float(said[0].split("runs at ")[1].split("x")[0])
     print(said[0])
     assert 0.0 < held < 1000.0
+
+
+def test_the_graphs_force_feed_forward_is_the_inverse_dynamics_of_its_reference():
+    """The effort of actuators/reference (what inverse_kinematics sends the controller) against the mechanism's
+    inverse dynamics of the same reference: the jerk-limited path the node's smoother makes of the step, made
+    again here (the same SetpointSmoother, aligned on the graph's own carriage references), its twist and twist
+    rate put through ``Mechanism.inverse_dynamics`` (not the node's one-call reference kernel), the force
+    extrapolated by Platform.feedforward_lead as the controller needs it. A velocity-only feed-forward, a missing
+    gravity term or a wrong lead is off by newtons."""
+    from stewart_lm.geometry import twist_from_rates
+    from stewart_lm.trajectory import MotionLimits, SetpointSmoother
+
+    rec, nodes = run_composed(0.2, initial_setpoint=setpoint(STEP))
+    assert nodes[0].finished
+    t, dV = rec.series(ifc.REFERENCE, "position")
+    _, effort = rec.series(ifc.REFERENCE, "effort")
+    check_complete(t, len(t))
+    m = PLAT.params.motion
+    smoother = SetpointSmoother(PLAT.home, MotionLimits(m.velocity, m.acceleration, m.jerk), PERIOD_NS * 1e-9)
+    smoother.set_target(STEP)
+    path = [tuple(v.copy() for v in smoother.step()) for _ in range(len(t) + 50)]
+    legs = np.array([PLAT.inverse_kinematics(p) for p, _, _ in path])
+    moved = int(np.argmax(np.abs(dV - dV[0]).max(axis=1) > 0))  # the first cycle of the graph's reference to move
+    shift = moved - int(np.argmax(np.abs(legs - legs[0]).max(axis=1) > 0))
+    np.testing.assert_allclose(dV[moved:], legs[moved - shift:len(t) - shift], rtol=0, atol=1e-12)  # the same path
+    model = np.array([PLAT.mechanism.inverse_dynamics(p, *twist_from_rates(p, r, a)) for p, r, a in path])
+    k = np.arange(moved + 1, len(t))
+    expected = model[k - shift] + PLAT.feedforward_lead * (model[k - shift] - model[k - shift - 1])
+    err = np.abs(effort[k] - expected)
+    dynamic = np.abs(model[k - shift] - np.array([PLAT.static_forces(p) for p, _, _ in path])[k - shift]).max()
+    print(f"{len(k)} cycles from the first move (cycle {moved}); motion force up to {dynamic:.1f} N; "
+          f"|effort - inverse dynamics| max {err.max():.3g} N")
+    assert dynamic > 100.0  # the step asks for real motion force
+    assert err.max() < 1e-9  # N: the same arithmetic by another path, to round-off

@@ -1,0 +1,58 @@
+"""The README's frequency-characteristics table (the paper's Fig. 5), computed and printed as the README shows it.
+
+    python benchmarks/frequency_table.py        # ~2 s
+
+The linearised closed loop at home (stewart_lm.frequency.linear_response, as `stewart-lm bode` plots it) on the
+bode command's frequency grid (0.1-500 Hz, 300 points); bandwidth = first -3 dB crossing ("> 500 Hz": none on
+the grid); phase lag at 1 Hz with feedback only; ratio = bandwidth over the hydraulic reference's (a parametric
+second-order model, stewart_lm/frequency.py names its source: the ratio is relative to that model).
+`test/test_readme_figures.py` holds the README's table to this output cell by cell.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from stewart_lm.frequency import bandwidth, linear_response, reference_actuators
+from stewart_lm.platform import Platform
+
+HEADER = ("| DOF | −3 dB bandwidth, feedback only | with full feed-forward | phase lag at 1 Hz | "
+          "ratio to the hydraulic reference |")
+GROUPS = (("x, y", (0, 1)), ("z", (2,)), ("φ, θ", (3, 4)), ("ψ", (5,)))
+FREQUENCIES = np.logspace(-1, np.log10(500.0), 300)
+
+
+def sig3(x: float) -> str:
+    """Three significant figures, trailing zeros kept (98.5, 107, 37.0)."""
+    return f"{x:.{max(0, 2 - math.floor(math.log10(abs(x))))}f}"
+
+
+def cells(plat: Platform) -> list[list[str]]:
+    """Per DOF: the four figures as printed."""
+    f = FREQUENCIES
+    feedback, full = linear_response(plat, f, "none"), linear_response(plat, f, "full")
+    lag_1hz = -np.degrees(np.angle(linear_response(plat, [1.0], "none")[0]))
+    hydraulic = bandwidth(f, reference_actuators()[0].response(f))
+    out = []
+    for k in range(6):
+        bw, bw_ff = bandwidth(f, feedback[:, k]), bandwidth(f, full[:, k])
+        out.append([f"{sig3(bw)} Hz", f"> {f[-1]:.0f} Hz" if math.isinf(bw_ff) else f"{sig3(bw_ff)} Hz",
+                    f"{lag_1hz[k]:.2f}°", f"{sig3(bw / hydraulic)}×"])
+    return out
+
+
+def table() -> list[str]:
+    per_dof = cells(Platform.default())
+    rows = [HEADER, "| --- | --- | --- | --- | --- |"]
+    for label, dofs in GROUPS:
+        first = per_dof[dofs[0]]
+        if any(per_dof[k] != first for k in dofs):  # a group prints as one row only while its figures agree
+            raise AssertionError(f"{label}: the DOFs differ at the printed precision: {[per_dof[k] for k in dofs]}")
+        rows.append("| " + " | ".join([label, *first]) + " |")
+    return rows
+
+
+if __name__ == "__main__":
+    print("\n".join(table()))
