@@ -115,7 +115,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
         run_args = argparse.Namespace(manoeuvre=args.manoeuvre, out=args.out, real_time_factor=0.0,
                                       no_analyze=False, processes=args.processes, profile="analysis", aero=None,
-                                      wind_off=False)
+                                      wind_off=False, namespace="")
         code, bag = run_manoeuvre(run_args)
         if code:
             return code

@@ -163,7 +163,8 @@ def manoeuvre_from_dict(data: dict, source: str = "manoeuvre") -> Manoeuvre:
     if not np.any(amplitude):
         raise ManoeuvreError(f"{source}: 'amplitude' is zero in every DOF; nothing would move")
     return Manoeuvre(
-        name=str(data.get("name", source)), kind=kind, amplitude=amplitude, frequency=frequency, duration=duration,
+        name=str(data.get("name", Path(source).stem)), kind=kind, amplitude=amplitude, frequency=frequency,
+        duration=duration,
         fade=fade, offset=_vector(source, data, "offset", [0.0] * 6), phase=_vector(source, data, "phase", [0.0] * 6),
         frequencies=frequencies, f_end=f_end, description=str(data.get("description", "")),
         centre=_centre(source, data.get("centre", [0.0, 0.0, 0.0])))

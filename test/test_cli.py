@@ -168,3 +168,21 @@ def test_sim_runs_a_short_simulation_in_a_namespace(capfd):
     assert main(["sim", "--composed", "--namespace", "rig_c", "--duration", "0.05", "--real-time-factor", "0"]) == 0
     out = capfd.readouterr().out  # rclpy's logging needs real file descriptors
     assert "in namespace /rig_c" in out and "/rig_c/platform/pose_setpoint" in out
+
+
+def test_the_graph_demo_flies_records_analyses_and_animates(tmp_path, capfd):
+    """`stewart-lm demo` (the README's first command) on a short manoeuvre: exit 0, the bag, the report and the
+    GIF written, and the report's tracking figure of the flown pitch sine is a few µrad (the graph tracks)."""
+    pytest.importorskip("rclpy")
+    short = tmp_path / "short.yaml"
+    short.write_text("/**:\n  ros__parameters:\n    manoeuvre:\n      kind: sine\n"
+                     "      amplitude: [0, 0, 0, 0, 0.01, 0]\n      frequency: 2.0\n      duration: 0.5\n"
+                     "      fade: 0.1\n")
+    assert main(["demo", "--manoeuvre", str(short), "--out", str(tmp_path / "out")]) == 0
+    out = capfd.readouterr().out
+    gif = next((tmp_path / "out").glob("short_*/report/platform.gif"))  # named by the file, under --out
+    assert gif.stat().st_size > 10_000 and f"animation: {gif}" in out
+    metrics = json.loads((gif.parent / "metrics.json").read_text())
+    theta = metrics["true_vs_setpoint"]["theta"]["max_error"]
+    print(f"pitch max |true - setpoint| in the demo's recording: {theta:.3g} rad")
+    assert 0.0 < theta < 2e-5  # rad, of a 10 mrad sine (measured 8.2e-6: the jerk-limited start and end)
