@@ -354,14 +354,14 @@ def run_processes(files: list[str], overrides: dict, env, out: Path, node_overri
     procs = graph.ProcessGraph(files, overrides, env, out / "logs", node_overrides, extra=("recorder", "manoeuvre"),
                                namespace=namespace)
     stop = init_stoppable([])
-    ns = "/" + namespace.strip("/")
-    node = rclpy.create_node("stewart_lm_run", namespace=ns)
-    now = {"t": 0.0, "home": False}
-    clock = ifc.join(ns, "clock") if ns != "/" else ifc.CLOCK  # graph.namespace_args remaps it so
-    node.create_subscription(Clock, clock, lambda m: now.update(t=ifc.time_ns(m.clock) * 1e-9), ifc.LOCKSTEP_QOS)
+    node = rclpy.create_node("stewart_lm_run", cli_args=["--ros-args", *graph.namespace_args(namespace)])
+    now = {"t": 0.0, "home": False}  # in the platform's namespace, on its clock, as its nodes
+    node.create_subscription(Clock, ifc.CLOCK, lambda m: now.update(t=ifc.time_ns(m.clock) * 1e-9),
+                             ifc.LOCKSTEP_QOS)
+    ik = ifc.join(node.get_namespace(), "inverse_kinematics")
 
     def on_diagnostics(msg) -> None:
-        if any(s.name == ifc.join(ns, "inverse_kinematics") and s.message.startswith("at home") for s in msg.status):
+        if any(s.name == ik and s.message.startswith("at home") for s in msg.status):
             now["home"] = True
 
     node.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, on_diagnostics, ifc.DIAGNOSTICS_QOS)

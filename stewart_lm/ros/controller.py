@@ -35,6 +35,7 @@ from .node_support import (
     declare,
     declare_mode,
     declare_platform,
+    destroy_entities,
     exchange_period_ns,
     main_for,
     wall_timer,
@@ -130,9 +131,7 @@ class Controller(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_cleanup(self, state: State) -> TransitionCallbackReturn:
-        for entity in self.interfaces:
-            {"Publisher": self.destroy_publisher, "Subscription": self.destroy_subscription,
-             "Service": self.destroy_service}[type(entity).__name__](entity)
+        destroy_entities(self, self.interfaces)
         self.interfaces, self.pubs = [], []
         self._reset_cycle_state()
         self.lifecycle = "unconfigured"

@@ -36,6 +36,7 @@ from .node_support import (
     declare,
     declare_mode,
     declare_platform,
+    destroy_entities,
     drive_index,
     exchange_period_ns,
     main_for,
@@ -141,10 +142,7 @@ class LinearMotor(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_cleanup(self, state: State) -> TransitionCallbackReturn:
-        for entity in self.interfaces:
-            destroy = {"Publisher": self.destroy_publisher, "Subscription": self.destroy_subscription,
-                       "Service": self.destroy_service}[type(entity).__name__]
-            destroy(entity)
+        destroy_entities(self, self.interfaces)
         self.interfaces = []
         self._reset_cycle_state()
         self._enter(UNCONFIGURED, "interfaces down; configure to bring the drive up")

@@ -176,6 +176,13 @@ def drive_index(node: Node) -> tuple[int, str]:
     return int(match.group(1)), parent or "/"
 
 
+def destroy_entities(node: Node, entities) -> None:
+    """Destroy a lifecycle node's publishers, subscriptions and services (its ``on_cleanup``)."""
+    for entity in entities:
+        {"Publisher": node.destroy_publisher, "Subscription": node.destroy_subscription,
+         "Service": node.destroy_service}[type(entity).__name__](entity)
+
+
 def wall_timer(node: Node, period: float, callback: Callable[[], None]):
     """A timer on the steady (wall) clock: supervision must tick while simulated time stands still."""
     return node.create_timer(period, callback, clock=RclClock(clock_type=ClockType.STEADY_TIME))
