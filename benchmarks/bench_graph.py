@@ -68,7 +68,7 @@ CYCLES = textwrap.dedent("""
     if mode == "lockstep":  # the true pose, every observation_decimation cycles, stamped with simulated time
         node.create_subscription(PoseStamped, ifc.POSE, take, ifc.LOCKSTEP_QOS, raw=True)
     else:  # every cycle, stamped with the wall clock when platform_sim published it
-        node.create_subscription(JointState, ifc.CARRIAGES, take, ifc.LOCKSTEP_QOS, raw=True)
+        node.create_subscription(JointState, ifc.CARRIAGES, take, ifc.cycle_qos("wall_clock"), raw=True)
     ex = EventsExecutor(); ex.add_node(node)
     t0 = time.monotonic()
     while time.monotonic() - t0 < 300 and (len(stamps) < 2 or time.perf_counter() - stamps[0][0] < seconds):
