@@ -57,16 +57,16 @@ def fig6_reference(plat, frequency: float = 1.0):
 def child(mode: str, seconds: float) -> None:
     """Run in a fresh process: import, build, first simulate call, then (no-jit) one timed run. Prints JSON."""
     t0 = time.perf_counter()
-    from stewart_lm import _jit
+    from stewart_lm import jit
     from stewart_lm.platform import Platform
 
     t_import = time.perf_counter() - t0
     t0 = time.perf_counter()
     plat = Platform.default()
-    _ = plat.servo_array, plat.current_array
+    _ = plat.servo, plat.current_loop
     t_build = time.perf_counter() - t0
     ref = fig6_reference(plat)
-    out = {"mode": mode, "numba": _jit.HAVE_NUMBA, "import_s": t_import, "build_s": t_build}
+    out = {"mode": mode, "numba": jit.HAVE_NUMBA, "import_s": t_import, "build_s": t_build}
     t0 = time.perf_counter()
     plat.simulate(ref, seconds)
     out["first_call_s"] = time.perf_counter() - t0
@@ -106,7 +106,7 @@ def main() -> None:
 
     import numba
 
-    from stewart_lm import _jit
+    from stewart_lm import jit
     from stewart_lm.platform import Platform
     from stewart_lm.reference import FIG6_AMPLITUDES
 
@@ -114,7 +114,7 @@ def main() -> None:
     nproc = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     res: dict = {
         "machine": {"nproc": nproc, "cpu_count": os.cpu_count(), "python": host.python_version(),
-                    "numpy": np.__version__, "numba": numba.__version__, "jit": _jit.HAVE_NUMBA,
+                    "numpy": np.__version__, "numba": numba.__version__, "jit": jit.HAVE_NUMBA,
                     "processor": host.processor() or host.machine()},
     }
     plat = Platform.default()

@@ -22,7 +22,8 @@ from sensor_msgs.msg import JointState
 
 from stewart_lm.ros import cdr
 from stewart_lm.ros import interface as ifc
-from stewart_lm.ros.node_support import spin, wall_timer
+from stewart_lm.ros.executor import spin
+from stewart_lm.ros.timing import wall_timer
 
 PERIOD = 250_000  # ns, the 4 kHz servo cycle
 CLOCK_EVERY = OBSERVE_EVERY = 4

@@ -23,19 +23,19 @@ import math
 
 import numpy as np
 
-from ._jit import njit
+from .jit import KernelRecord, njit
 from .geometry import angular_velocity_map, rotation
-from .params import AeroParams
+from .params import AERO_COEFFICIENTS, AeroParams
 
-COEFFICIENTS = ("CX_0", "CZ_0", "Cm_0", "CZ_alpha", "Cm_alpha", "Cm_q", "Cm_alpha_dot", "CY_beta", "Cl_beta",
-                "Cn_beta", "Cl_p", "Cl_r", "Cn_p", "Cn_r")
 BODY = np.array([1.0, -1.0, -1.0])  # C_bp: platform axes -> body axes (a diagonal)
+# What the air kernels read (``jit.KernelRecord``): the flow, the reference values and point, the coefficients.
+AIR = KernelRecord("Air", "airspeed", "air_density", "reference_area", "reference_chord", "reference_span",
+                   ("moment_reference", np.float64, 3), *AERO_COEFFICIENTS)
 
 
-def aero_args(p: AeroParams) -> tuple[np.ndarray, np.ndarray]:
-    """(ref (3,), air (19,)) for the kernels: air = [V, rho, S, c, b, *COEFFICIENTS]."""
-    air = [p.airspeed, p.air_density, p.reference_area, p.reference_chord, p.reference_span]
-    return np.asarray(p.moment_reference, float), np.array(air + [getattr(p, n) for n in COEFFICIENTS])
+def air_record(p: AeroParams):
+    """The AIR record of a wind-tunnel model's parameters."""
+    return AIR(**{name: getattr(p, name) for name in AIR.names})
 
 
 @njit
@@ -55,22 +55,23 @@ def air_data(pose, twist, ref, V):
 
 
 @njit
-def air_loads(pose, twist, alpha_dot, ref, air):
-    """Body-axis air loads [X, Y, Z, L, M, N] (N, N m) about the moment reference; zeros without wind."""
-    V, rho, S, c, b = air[0], air[1], air[2], air[3], air[4]
+def air_loads(pose, twist, alpha_dot, air):
+    """Body-axis air loads [X, Y, Z, L, M, N] (N, N m) about the moment reference (``air``: the AIR record);
+    zeros without wind."""
+    a = air[0]
+    V, c, b = a.airspeed, a.reference_chord, a.reference_span
     out = np.zeros(6)
     if V <= 0.0:
         return out
-    ub, vb, wb, alpha, beta, p, q, r = air_data(pose, twist, ref, V)
-    CX0, CZ0, Cm0, CZa, Cma, Cmq, Cmad, CYb, Clb, Cnb, Clp, Clr, Cnp, Cnr = air[5:19]
-    qS = 0.5 * rho * (ub * ub + vb * vb + wb * wb) * S
+    ub, vb, wb, alpha, beta, p, q, r = air_data(pose, twist, a.moment_reference, V)
+    qS = 0.5 * a.air_density * (ub * ub + vb * vb + wb * wb) * a.reference_area
     kc, kb = c / (2.0 * V), b / (2.0 * V)
-    out[0] = qS * CX0
-    out[1] = qS * CYb * beta
-    out[2] = qS * (CZ0 + CZa * alpha)
-    out[3] = qS * b * (Clb * beta + kb * (Clp * p + Clr * r))
-    out[4] = qS * c * (Cm0 + Cma * alpha + kc * (Cmq * q + Cmad * alpha_dot))
-    out[5] = qS * b * (Cnb * beta + kb * (Cnp * p + Cnr * r))
+    out[0] = qS * a.CX_0
+    out[1] = qS * a.CY_beta * beta
+    out[2] = qS * (a.CZ_0 + a.CZ_alpha * alpha)
+    out[3] = qS * b * (a.Cl_beta * beta + kb * (a.Cl_p * p + a.Cl_r * r))
+    out[4] = qS * c * (a.Cm_0 + a.Cm_alpha * alpha + kc * (a.Cm_q * q + a.Cm_alpha_dot * alpha_dot))
+    out[5] = qS * b * (a.Cn_beta * beta + kb * (a.Cn_p * p + a.Cn_r * r))
     return out
 
 
@@ -104,28 +105,29 @@ def balance_loads(pose, twist, twist_dot, body_air, ref, mass, inertia, g):
 
 
 @njit
-def air_step(pose, twist, alpha_prev, dt, ref, air):
+def air_step(pose, twist, alpha_prev, dt, air):
     """One cycle's air: (wrench on the platform, body-axis loads, alpha) from the state at the cycle's start;
     alpha' = (alpha - alpha_prev) / dt (alpha_prev = nan at the first cycle: alpha' = 0). Zeros without wind."""
-    if air[0] <= 0.0:
+    a = air[0]
+    if a.airspeed <= 0.0:
         return np.zeros(6), np.zeros(6), 0.0
-    alpha = air_data(pose, twist, ref, air[0])[3]
+    alpha = air_data(pose, twist, a.moment_reference, a.airspeed)[3]
     alpha_dot = 0.0 if math.isnan(alpha_prev) else (alpha - alpha_prev) / dt
-    loads = air_loads(pose, twist, alpha_dot, ref, air)
-    return platform_wrench(pose, loads, ref), loads, alpha
+    loads = air_loads(pose, twist, alpha_dot, air)
+    return platform_wrench(pose, loads, a.moment_reference), loads, alpha
 
 
 class AirState:
     """The air of a running simulation: carries alpha from one cycle (``dt``) to the next for alpha'."""
 
     def __init__(self, p: AeroParams, dt: float):
-        self.ref, self.air = aero_args(p)
+        self.air = air_record(p)
         self.dt = dt
         self.alpha = math.nan
 
     def wrench(self, pose: np.ndarray, twist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(wrench on the platform for the next cycle, body-axis air loads now)."""
-        wrench, loads, self.alpha = air_step(pose, twist, self.alpha, self.dt, self.ref, self.air)
+        wrench, loads, self.alpha = air_step(pose, twist, self.alpha, self.dt, self.air)
         return wrench, loads
 
 
@@ -169,18 +171,19 @@ def air_wrenches(p: AeroParams, poses: np.ndarray, twists: np.ndarray, dt: float
 def linearised_wrench(p: AeroParams, pose0: np.ndarray, h: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
     """(K, C): d wrench / d pose and d wrench / d pose rate at rest at ``pose0`` (central differences; the
     alpha' term through d alpha / d pose), for the linearised closed loop. Zeros without wind."""
-    ref, air = aero_args(p)
+    air = air_record(p)
+    ref, V = np.asarray(p.moment_reference, float), p.airspeed
     K, C = np.zeros((6, 6)), np.zeros((6, 6))
-    if p.airspeed <= 0.0:
+    if V <= 0.0:
         return K, C
     pose0 = np.asarray(pose0, float)
     steps = h * np.eye(6)
-    d_alpha = np.array([air_data(pose0 + e, np.zeros(6), ref, air[0])[3] - air_data(pose0 - e, np.zeros(6), ref,
-                                                                                  air[0])[3] for e in steps]) / (2 * h)
+    d_alpha = np.array([air_data(pose0 + e, np.zeros(6), ref, V)[3] - air_data(pose0 - e, np.zeros(6), ref, V)[3]
+                        for e in steps]) / (2 * h)
 
     def wrench(pose, rates):
         twist = np.concatenate([rates[:3], angular_velocity_map(pose[3], pose[4], pose[5]) @ rates[3:]])
-        return platform_wrench(pose, air_loads(pose, twist, float(d_alpha @ rates), ref, air), ref)
+        return platform_wrench(pose, air_loads(pose, twist, float(d_alpha @ rates), air), ref)
 
     for i, e in enumerate(steps):
         K[:, i] = (wrench(pose0 + e, np.zeros(6)) - wrench(pose0 - e, np.zeros(6))) / (2 * h)

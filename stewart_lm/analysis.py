@@ -6,6 +6,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import minimize_scalar
+
+from .reference import DOF_NAMES
 
 
 @dataclass(frozen=True)
@@ -39,8 +42,6 @@ def dominant_frequency(t: np.ndarray, y: np.ndarray) -> float:
     uniform): the peak of the Hann-windowed spectrum of ``y`` resampled uniformly, refined by the
     frequency that minimises the residual of a sine fit within one bin of the peak (bounded search), then by
     Gauss-Newton on the sine's frequency (the search alone stops at ~sqrt(eps) of a flat minimum)."""
-    from scipy.optimize import minimize_scalar
-
     if t.size < 8 or np.ptp(t) <= 0.0:
         raise ValueError("need at least 8 samples over a time span to find a frequency")
     n = int(min(max(t.size, 64), 1 << 18))
@@ -93,3 +94,24 @@ def full_amplitude_cycles(t: np.ndarray, y: np.ndarray, f: float, start: float) 
     noise = max(3.0 * fit.residual_rms * math.sqrt(2.0 / n) for fit, n in zip(fits, counts, strict=True))
     floor = top - max(1e-3 * top, noise)
     return [w for w, fit in zip(windows, fits, strict=True) if fit.amplitude >= floor]
+
+
+def tracking_summary(result, frequency: float, settle: float) -> dict:
+    """Tracking figures of a simulation (``SimulationResult``) per DOF after ``settle`` seconds: RMS and max error
+    and, for a DOF that moves, gain and phase lag at ``frequency``; and the peak force, current and voltage."""
+    keep = result.t >= settle
+    t = result.t[keep]
+    summary = {}
+    for k, name in enumerate(DOF_NAMES):
+        ref, true = result.pose_ref[keep, k], result.pose[keep, k]
+        err = true - ref
+        entry = {"unit": "m" if k < 3 else "rad", "rms_error": float(np.sqrt(np.mean(err**2))),
+                 "max_error": float(np.max(np.abs(err)))}
+        if np.ptp(ref) > 0:
+            gain, lag = gain_and_lag(t, ref, true, frequency)
+            entry.update(gain=gain, phase_lag_deg=float(np.degrees(lag)))
+        summary[name] = entry
+    summary["peak_force_N"] = float(np.max(np.abs(result.F)))
+    summary["peak_current_A"] = float(np.max(np.abs(result.i_q)))
+    summary["peak_voltage_V"] = float(np.max(np.hypot(result.u_d, result.u_q)))
+    return summary

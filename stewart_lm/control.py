@@ -18,7 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import njit
+from .jit import KernelRecord, njit
+from .motor import electrical_speed
 from .params import ControlParams, MotorParams
 
 
@@ -48,10 +49,17 @@ def pi_step(error, integral, kp, ki_dt, feedforward, low, high):
 # inside the stroke (itself 10 mm from contact).
 SOFT_LIMIT_MARGIN = 0.003
 
+# What the kernels read (``jit.KernelRecord``): the servo's constants of one period, and the current loop's with
+# the motor's. ki_*_dt are the integral gains times the loop's period.
+SERVO = KernelRecord("Servo", "kp_x", "ki_x_dt", "kp_v", "ki_v_dt", "T_s", "v_max", "F_max", "K_F", "soft_lo",
+                     "soft_hi", "resolution", "a_stop", "T_ev")
+CURRENT_LOOP = KernelRecord("CurrentLoop", "kp", "ki_dt", "T_c", "R_s", "L_s", "psi_M", "pole_pitch", "u_max",
+                            "emf_feedforward", "i_peak", "K_F")
+
 
 @dataclass(frozen=True)
 class CascadeGains:
-    """Gains and sampling of the cascade; ``servo_array`` / ``current_array`` feed the kernels."""
+    """Gains and sampling of the cascade; ``servo`` / ``current_loop`` make the kernels' records."""
 
     T_c: float  # current-loop period [s]
     T_s: float  # servo (speed and position) period [s]
@@ -66,21 +74,25 @@ class CascadeGains:
     T_ev: float  # the closed speed loop's equivalent lag a^2 T_sigma_v [s]
     tuning_mass: float
 
-    def servo_array(self, motor: MotorParams, stroke: tuple[float, float], resolution: float) -> np.ndarray:
+    def servo(self, motor: MotorParams, stroke: tuple[float, float], resolution: float, period: float | None = None):
+        """The SERVO record; ``period`` [s]: the same loops run every ``period`` instead of every T_s (a drive's
+        own hold loops at its exchange rate)."""
         # Braking toward a stroke end at a quarter of the peak force over the tuning mass: what the lower end
         # (the corner, where the arms flatten) leaves a carriage, (F_peak - its gravity load) / M_a[j, j], is
         # 0.41 F_peak / tuning_mass with the others at home (M_a[j, j] 1.85x the tuning mass, gravity 0.23 F_peak)
         # and down to 0.24 with them 80 mm / 0.15 rad off home (2.9x, 0.30). The curve allows for the speed
         # loop's lag T_ev (braking_speed).
-        a_stop = 0.25 * motor.K_F * motor.i_peak / self.tuning_mass
-        margin = SOFT_LIMIT_MARGIN
-        return np.array([self.kp_x, self.ki_x * self.T_s, self.kp_v, self.ki_v * self.T_s, self.T_s, motor.v_max,
-                         motor.K_F * motor.i_peak, motor.K_F, stroke[0] + margin, stroke[1] - margin, resolution,
-                         a_stop, self.T_ev])
+        T = self.T_s if period is None else period
+        return SERVO(kp_x=self.kp_x, ki_x_dt=self.ki_x * T, kp_v=self.kp_v, ki_v_dt=self.ki_v * T, T_s=T,
+                     v_max=motor.v_max, F_max=motor.K_F * motor.i_peak, K_F=motor.K_F,
+                     soft_lo=stroke[0] + SOFT_LIMIT_MARGIN, soft_hi=stroke[1] - SOFT_LIMIT_MARGIN,
+                     resolution=resolution, a_stop=0.25 * motor.K_F * motor.i_peak / self.tuning_mass, T_ev=self.T_ev)
 
-    def current_array(self, motor: MotorParams, emf_feedforward: bool) -> np.ndarray:
-        return np.array([self.kp_i, self.ki_i * self.T_c, self.T_c, motor.R_s, motor.L_s, motor.psi_M,
-                         motor.pole_pitch, motor.u_max, 1.0 if emf_feedforward else 0.0, motor.i_peak, motor.K_F])
+    def current_loop(self, motor: MotorParams, emf_feedforward: bool = True):
+        """The CURRENT_LOOP record (back-EMF and cross-coupling feed-forward on or off)."""
+        return CURRENT_LOOP(kp=self.kp_i, ki_dt=self.ki_i * self.T_c, T_c=self.T_c, R_s=motor.R_s, L_s=motor.L_s,
+                            psi_M=motor.psi_M, pole_pitch=motor.pole_pitch, u_max=motor.u_max,
+                            emf_feedforward=1.0 if emf_feedforward else 0.0, i_peak=motor.i_peak, K_F=motor.K_F)
 
 
 def tune_current_loop(motor: MotorParams, T_c: float) -> tuple[float, float, float]:
@@ -150,87 +162,50 @@ def braking_speed(d, a_stop, T_lag):
 
 
 @njit
-def servo_step(x_meas, x_prev, x_ref, v_ref, F_ff, I_x, I_v, sg):
+def servo_step(x_meas, x_prev, x_ref, v_ref, F_ff, I_x, I_v, servo):
     """Position and speed PI of all six actuators for one servo period.
 
     x_meas, x_prev: encoder positions now and one period ago [m]; x_ref, v_ref: reference and its velocity
-    feed-forward; F_ff: force feed-forward [N]; I_x, I_v: integrals (updated in place).
-    sg = servo_array(): kp_x, ki_x dt, kp_v, ki_v dt, T_s, v_max, F_max, K_F, stroke_lo, stroke_hi, res, a_stop,
-    T_ev. The stroke is enforced again: the target is clamped to it (held there, it takes no velocity
-    feed-forward beyond it), and the speed command toward an end is held to the braking curve of the distance d
+    feed-forward; F_ff: force feed-forward [N]; I_x, I_v: integrals (updated in place); servo: the SERVO record.
+    The stroke is enforced again: the target is clamped to the soft limits (held there, it takes no velocity
+    feed-forward beyond them), and the speed command toward an end is held to the braking curve of the distance
     left (``braking_speed``: a_stop after the speed loop's lag T_ev).
     While the force is saturated or the braking curve holds the command the position integral stands still (no
     wind-up through a clamped loop). Returns (i_q reference [A], speed command [m/s]).
     """
+    s = servo[0]
     n = x_meas.shape[0]
     iq_ref = np.empty(n)
     v_cmd = np.empty(n)
-    v_meas = (x_meas - x_prev) / sg[4]
+    v_meas = (x_meas - x_prev) / s.T_s
     for j in range(n):
-        target = min(max(x_ref[j], sg[8]), sg[9])
+        target = min(max(x_ref[j], s.soft_lo), s.soft_hi)
         ff = v_ref[j]
-        if target >= sg[9]:
+        if target >= s.soft_hi:
             ff = min(ff, 0.0)
-        elif target <= sg[8]:
+        elif target <= s.soft_lo:
             ff = max(ff, 0.0)
         I_x_before = I_x[j]
-        v, I_x[j] = pi_step(target - x_meas[j], I_x[j], sg[0], sg[1], ff, -sg[5], sg[5])
-        v_cmd[j] = max(min(v, braking_speed(sg[9] - x_meas[j], sg[11], sg[12])),
-                       -braking_speed(x_meas[j] - sg[8], sg[11], sg[12]))
-        F, I_v[j] = pi_step(v_cmd[j] - v_meas[j], I_v[j], sg[2], sg[3], F_ff[j], -sg[6], sg[6])
-        if abs(F) >= sg[6] or v_cmd[j] != v:
+        v, I_x[j] = pi_step(target - x_meas[j], I_x[j], s.kp_x, s.ki_x_dt, ff, -s.v_max, s.v_max)
+        v_cmd[j] = max(min(v, braking_speed(s.soft_hi - x_meas[j], s.a_stop, s.T_ev)),
+                       -braking_speed(x_meas[j] - s.soft_lo, s.a_stop, s.T_ev))
+        F, I_v[j] = pi_step(v_cmd[j] - v_meas[j], I_v[j], s.kp_v, s.ki_v_dt, F_ff[j], -s.F_max, s.F_max)
+        if abs(F) >= s.F_max or v_cmd[j] != v:
             I_x[j] = I_x_before
-        iq_ref[j] = F / sg[7]
+        iq_ref[j] = F / s.K_F
     return iq_ref, v_cmd
 
 
 @njit
-def current_step(i_d, i_q, iq_ref, v, I_d, I_q, cg):
+def current_step(i_d, i_q, iq_ref, v, I_d, I_q, current_loop):
     """d and q current PI (i_d reference 0) with back-EMF / cross-coupling feed-forward and the inverter's
-    voltage circle |u_dq| <= u_max (d axis first). cg = current_array(). Returns (u_d, u_q, I_d, I_q)."""
-    kp, ki_dt, L_s, psi_M, tau, u_max = cg[0], cg[1], cg[4], cg[5], cg[6], cg[7]
-    w = math.pi / tau * v  # eq. 27
-    ff_d = -L_s * w * i_q * cg[8]
-    ff_q = (L_s * w * i_d + psi_M * w) * cg[8]
-    u_d, I_d = pi_step(0.0 - i_d, I_d, kp, ki_dt, ff_d, -u_max, u_max)
-    uq_lim = math.sqrt(max(u_max * u_max - u_d * u_d, 0.0))
-    u_q, I_q = pi_step(iq_ref - i_q, I_q, kp, ki_dt, ff_q, -uq_lim, uq_lim)
+    voltage circle |u_dq| <= u_max (d axis first); current_loop: the CURRENT_LOOP record. Returns (u_d, u_q, I_d,
+    I_q)."""
+    c = current_loop[0]
+    w = electrical_speed(v, c.pole_pitch)
+    ff_d = -c.L_s * w * i_q * c.emf_feedforward
+    ff_q = (c.L_s * w * i_d + c.psi_M * w) * c.emf_feedforward
+    u_d, I_d = pi_step(0.0 - i_d, I_d, c.kp, c.ki_dt, ff_d, -c.u_max, c.u_max)
+    uq_lim = math.sqrt(max(c.u_max * c.u_max - u_d * u_d, 0.0))
+    u_q, I_q = pi_step(iq_ref - i_q, I_q, c.kp, c.ki_dt, ff_q, -uq_lim, uq_lim)
     return u_d, u_q, I_d, I_q
-
-
-def trip_guard(ctrl) -> np.ndarray:
-    """[following_error_limit [m], cycles it must last, stop_deceleration [m/s^2]] for the kernels."""
-    cycles = max(1, int(round(ctrl.following_error_time * ctrl.servo_rate)))
-    return np.array([ctrl.following_error_limit, cycles, ctrl.stop_deceleration])
-
-
-@njit
-def following_error_guard(err, over, limit, cycles):
-    """The following-error trip: ``over`` (in place) counts the servo cycles each actuator's |err| has been
-    above ``limit`` in a row; returns the actuator (0-based) with the largest error among those over it for
-    ``cycles`` cycles or more, else -1."""
-    worst, j_worst = 0.0, -1
-    for j in range(err.shape[0]):
-        over[j] = over[j] + 1 if abs(err[j]) > limit else 0
-        if over[j] >= cycles and abs(err[j]) > worst:
-            worst, j_worst = abs(err[j]), j
-    return j_worst
-
-
-@njit
-def stop_reference(x0, v0, decel, tau, lo, hi):
-    """The controlled stop: the actuator reference tau [s] after the trip, from the measured position x0 and
-    speed v0 there (where the platform is, not where its reference had gone). Every actuator's velocity falls
-    linearly from v0 to zero over the same time T = max|v0| / decel (so the path is kept), its position
-    integrates that and is held within [lo, hi]; at rest from T on, where it then holds. Returns (x, v)."""
-    vmax = 0.0
-    for j in range(v0.shape[0]):
-        vmax = max(vmax, abs(v0[j]))
-    T = vmax / decel
-    s = min(tau, T)
-    x, v = np.empty(v0.shape[0]), np.empty(v0.shape[0])
-    for j in range(v0.shape[0]):
-        ramp = 1.0 - s / T if T > 0.0 else 0.0
-        v[j] = v0[j] * ramp
-        x[j] = min(max(x0[j] + v0[j] * (s - 0.5 * s * s / T) if T > 0.0 else x0[j], lo), hi)
-    return x, v

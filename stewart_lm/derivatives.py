@@ -24,13 +24,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from . import plots
 from .analysis import dominant_frequency, fit_sine, full_amplitude_cycles, motion_onset
-from .bag import BagError, custom_data, read_messages
-from .geometry import quaternion_to_angles
-from .manoeuvre import manoeuvre_from_dict
-from .params import AeroParams, params_from_dict
+from .bag import BagError
+from .manoeuvre import Manoeuvre
+from .params import AeroParams, PlatformParams
+from .recording import read_recording
+from .report import analyse
 
 # axis -> (index of the body angle among [roll, pitch, yaw], sign body = sign * platform angle, moment index
 #          in [Fx, Fy, Fz, Mx, My, Mz], reference length, in-phase and out-of-phase names)
@@ -43,65 +44,43 @@ AXES = {
 
 @dataclass
 class Run:
-    """One recording: measured body angles (n, 3) at ``t_pose`` and balance loads (m, 6) at ``t_balance`` [s]."""
+    """One recording: measured body angles (n, 3) at ``t_pose`` and balance loads (m, 6) at ``t_balance`` [s], and
+    what its metadata says of the run (a rig's bag has neither)."""
     path: str
     t_pose: np.ndarray
     angles: np.ndarray
     t_balance: np.ndarray
     loads: np.ndarray
-    meta: dict
+    params: PlatformParams | None = None
+    manoeuvre: Manoeuvre | None = None
 
 
 def load_run(path: str | Path) -> Run:
-    """The attitude and balance series of a recording (ours or a rig's ``ros2 bag record``)."""
-    poses: dict[str, list] = {"/platform/pose": [], "/platform/pose_estimate": []}
-    wrench: list = []
-
-    def wanted(name: str) -> bool:
-        return name.endswith(("/platform/pose", "/platform/pose_estimate", "/balance/wrench"))
-
-    for topic, _, msg in read_messages(path, wanted):
-        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        if topic.endswith("/balance/wrench"):
-            f, m = msg.wrench.force, msg.wrench.torque
-            wrench.append([t, f.x, f.y, f.z, m.x, m.y, m.z])
-        else:
-            o = msg.pose.orientation
-            key = "/platform/pose" if topic.endswith("/platform/pose") else "/platform/pose_estimate"
-            poses[key].append([t, *quaternion_to_angles(o.x, o.y, o.z, o.w)])
-    rows = poses["/platform/pose"] or poses["/platform/pose_estimate"]
-    if len(rows) < 16 or len(wrench) < 16:
+    """The attitude (the true pose, else the estimate) and balance series of a recording (ours or a rig's
+    ``ros2 bag record``)."""
+    rec = read_recording(path, ("poses", "wrench"))
+    pose = rec.true if len(rec.true) else rec.poses["estimate"]
+    if len(pose) < 16 or len(rec.wrench) < 16:
         raise BagError(f"{path}: a forced-oscillation reduction needs /platform/pose (or /platform/pose_estimate) "
-                       f"and /balance/wrench; found {len(rows)} poses and {len(wrench)} balance samples")
-    pose, load = _by_time(np.array(rows)), _by_time(np.array(wrench))
-    body = pose[:, 1:] * np.array([AXES["roll"][1], AXES["pitch"][1], AXES["yaw"][1]])
-    return Run(str(path), pose[:, 0], body, load[:, 0], load[:, 1:], custom_data(path))
-
-
-def _by_time(a: np.ndarray) -> np.ndarray:
-    a = a[np.argsort(a[:, 0], kind="stable")]
-    return a[np.unique(a[:, 0], return_index=True)[1]]
+                       f"and /balance/wrench; found {len(pose)} poses and {len(rec.wrench)} balance samples")
+    body = pose.values[:, 3:] * np.array([AXES["roll"][1], AXES["pitch"][1], AXES["yaw"][1]])
+    return Run(str(path), pose.t, body, rec.wrench.t, rec.wrench.values, rec.params, rec.manoeuvre)
 
 
 def aero_of(run: Run, aero: AeroParams | None) -> AeroParams:
     """The reference values (q, S, c, b, V): given, or the recording's own parameters."""
     if aero is not None:
         return aero
-    if "parameters" in run.meta:
-        params = params_from_dict(yaml.safe_load(run.meta["parameters"])["/**"]["ros__parameters"])
-        if params.aero.airspeed > 0.0:
-            return params.aero
+    if run.params is not None and run.params.aero.airspeed > 0.0:
+        return run.params.aero
     raise BagError(f"{run.path}: no airspeed and reference values in the recording's metadata; give --aero FILE")
 
 
 def _frequency(run: Run, k: int) -> float:
     """The manoeuvre's frequency, else the dominant line of the motion, refined on its full-amplitude cycles
     (the fades of a whole record pull a sine fit off)."""
-    if "manoeuvre" in run.meta:
-        man = manoeuvre_from_dict({key: v for key, v in yaml.safe_load(run.meta["manoeuvre"]).items()
-                                   if v not in ((), [])}, "recording")
-        if man.kind == "sine":
-            return man.frequency
+    if run.manoeuvre is not None and run.manoeuvre.kind == "sine":
+        return run.manoeuvre.frequency
     t, y = run.t_pose, run.angles[:, k]
     f = dominant_frequency(t, y)
     cycles = full_amplitude_cycles(t, y, f, motion_onset(t, y))
@@ -163,39 +142,30 @@ def reduce(wind_on: Run, wind_off: Run | None, aero: AeroParams | None = None) -
                    "airspeed_m_s": air.airspeed, "dynamic_pressure_Pa": air.dynamic_pressure}}
 
 
-def hysteresis(run_on: Run, run_off: Run | None, result: dict, out: Path) -> Path:
-    """The classic loop: the tared moment coefficient against the angle over the cycles used."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+def tared_moment(run_on: Run, run_off: Run | None, result: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(angle [rad], air moment [N m]) of the reduced axis at the wind-on balance samples, the tare's loads at
+    the same point of the motion taken off (``result``: what ``reduce`` gave): the hysteresis loop's data."""
     (axis, r), = result.items()
-    k, _, m_index, length, *_ = AXES[axis]
+    k, _, m_index, *_ = AXES[axis]
     t = run_on.t_balance
     angle = np.interp(t, run_on.t_pose, run_on.angles[:, k])
     moment = run_on.loads[:, m_index]
     if run_off is not None:
         moment = moment - np.interp(t + r["tare_shift_s"], run_off.t_balance, run_off.loads[:, m_index])
-    fig, ax = plt.subplots(figsize=(6, 5))
-    ax.plot(np.degrees(angle), moment, lw=0.6)
-    ax.set_xlabel(f"{axis} angle (body axes) [deg]")
-    ax.set_ylabel(f"air moment about {'xyz'[m_index - 3]}_body [N m]" + (" (wind on - wind off)" if run_off else ""))
-    ax.set_title(f"{axis}: in-phase {r['in_phase']:.4f}, out-of-phase {r['out_of_phase']:.4f} (k = "
-                 f"{r['reduced_frequency']:.4f})", fontsize=9)
-    ax.grid(True, alpha=0.3)
-    fig.tight_layout()
-    path = out / f"hysteresis_{axis}.png"
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return angle, moment
+
+
+def hysteresis(run_on: Run, run_off: Run | None, result: dict, out: Path) -> Path:
+    """The classic loop (``plots.hysteresis``) of the tared moment against the angle, in ``out``."""
+    (axis, r), = result.items()
+    angle, moment = tared_moment(run_on, run_off, result)
+    return plots.hysteresis(angle, moment, axis, "xyz"[AXES[axis][2] - 3], run_off is not None, r,
+                            out / f"hysteresis_{axis}.png")
 
 
 def tracking_beside(wind_on: str | Path, wind_off: str | Path | None) -> dict:
     """RMS tracking error (true pose against the smoothed reference, else the setpoint) per DOF of both runs:
     the air is a disturbance the cascade rejects, and this shows what it costs."""
-    from .report import analyse
-
     out = {}
     for name, path in (("wind_on", wind_on), ("wind_off", wind_off)):
         if path is None:

@@ -10,66 +10,81 @@ once per servo cycle, which is the scheme the ROS graph uses too (docs/model.md,
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from ._jit import njit
+from .jit import njit
 from .control import current_step
 from .motor import dq_zoh_step, electrical_speed, force
 
-# A drive's state (8,): i_d, i_q [A], u_d, u_q [V] (applied in the next period), integrals of the d and q PI
-# [V], peak |i_q| [A] and peak |u_dq| [V] over the last cycle.
+# A drive's state, one float array the kernels update in place, by slot: i_d, i_q [A]; u_d, u_q [V] (applied in
+# the next period); the integrals of the d and q current PI [V]; peak |i_q| [A] and peak |u_dq| [V] over the last
+# cycle. The first four and the peaks are the motor values a drive publishes (``MOTOR_VALUES``).
+I_D, I_Q, U_D, U_Q, INTEGRAL_D, INTEGRAL_Q, I_Q_PEAK, U_PEAK = range(8)
+STATE_SIZE = 8
+MOTOR_VALUES = (I_D, I_Q, U_D, U_Q, I_Q_PEAK, U_PEAK)  # in the order of topics.MOTOR_FIELDS
 
 
 @njit
-def drive_cycle(state, iq_ref, v, n_c, cg):
+def drive_cycle(state, iq_ref, v, n_c, current_loop):
     """Advance one drive by n_c current periods; returns the mean force over the cycle [N].
 
-    ``state`` (8,) is updated in place; cg = CascadeGains.current_array(). The drive clamps its current
-    reference to +-i_peak whatever it is sent.
+    ``state`` (8,) is updated in place; current_loop: the CURRENT_LOOP record (``CascadeGains.current_loop``).
+    The drive clamps its current reference to +-i_peak whatever it is sent.
     """
-    T_c, R_s, L_s, psi_M, tau, i_peak, K_F = cg[2], cg[3], cg[4], cg[5], cg[6], cg[9], cg[10]
-    ref = min(max(iq_ref, -i_peak), i_peak)
-    w = electrical_speed(v, tau)
+    c = current_loop[0]
+    ref = min(max(iq_ref, -c.i_peak), c.i_peak)
+    w = electrical_speed(v, c.pole_pitch)
     total = 0.0
-    state[6] = 0.0
-    state[7] = 0.0
+    state[I_Q_PEAK] = 0.0
+    state[U_PEAK] = 0.0
     for _ in range(n_c):
-        u_d, u_q, state[4], state[5] = current_step(state[0], state[1], ref, v, state[4], state[5], cg)
-        state[7] = max(state[7], (state[2] ** 2 + state[3] ** 2) ** 0.5)  # the voltage applied this period
-        i_d, i_q, mean_iq = dq_zoh_step(state[0], state[1], state[2], state[3], w, T_c, R_s, L_s, psi_M)
-        state[0] = i_d
-        state[1] = i_q
-        state[2] = u_d
-        state[3] = u_q
-        state[6] = max(state[6], abs(i_q))
-        total += force(mean_iq, K_F)
+        u_d, u_q, state[INTEGRAL_D], state[INTEGRAL_Q] = current_step(state[I_D], state[I_Q], ref, v,
+                                                                      state[INTEGRAL_D], state[INTEGRAL_Q],
+                                                                      current_loop)
+        state[U_PEAK] = max(state[U_PEAK], (state[U_D] ** 2 + state[U_Q] ** 2) ** 0.5)  # applied this period
+        i_d, i_q, mean_iq = dq_zoh_step(state[I_D], state[I_Q], state[U_D], state[U_Q], w, c.T_c, c.R_s, c.L_s,
+                                        c.psi_M)
+        state[I_D] = i_d
+        state[I_Q] = i_q
+        state[U_D] = u_d
+        state[U_Q] = u_q
+        state[I_Q_PEAK] = max(state[I_Q_PEAK], abs(i_q))
+        total += force(mean_iq, c.K_F)
     return total / n_c
 
 
-def initial_drive_state(i_q: float, v: float, cg: np.ndarray) -> np.ndarray:
+@njit
+def initial_drive_state(i_q, v, current_loop):
     """A drive in steady state at current i_q and speed v: the voltage that holds it, integrals matching."""
-    R_s, L_s, psi_M, tau = cg[3], cg[4], cg[5], cg[6]
-    w = float(electrical_speed(v, tau))
-    u_d = -L_s * w * i_q
-    u_q = R_s * i_q + psi_M * w
-    ff_d = -L_s * w * i_q * cg[8]
-    ff_q = psi_M * w * cg[8]
-    return np.array([0.0, i_q, u_d, u_q, u_d - ff_d, u_q - ff_q, abs(i_q), float(np.hypot(u_d, u_q))])
+    c = current_loop[0]
+    w = electrical_speed(v, c.pole_pitch)
+    u_d = -c.L_s * w * i_q
+    u_q = c.R_s * i_q + c.psi_M * w
+    ff_d = -c.L_s * w * i_q * c.emf_feedforward
+    ff_q = c.psi_M * w * c.emf_feedforward
+    state = np.empty(STATE_SIZE)
+    state[I_D], state[I_Q], state[U_D], state[U_Q] = 0.0, i_q, u_d, u_q
+    state[INTEGRAL_D], state[INTEGRAL_Q] = u_d - ff_d, u_q - ff_q
+    state[I_Q_PEAK], state[U_PEAK] = abs(i_q), math.hypot(u_d, u_q)
+    return state
 
 
 @njit
-def voltage_period(state, u_d, u_q, v, cg):
+def voltage_period(state, u_d, u_q, v, current_loop):
     """One current period of a drive commanded in voltage (the controller runs the current loop): the
     inverter applies the commanded voltage, limited to the circle |u_dq| <= u_max; returns the mean force."""
-    T_c, R_s, L_s, psi_M, tau, u_max, K_F = cg[2], cg[3], cg[4], cg[5], cg[6], cg[7], cg[10]
-    scale = min(1.0, u_max / max(1e-300, (u_d * u_d + u_q * u_q) ** 0.5))
+    c = current_loop[0]
+    scale = min(1.0, c.u_max / max(1e-300, (u_d * u_d + u_q * u_q) ** 0.5))
     u_d *= scale
     u_q *= scale
-    i_d, i_q, mean_iq = dq_zoh_step(state[0], state[1], u_d, u_q, electrical_speed(v, tau), T_c, R_s, L_s, psi_M)
-    state[0] = i_d
-    state[1] = i_q
-    state[2] = u_d
-    state[3] = u_q
-    state[6] = abs(i_q)
-    state[7] = (u_d * u_d + u_q * u_q) ** 0.5
-    return force(mean_iq, K_F)
+    i_d, i_q, mean_iq = dq_zoh_step(state[I_D], state[I_Q], u_d, u_q, electrical_speed(v, c.pole_pitch), c.T_c,
+                                    c.R_s, c.L_s, c.psi_M)
+    state[I_D] = i_d
+    state[I_Q] = i_q
+    state[U_D] = u_d
+    state[U_Q] = u_q
+    state[I_Q_PEAK] = abs(i_q)
+    state[U_PEAK] = (u_d * u_d + u_q * u_q) ** 0.5
+    return force(mean_iq, c.K_F)

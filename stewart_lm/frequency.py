@@ -146,3 +146,34 @@ def reference_actuators() -> list[ReferenceActuator]:
     """
     return [ReferenceActuator("hydraulic cylinder (servo valve)", 5.0, 0.7, "Merritt 1967, ch. 7; f_n ~ f_h / 3"),
             ReferenceActuator("electromechanical ball screw", 6.0, 0.7, "screw stiffness / rotor inertia limit")]
+
+
+SWEEP_FREQUENCIES = np.array([1.0, 3.0, 10.0, 30.0, 100.0])  # [Hz] the sine sweeps of `stewart-lm bode`
+SMALL_AMPLITUDES = np.array([1e-4, 1e-4, 1e-4, 5e-4, 5e-4, 5e-4])  # 0.1 mm, 0.5 mrad: far from every limit
+LARGE_AMPLITUDES = np.array([8e-3, 8e-3, 8e-3, 4e-2, 4e-2, 4e-2])  # 8 mm, 40 mrad: the current limit binds from ~10 Hz
+
+
+@dataclass(frozen=True)
+class Bode:
+    """What `stewart-lm bode` shows: the linear responses ('none' = feedback only, 'full' = full feed-forward) on
+    BODE_FREQUENCIES, the full model's sine sweeps at small amplitude (SWEEP_FREQUENCIES) and where the limits
+    bind (the first four), the reference actuators, and the per-DOF ``characteristics``."""
+
+    curves: dict[str, np.ndarray]
+    sweep_small: np.ndarray
+    sweep_large: np.ndarray
+    references: list[ReferenceActuator]
+    summary: dict
+
+
+def bode(plat) -> Bode:
+    """The closed-loop frequency characteristics of a platform (the paper's Fig. 5)."""
+    f = BODE_FREQUENCIES
+    curves = {ff: linear_response(plat, f, ff) for ff in ("none", "full")}
+    small = sweep_response(plat, SWEEP_FREQUENCIES, SMALL_AMPLITUDES, "none")
+    large = sweep_response(plat, SWEEP_FREQUENCIES[:4], LARGE_AMPLITUDES, "none")
+    refs = reference_actuators()
+    summary = {"dof": characteristics(plat, f, curves["none"], curves["full"]),
+               "reference_actuators": {r.name: {"f_n_Hz": r.f_n, "zeta": r.zeta, "source": r.source,
+                                                "bandwidth_Hz": bandwidth(f, r.response(f))} for r in refs}}
+    return Bode(curves, small, large, refs, summary)

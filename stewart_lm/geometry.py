@@ -1,4 +1,4 @@
-"""Platform geometry: the transformation T, joint points (eq. 1-2), rail directions (eq. 4), stroke limits.
+"""Platform geometry: the transformation T, joint points (eq. 1-2), rail directions (eq. 4), the stroke.
 
 Conventions (docs/model.md): pose = [x, y, z, phi, theta, psi] in m and rad, the moving-frame origin in the
 fixed frame, T = Rz(psi) Ry(theta) Rx(phi). Actuator j's carriage sits at ``P0[j] + dV_j u[j]``.
@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import njit
-from .params import GeometryParams
+from .jit import njit
+from .params import GeometryParams, stroke_limits
 
 SQRT3 = math.sqrt(3.0)
 
@@ -109,23 +109,6 @@ class Geometry:
     def rail_ends(self) -> np.ndarray:
         """(6, 2, 3) fixed-frame end points of each rail's stroke, P0j + dV_min/max u_j [m]."""
         return self.P0[:, None, :] + np.array(self.stroke)[None, :, None] * self.U[:, None, :]
-
-
-def stroke_limits(p: GeometryParams) -> tuple[float, float]:
-    """Rail travel (dV_min, dV_max) of every carriage.
-
-    The three rail lines (eq. 4) lie at distance a = r0 - sqrt(3)/2 f0 from the centre and form a triangle
-    whose corners are sqrt(3) a from each rail's midpoint. Carriage j (length c) keeps to its half of its
-    rail, so it cannot hit its pair partner (dV <= (f0 - c - clearance)/2), and keeps c/2 + clearance from
-    the corner, so it cannot run onto the neighbouring rail (dV >= f0/2 - sqrt(3) a + c/2 + clearance).
-    """
-    a = p.r0 - SQRT3 / 2.0 * p.f0
-    c, clr = p.carriage_length, p.stroke_clearance
-    dv_max = (p.f0 - c - clr) / 2.0
-    dv_min = p.f0 / 2.0 - SQRT3 * a + c / 2.0 + clr
-    if dv_min >= dv_max:
-        raise ValueError(f"geometry leaves no stroke: dV_min {dv_min:.4f} m >= dV_max {dv_max:.4f} m")
-    return float(dv_min), float(dv_max)
 
 
 def quaternion_to_angles(x: float, y: float, z: float, w: float) -> np.ndarray:

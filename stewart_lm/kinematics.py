@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import njit
+from .jit import njit
 from .geometry import Geometry, angular_velocity_map, rotation
 
 OK, ARM_TOO_SHORT, NOT_FINITE = 0, 1, 2
@@ -109,7 +109,8 @@ def pose_jacobian_kernel(pose, r, d, du):
 
 
 @njit
-def _ik_batch(poses, P1, P0, U, L):
+def inverse_kinematics_batch(poses, P1, P0, U, L):
+    """``leg_geometry`` of (N, 6) poses: (dV (N, 6), status (N, 6)), without raising (``raise_unreachable``)."""
     n = poses.shape[0]
     dV = np.empty((n, 6))
     status = np.empty((n, 6), dtype=np.int64)
@@ -120,7 +121,9 @@ def _ik_batch(poses, P1, P0, U, L):
     return dV, status
 
 
-def _raise_unreachable(geom: Geometry, dV: np.ndarray, status: np.ndarray, check_stroke: bool) -> None:
+def raise_unreachable(geom: Geometry, dV: np.ndarray, status: np.ndarray, check_stroke: bool) -> None:
+    """UnreachablePoseError for the first actuator whose status is not OK (or, with ``check_stroke``, whose dV is
+    outside the stroke) of a pose or a batch, naming it, the reason and how many there are; nothing if none."""
     lo, hi = geom.stroke
     batch = dV.ndim == 2
     dV2, st2 = np.atleast_2d(dV), np.atleast_2d(status)
@@ -149,10 +152,10 @@ def inverse_kinematics(geom: Geometry, pose: np.ndarray, check_stroke: bool = Tr
     q = np.asarray(pose, dtype=float)
     if q.shape[-1:] != (6,) or q.ndim > 2:
         raise ValueError(f"pose must have shape (6,) or (N, 6), got {q.shape}")
-    dV, status = _ik_batch(np.ascontiguousarray(np.atleast_2d(q)), geom.P1, geom.P0, geom.U, geom.L)
+    dV, status = inverse_kinematics_batch(np.ascontiguousarray(np.atleast_2d(q)), geom.P1, geom.P0, geom.U, geom.L)
     if q.ndim == 1:
         dV, status = dV[0], status[0]
-    _raise_unreachable(geom, dV, status, check_stroke)
+    raise_unreachable(geom, dV, status, check_stroke)
     return dV
 
 
@@ -161,7 +164,7 @@ def _legs(geom: Geometry, pose: np.ndarray):
     if q.shape != (6,):
         raise ValueError(f"pose must have shape (6,), got {q.shape}")
     dV, r, d, du, status = leg_geometry(q, geom.P1, geom.P0, geom.U, geom.L)
-    _raise_unreachable(geom, dV, status, check_stroke=False)
+    raise_unreachable(geom, dV, status, check_stroke=False)
     return q, dV, r, d, du
 
 

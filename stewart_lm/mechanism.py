@@ -13,12 +13,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from ._jit import njit
+from .jit import njit
 from .geometry import Geometry, rotation, twist_from_rates
-from .kinematics import OK, _raise_unreachable, leg_geometry, leg_points, twist_jacobian_kernel
+from .kinematics import OK, leg_geometry, leg_points, raise_unreachable, twist_jacobian_kernel
 from .params import AeroParams, MassParams, MotorParams
 
 
@@ -228,21 +229,47 @@ def reference_kernel(pose, rates, rate_dots, full, lo, hi, P1, P0, U, L, m, com,
     return dV, _motor_forces(M, bias, Jt, kappa, dVdot, twist_dot, np.zeros(6), m_c, B), status, True
 
 
+@njit
+def inverse_dynamics_batch(poses, twists, twist_dots, wexts, P1, P0, U, L, m, com, inertia, g, m_c, B):
+    """``inverse_dynamics_kernel`` along (N, 6) sampled states: the motor forces (N, 6) [N]."""
+    F = np.empty((poses.shape[0], 6))
+    for i in range(poses.shape[0]):
+        F[i] = inverse_dynamics_kernel(poses[i], twists[i], twist_dots[i], wexts[i], P1, P0, U, L, m, com, inertia,
+                                       g, m_c, B)
+    return F
+
+
+class ChainModel(NamedTuple):
+    """The arguments every mechanism kernel takes after the state, in their order (``*chain`` into a kernel)."""
+
+    P1: np.ndarray
+    P0: np.ndarray
+    U: np.ndarray
+    L: float
+    m: float
+    com: np.ndarray
+    inertia: np.ndarray
+    g: np.ndarray
+    m_c: float
+    B: float
+
+
 class Mechanism:
     """Numerical closed-chain model of one platform (geometry + mass model)."""
 
     def __init__(self, geom: Geometry, mass: MassModel):
         self.geom = geom
         self.mass = mass
-        g, mm = geom, mass
-        self.args = (g.P1, g.P0, g.U, g.L, mm.m, mm.com, mm.inertia, mm.g, mm.m_c, mm.B)
+        self.args = ChainModel(geom.P1, geom.P0, geom.U, geom.L, mass.m, mass.com, mass.inertia, mass.g, mass.m_c,
+                               mass.B)
 
     def _terms(self, pose, twist):
         q = np.asarray(pose, float)
         t = np.zeros(6) if twist is None else np.asarray(twist, float)
-        M, bias, Jt, kappa, dV, dVdot, status = chain_terms(q, t, *self.args[:8])
+        a = self.args
+        M, bias, Jt, kappa, dV, dVdot, status = chain_terms(q, t, a.P1, a.P0, a.U, a.L, a.m, a.com, a.inertia, a.g)
         if np.any(status != OK):
-            _raise_unreachable(self.geom, dV, status, check_stroke=False)
+            raise_unreachable(self.geom, dV, status, check_stroke=False)
         return M, bias, Jt, kappa, dVdot
 
     def inverse_dynamics(self, pose, twist=None, twist_dot=None, wext=None) -> np.ndarray:

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from ._jit import njit
+from .jit import njit
 
 TWO_THIRDS_PI = 2.0 * math.pi / 3.0
 

@@ -16,6 +16,9 @@ from typing import Any
 import yaml
 
 FEEDFORWARD_MODES = ("none", "velocity", "static", "full")
+# The aerodynamic coefficients of a wind-tunnel model (``AeroParams``; per radian, rate terms with c/2V, b/2V).
+AERO_COEFFICIENTS = ("CX_0", "CZ_0", "Cm_0", "CZ_alpha", "Cm_alpha", "Cm_q", "Cm_alpha_dot", "CY_beta", "Cl_beta",
+                     "Cn_beta", "Cl_p", "Cl_r", "Cn_p", "Cn_r")
 
 
 class ParameterError(ValueError):
@@ -50,13 +53,28 @@ class GeometryParams:
         _check("geometry.carriage_length", self.carriage_length, 0.0, 10.0)
         _check("geometry.stroke_clearance", self.stroke_clearance, 0.0, 10.0)
         _check("geometry.home_z", self.home_z, 0.0, self.arm_length, low_open=True)
-        from .geometry import stroke_limits  # the one formula of the stroke
-
         try:
             stroke_limits(self)
         except ValueError as exc:
             raise ParameterError(f"parameters 'geometry.carriage_length' = {self.carriage_length} and "
                                  f"'geometry.stroke_clearance' = {self.stroke_clearance}: {exc}") from None
+
+
+def stroke_limits(p: GeometryParams) -> tuple[float, float]:
+    """Rail travel (dV_min, dV_max) of every carriage.
+
+    The three rail lines (eq. 4) lie at distance a = r0 - sqrt(3)/2 f0 from the centre and form a triangle
+    whose corners are sqrt(3) a from each rail's midpoint. Carriage j (length c) keeps to its half of its
+    rail, so it cannot hit its pair partner (dV <= (f0 - c - clearance)/2), and keeps c/2 + clearance from
+    the corner, so it cannot run onto the neighbouring rail (dV >= f0/2 - sqrt(3) a + c/2 + clearance).
+    """
+    a = p.r0 - math.sqrt(3.0) / 2.0 * p.f0
+    c, clr = p.carriage_length, p.stroke_clearance
+    dv_max = (p.f0 - c - clr) / 2.0
+    dv_min = p.f0 / 2.0 - math.sqrt(3.0) * a + c / 2.0 + clr
+    if dv_min >= dv_max:
+        raise ValueError(f"geometry leaves no stroke: dV_min {dv_min:.4f} m >= dV_max {dv_max:.4f} m")
+    return float(dv_min), float(dv_max)
 
 
 @dataclass(frozen=True)
@@ -231,8 +249,7 @@ class AeroParams:
             _check(f"aero.moment_reference[{k}]", value, -10.0, 10.0)
         for k, value in enumerate(self.model_inertia):
             _check(f"aero.model_inertia[{k}]", value, 0.0, 1e4)
-        for name in ("CX_0", "CZ_0", "Cm_0", "CZ_alpha", "Cm_alpha", "Cm_q", "Cm_alpha_dot", "CY_beta", "Cl_beta",
-                     "Cn_beta", "Cl_p", "Cl_r", "Cn_p", "Cn_r"):
+        for name in AERO_COEFFICIENTS:
             _check(f"aero.{name}", getattr(self, name), -1e3, 1e3)
         if self.airspeed > 0.0 and min(self.reference_area, self.reference_chord, self.reference_span) <= 0.0:
             raise ParameterError("with 'aero.airspeed' > 0, 'aero.reference_area', 'reference_chord' and "

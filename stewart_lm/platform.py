@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Callable
 from functools import cached_property
@@ -11,7 +12,7 @@ import numpy as np
 from . import kinematics
 from .control import CascadeGains, tune_cascade
 from .geometry import Geometry
-from .kinematics import _raise_unreachable
+from .kinematics import raise_unreachable
 from .mechanism import MassModel, Mechanism, reference_kernel
 from .params import PlatformParams, config_dir, load_params
 from .simulation import MechanismResult, SimulationResult, simulate_closed_loop, simulate_mechanism
@@ -34,6 +35,16 @@ class Platform:
     def from_yaml(cls, path: str | os.PathLike[str], *more: str | os.PathLike[str]) -> Platform:
         """From one parameter file or several merged in order (``params.load_params``)."""
         return cls(load_params(path, *more))
+
+    @classmethod
+    def configured(cls, config: str | os.PathLike[str] | None = None, aero: str | os.PathLike[str] | None = None,
+                   wind_off: bool = False) -> Platform:
+        """The platform of ``config`` (default the shipped config/platform.yaml) with the wind-tunnel model and air
+        of ``aero`` (config/aero/) and, with ``wind_off``, the same model without air (the tare run)."""
+        params = load_params(config or config_dir() / "platform.yaml", *([aero] if aero else []))
+        if wind_off:
+            params = dataclasses.replace(params, aero=dataclasses.replace(params.aero, airspeed=0.0))
+        return cls(params)
 
     @property
     def home(self) -> np.ndarray:
@@ -79,7 +90,7 @@ class Platform:
         dV, F, status, inside = reference_kernel(pose, np.asarray(rates, float), np.asarray(rate_dots, float),
                                                  mode == "full", *self.geometry.stroke, *self.mechanism.args)
         if not inside:
-            _raise_unreachable(self.geometry, dV, status, check_stroke=True)
+            raise_unreachable(self.geometry, dV, status, check_stroke=True)
         return dV, (F if mode in ("full", "static") else np.zeros(6))
 
     # control
@@ -102,12 +113,14 @@ class Platform:
         return self.params.control.command_delay + 0.5 + 2.0 * g.T_sigma_i / g.T_s
 
     @cached_property
-    def servo_array(self) -> np.ndarray:
-        return self.gains.servo_array(self.params.motor, self.stroke, self.params.control.encoder_resolution)
+    def servo(self):
+        """The servo loops' record for the kernels (``control.SERVO``)."""
+        return self.gains.servo(self.params.motor, self.stroke, self.params.control.encoder_resolution)
 
     @cached_property
-    def current_array(self) -> np.ndarray:
-        return self.gains.current_array(self.params.motor, emf_feedforward=True)
+    def current_loop(self):
+        """The current loop's record for the kernels (``control.CURRENT_LOOP``), back-EMF feed-forward on."""
+        return self.gains.current_loop(self.params.motor)
 
     # simulation
     def simulate_mechanism(self, forces: Callable, t_end: float, pose0=None, dt: float = 1e-4,

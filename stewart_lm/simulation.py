@@ -17,13 +17,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import njit
-from .aero import aero_args, air_step
-from .control import following_error_guard, quantize, servo_feedforward, servo_step, stop_reference, trip_guard
-from .drive import drive_cycle, initial_drive_state
+from .jit import njit
+from .aero import air_record, air_step
+from .control import quantize, servo_feedforward, servo_step
+from .drive import I_D, I_Q, I_Q_PEAK, STATE_SIZE, U_D, U_PEAK, U_Q, drive_cycle, initial_drive_state
 from .geometry import angular_velocity_map
 from .kinematics import OK, UnreachablePoseError, leg_geometry, twist_jacobian_kernel
-from .mechanism import inverse_dynamics_kernel, mechanism_step
+from .mechanism import inverse_dynamics_batch, mechanism_step
+from .params import FEEDFORWARD_MODES
+from .supervision import FOLLOWING, bumpless_speed_integral, new_stop, supervise, trip_guard
 
 
 class SimulationError(RuntimeError):
@@ -63,43 +65,41 @@ class SimulationResult:
 
 
 @njit
-def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, iq_pending, n_mech, n_c, delay, sg, cg, guard,
-                 ref, air, P1, P0, U, L, m, com, inertia, g, m_c, B):
+def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, iq_pending, stop, n_mech, n_c, delay, servo,
+                 current_loop, guard, air, P1, P0, U, L, m, com, inertia, g, m_c, B):
+    """The servo cycles of ``run_cascade`` (module docstring); returns (cycles done, pose, dV, dV', force,
+    i_q reference, the drives' states after each cycle, speed command, trip (cycle, actuator, error); -1s without)."""
+    T_s, resolution = servo[0].T_s, servo[0].resolution
     N = x_ref.shape[0] - 1
     out_pose = np.empty((N + 1, 6))
     out_dV = np.empty((N + 1, 6))
     out_dVd = np.empty((N + 1, 6))
-    el = np.empty((8, N, 6))  # F, iq_ref, i_d, i_q, u_d, u_q, peak |i_q|, peak |u_dq| per cycle
+    out_F = np.empty((N, 6))
+    out_iq_ref = np.empty((N, 6))
+    out_drives = np.empty((N, 6, STATE_SIZE))
     out_vcmd = np.empty((N, 6))
     F = np.empty(6)
     dV, r, d, du, st = leg_geometry(pose, P1, P0, U, L)
-    x_prev = quantize(dV - sg[4] * (twist_jacobian_kernel(r, d, du) @ twist), sg[10])  # as if moving before t_0
+    x_prev = quantize(dV - T_s * (twist_jacobian_kernel(r, d, du) @ twist), resolution)  # as if moving before t_0
     alpha = math.nan
-    over = np.zeros(6, np.int64)
-    trip = np.array([-1.0, -1.0, 0.0])  # cycle, actuator (0-based), error [m] of a following-error trip
-    x0, v0, F_hold = x_ref[0].copy(), np.zeros(6), F_ff[0].copy()
+    since = FOLLOWING
+    trip = (-1, -1, 0.0)  # cycle, actuator (0-based), error [m] of a following-error trip
     for k in range(N + 1):
         dV, r, d, du, st = leg_geometry(pose, P1, P0, U, L)
         if np.any(st != OK):
-            return k, out_pose, out_dV, out_dVd, el, out_vcmd, trip
+            return k, out_pose, out_dV, out_dVd, out_F, out_iq_ref, out_drives, out_vcmd, trip
         dVd = twist_jacobian_kernel(r, d, du) @ twist
         out_pose[k] = pose
         out_dV[k] = dV
         out_dVd[k] = dVd
         if k == N:
             break
-        x_meas = quantize(dV, sg[10])
-        if trip[0] < 0.0:
-            j_trip = following_error_guard(x_meas - x_ref[k], over, guard[0], guard[1])
-            if j_trip >= 0:  # the safe state: a controlled stop from the reference of this cycle, then hold
-                trip[0], trip[1], trip[2] = k, j_trip, x_meas[j_trip] - x_ref[k, j_trip]
-                x0, v0, F_hold = x_meas.copy(), (x_meas - x_prev) / sg[4], F_ff[k].copy()  # from where it is
-        if trip[0] < 0.0:
-            xr, vr, Fr = x_ref[k].copy(), v_ref[k].copy(), F_ff[k].copy()
-        else:
-            xr, vr = stop_reference(x0, v0, guard[2], (k - trip[0]) * sg[4], sg[8], sg[9])
-            Fr = F_hold
-        iq_new, v_cmd = servo_step(x_meas, x_prev, xr, vr, Fr, I_x, I_v, sg)
+        x_meas = quantize(dV, resolution)
+        since, xr, vr, Fr, tripped = supervise(k, since, x_meas, x_prev, x_ref[k], v_ref[k], F_ff[k], False, stop,
+                                               guard, servo)
+        if tripped >= 0:
+            trip = (k, tripped, x_meas[tripped] - x_ref[k, tripped])
+        iq_new, v_cmd = servo_step(x_meas, x_prev, xr, vr, Fr, I_x, I_v, servo)
         x_prev = x_meas
         if delay == 0:
             iq_ref = iq_new
@@ -107,28 +107,14 @@ def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, iq_pending, 
             iq_ref = iq_pending.copy()
             iq_pending[:] = iq_new
         for j in range(6):
-            F[j] = drive_cycle(drives[j], iq_ref[j], dVd[j], n_c, cg)
-            el[0, k, j] = F[j]
-            el[1, k, j] = iq_ref[j]
-            el[2, k, j] = drives[j, 0]
-            el[3, k, j] = drives[j, 1]
-            el[4, k, j] = drives[j, 2]
-            el[5, k, j] = drives[j, 3]
-            el[6, k, j] = drives[j, 6]
-            el[7, k, j] = drives[j, 7]
+            F[j] = drive_cycle(drives[j], iq_ref[j], dVd[j], n_c, current_loop)
+        out_F[k] = F
+        out_iq_ref[k] = iq_ref
+        out_drives[k] = drives
         out_vcmd[k] = v_cmd
-        wext, _, alpha = air_step(pose, twist, alpha, sg[4], ref, air)
-        pose, twist = mechanism_step(pose, twist, F, wext, sg[4], n_mech, P1, P0, U, L, m, com, inertia, g, m_c, B)
-    return N + 1, out_pose, out_dV, out_dVd, el, out_vcmd, trip
-
-
-@njit
-def _inverse_dynamics_batch(poses, twists, twist_dots, wexts, P1, P0, U, L, m, com, inertia, g, m_c, B):
-    F = np.empty((poses.shape[0], 6))
-    for i in range(poses.shape[0]):
-        F[i] = inverse_dynamics_kernel(poses[i], twists[i], twist_dots[i], wexts[i], P1, P0, U, L, m, com, inertia,
-                                       g, m_c, B)
-    return F
+        wext, _, alpha = air_step(pose, twist, alpha, T_s, air)
+        pose, twist = mechanism_step(pose, twist, F, wext, T_s, n_mech, P1, P0, U, L, m, com, inertia, g, m_c, B)
+    return N + 1, out_pose, out_dV, out_dVd, out_F, out_iq_ref, out_drives, out_vcmd, trip
 
 
 def evaluate_reference(reference: Callable[[np.ndarray], np.ndarray] | np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -175,8 +161,8 @@ def simulate_closed_loop(plat, reference, t_end: float, *, feedforward: str | No
     """
     ctrl = plat.params.control
     mode = ctrl.feedforward if feedforward is None else feedforward
-    if mode not in ("none", "velocity", "static", "full"):
-        raise ValueError(f"feedforward {mode!r}; allowed none, velocity, static, full")
+    if mode not in FEEDFORWARD_MODES:
+        raise ValueError(f"feedforward {mode!r}; allowed {', '.join(FEEDFORWARD_MODES)}")
     T_s = 1.0 / ctrl.servo_rate
     N = int(round(t_end / T_s))
     if N < 1:
@@ -191,10 +177,10 @@ def simulate_closed_loop(plat, reference, t_end: float, *, feedforward: str | No
     twist_ref, twist_dot_ref = reference_motion(pose_ref, T_s)
     margs = plat.mechanism.args
     if mode == "full":
-        F_model = _inverse_dynamics_batch(pose_ref, twist_ref, twist_dot_ref, np.zeros_like(twist_ref), *margs)
+        F_model = inverse_dynamics_batch(pose_ref, twist_ref, twist_dot_ref, np.zeros_like(twist_ref), *margs)
     elif mode == "static":
         zeros = np.zeros_like(twist_ref)
-        F_model = _inverse_dynamics_batch(pose_ref, zeros, zeros, zeros, *margs)
+        F_model = inverse_dynamics_batch(pose_ref, zeros, zeros, zeros, *margs)
     else:
         F_model = np.zeros_like(twist_ref)
     # the samples before t_0 that the backward differences need: extrapolated linearly
@@ -206,7 +192,7 @@ def simulate_closed_loop(plat, reference, t_end: float, *, feedforward: str | No
     F0 = plat.mechanism.inverse_dynamics(pose0, twist0, twist_dot_ref[0] if start_on_reference else None)
     try:
         result = run_cascade(plat, dV_ref, v_ref, F_ff, pose0, twist0, F0, mechanism_substeps,
-                             I_v0=F0 - F_model[0])
+                             I_v0=bumpless_speed_integral(F0, F_model[0]))
     except SimulationError as exc:
         raise SimulationError(f"the platform left the reachable workspace at t = {exc.args[1]:.4f} s") from exc
     result.pose_ref = pose_ref
@@ -218,28 +204,28 @@ def run_cascade(plat, dV_ref: np.ndarray, v_ref: np.ndarray, F_ff: np.ndarray, p
                 I_v0: np.ndarray | None = None) -> SimulationResult:
     """The closed loop on given actuator references sampled at the servo instants (N+1, 6) each: position
     [m], velocity feed-forward [m/s], force feed-forward [N]; the drives start in steady state at force F0,
-    the speed integrals at I_v0 (default F0 - F_ff[0]: feed-forward plus integral equals F0, as the
-    controller node starts)."""
+    the speed integrals at I_v0 (default: the bumpless start on F_ff[0], as the controller node starts)."""
     ctrl = plat.params.control
     T_s = 1.0 / ctrl.servo_rate
     N = dV_ref.shape[0] - 1
-    sg, cg = plat.servo_array, plat.current_array
+    current_loop = plat.current_loop
     v0 = carriage_velocities(plat, pose0, twist0)
-    drives = np.array([initial_drive_state(F0[j] / plat.params.motor.K_F, v0[j], cg) for j in range(6)])
+    drives = np.array([initial_drive_state(F0[j] / plat.params.motor.K_F, v0[j], current_loop) for j in range(6)])
     I_x = np.zeros(6)
-    I_v = np.asarray(F0, float) - F_ff[0] if I_v0 is None else np.array(I_v0, float)
-    done, pose, dV, dVd, el, v_cmd, trip = _closed_loop(
+    I_v = bumpless_speed_integral(F0, F_ff[0]) if I_v0 is None else np.array(I_v0, float)
+    done, pose, dV, dVd, F, iq_ref, el, v_cmd, trip = _closed_loop(
         np.ascontiguousarray(dV_ref, float), np.ascontiguousarray(v_ref, float), np.ascontiguousarray(F_ff, float),
         np.asarray(pose0, float).copy(), np.asarray(twist0, float).copy(), drives, I_x, I_v,
-        np.asarray(F0, float) / plat.params.motor.K_F, int(mechanism_substeps), ctrl.current_steps_per_servo,
-        ctrl.command_delay, sg, cg, trip_guard(ctrl), *aero_args(plat.params.aero), *plat.mechanism.args)
+        np.asarray(F0, float) / plat.params.motor.K_F, new_stop(), int(mechanism_substeps),
+        ctrl.current_steps_per_servo, ctrl.command_delay, plat.servo, current_loop, trip_guard(ctrl),
+        air_record(plat.params.aero), *plat.mechanism.args)
     t = np.arange(N + 1) * T_s
     if done <= N:
         raise SimulationError("the platform left the reachable workspace", float(t[done]))
     tripped = None if trip[0] < 0 else {"t": float(trip[0] * T_s), "actuator": int(trip[1]) + 1,
                                         "error_m": float(trip[2]), "limit_m": ctrl.following_error_limit}
-    return SimulationResult(t, pose, None, dV, dVd, dV_ref, v_ref, F_ff, el[0], el[1], el[2], el[3], el[4],
-                            el[5], el[6], el[7], v_cmd, tripped)
+    return SimulationResult(t, pose, None, dV, dVd, dV_ref, v_ref, F_ff, F, iq_ref, el[:, :, I_D], el[:, :, I_Q],
+                            el[:, :, U_D], el[:, :, U_Q], el[:, :, I_Q_PEAK], el[:, :, U_PEAK], v_cmd, tripped)
 
 
 def carriage_velocities(plat, pose: np.ndarray, twist: np.ndarray) -> np.ndarray:

@@ -14,10 +14,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .aero import air_wrenches
-from .kinematics import OK, _ik_batch
+from .kinematics import OK, inverse_kinematics_batch
 from .manoeuvre import Manoeuvre
+from .mechanism import inverse_dynamics_batch
 from .motor import dq_current_derivative, electrical_power, electrical_speed
-from .simulation import _inverse_dynamics_batch, reference_motion
+from .simulation import reference_motion
 
 
 @dataclass(frozen=True)
@@ -89,7 +90,7 @@ def manoeuvre_requirements(plat, manoeuvre: Manoeuvre) -> SizingReport:
     T_s = 1.0 / plat.params.control.servo_rate
     t = np.arange(int(round(manoeuvre.duration / T_s)) + 1) * T_s
     poses = manoeuvre.poses(plat.home, t)
-    dV, status = _ik_batch(poses, g.P1, g.P0, g.U, g.L)
+    dV, status = inverse_kinematics_batch(poses, g.P1, g.P0, g.U, g.L)
     limits = {"force": motor.K_F * motor.i_peak, "force_continuous": motor.K_F * motor.i_continuous,
               "velocity": motor.v_max, "current": motor.i_peak, "current_continuous": motor.i_continuous,
               "voltage": motor.u_max, "stroke": g.stroke[1] - g.stroke[0]}
@@ -106,7 +107,7 @@ def manoeuvre_requirements(plat, manoeuvre: Manoeuvre) -> SizingReport:
             k, j = np.argwhere(test)[0]
             violations.append(Violation(name, int(j) + 1, float(t[k]), float(dV[k, j]), bound, "m"))
     twist, twist_dot = reference_motion(poses, T_s)
-    force = _inverse_dynamics_batch(poses, twist, twist_dot, air_wrenches(plat.params.aero, poses, twist, T_s),
+    force = inverse_dynamics_batch(poses, twist, twist_dot, air_wrenches(plat.params.aero, poses, twist, T_s),
                                     *plat.mechanism.args)  # the model's air loads too (config/aero/)
     velocity = np.gradient(dV, T_s, axis=0, edge_order=2)
     acceleration = np.gradient(velocity, T_s, axis=0, edge_order=2)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import njit
+from .jit import njit
 
 
 @dataclass(frozen=True)

@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import os
+import re
+import signal
 import time
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 import rclpy
+import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import Log
@@ -17,9 +20,10 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from stewart_lm import Platform
 from stewart_lm.ros import graph
 from stewart_lm.ros import interface as ifc
-from stewart_lm.ros.node_support import spin
+from stewart_lm.ros.executor import spin
 
 PERIOD_NS = 250_000  # default servo cycle
 ROSOUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # a reader of /rosout (the log)
@@ -152,16 +156,17 @@ def run_processes(duration: float, initial_setpoint=None, setpoint_at=None, node
 def run_composed(duration: float, initial_setpoint=None, setpoint_at=None, node_overrides=None,
                  extra_params=None, timeout: float = 240.0, start_delay: float = 0.5, during=None,
                  ros_args=(), extra_nodes=None, lockstep_topics: bool = True, listen=(), linger: float = 0.0):
-    """All ten nodes and the recorder in this process (EventsExecutor). ``ros_args``: more ROS arguments
-    for this process, e.g. node-specific remappings ``["-r", "controller:/a:=/b"]``; ``extra_nodes()``
-    builds more nodes (after rclpy.init) to spin with the graph; they are returned after the ten.
-    ``listen``: (message type, topic) pairs the recorder also keeps, in ``rec.heard[topic]``; ``linger``: wall
-    seconds the nodes are spun on after the run."""
+    """The platform's nodes and the recorder in this process (EventsExecutor); returns (recorder, the
+    ``graph.ComposedGraph``). ``ros_args``: more ROS arguments for this process, e.g. node-specific remappings
+    ``["-r", "controller:/a:=/b"]``; ``extra_nodes()`` builds more nodes (after rclpy.init) to spin with the
+    graph: they are its ``others``. ``listen``: (message type, topic) pairs the recorder also keeps, in
+    ``rec.heard[topic]``; ``linger``: wall seconds the nodes are spun on after the run."""
     files = graph.param_files(extra_params)
     rclpy.init(args=["test", *graph.ros_args(files, {}), *ros_args])
     node_overrides = sim_overrides(duration, start_delay, node_overrides)
-    nodes = graph.composed_nodes(files, {"real_time_factor": 0.0}, node_overrides)
-    nodes += list(extra_nodes()) if extra_nodes is not None else []
+    platform = graph.composed_nodes(files, {"real_time_factor": 0.0}, node_overrides)
+    platform.others = list(extra_nodes()) if extra_nodes is not None else []
+    nodes = platform.nodes
     rec = Recorder(setpoint_at, lockstep_topics, listen)
     t0 = time.monotonic()
     state = {"sent": initial_setpoint is None}
@@ -171,8 +176,8 @@ def run_composed(duration: float, initial_setpoint=None, setpoint_at=None, node_
             rec.setpoints.publish(initial_setpoint)
             state["sent"] = True
         if during is not None:
-            during(rec, nodes)
-        return nodes[0].finished or time.monotonic() - t0 > timeout
+            during(rec, platform)
+        return platform.sim.finished or time.monotonic() - t0 > timeout
 
     try:
         spin([*nodes, rec], until)
@@ -184,4 +189,43 @@ def run_composed(duration: float, initial_setpoint=None, setpoint_at=None, node_
         for node in [*nodes, rec]:
             node.destroy_node()
         rclpy.try_shutdown()
-    return rec, nodes
+    return rec, platform
+
+
+MS = 1_000_000  # ns
+ERROR = 2  # DiagnosticStatus.ERROR
+OK_EXIT = (0, -signal.SIGINT, -signal.SIGTERM)  # a clean exit, or the signal ProcessGraph.stop() sent
+# A stand-in adds one hop to the command path; runs through one use a long command_timeout, so that what reaches
+# the drive is decided by the stand-in alone, not by a watchdog (test_drive_does_not_hold_on_a_late_first_command).
+PATIENT_DRIVES = {"linear_motor": {"command_timeout": 5.0}}
+
+
+def node_params(path, sections: dict[str, dict]) -> str:
+    """A parameter file with a section per node (``/**/<node>``). Unlike a '-p' override it also wins over the
+    node sections of config/graph.yaml in process mode (test_process_overrides_reach_per_node_parameters)."""
+    Path(path).write_text(yaml.safe_dump({f"/**/{n}": {"ros__parameters": v} for n, v in sections.items()}))
+    return str(path)
+
+
+def pose_error(poses: np.ndarray, pose: np.ndarray) -> tuple[float, float]:
+    """Largest position [m] and angle [rad] deviation of a pose series from one pose."""
+    d = np.abs(poses - pose)
+    return float(d[:, :3].max()), float(d[:, 3:].max())
+
+
+def said(diagnostics, node, pattern, level=None) -> bool:
+    """Whether a node (by the end of its name) said something matching ``pattern`` on /diagnostics."""
+    return any(n.endswith(node) and re.search(pattern, m) and (level is None or lvl == level)
+               for n, lvl, m in diagnostics)
+
+
+def heave_stream(amplitude: float = 0.005, frequency: float = 4.0):
+    """A ``setpoint_at`` of a heave sine about home, one stamped setpoint per millisecond of simulated time."""
+    home = Platform.default().home
+
+    def setpoints(ns):
+        t = ns * 1e-9
+        return [setpoint(home + np.array([0, 0, amplitude * np.sin(2 * np.pi * frequency * t), 0, 0, 0]), ns)] \
+            if ns % 1_000_000 == 0 else []
+
+    return setpoints

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 from stewart_lm import Platform
-from stewart_lm.aero import aero_args, air_data, air_loads, balance_loads, linearised_wrench, platform_wrench
+from stewart_lm.aero import air_data, air_loads, air_record, balance_loads, linearised_wrench, platform_wrench
 from stewart_lm.params import config_dir, load_params
 
 PARAMS = load_params(config_dir() / "platform.yaml", config_dir() / "aero" / "generic_transport.yaml")
 A = PARAMS.aero
-REF, AIR = aero_args(A)
+REF, AIR = np.asarray(A.moment_reference, float), air_record(A)
 HOME = np.array([0.0, 0.0, 0.45, 0.0, 0.0, 0.0])
 qS = A.dynamic_pressure * A.reference_area
 
@@ -29,7 +29,7 @@ def test_plunge_and_pitch_give_the_angle_of_attack_of_the_aircraft_convention():
     assert air_data(nose_up, np.zeros(6), REF, A.airspeed)[3] == pytest.approx(0.05)
     yaw_rate = np.array([0, 0, 0, 0, 0, 0.3])  # about +z (up): the nose goes left, r (z down) < 0
     assert air_data(HOME, yaw_rate, REF, A.airspeed)[7] == pytest.approx(-0.3)
-    loads = air_loads(HOME, up, 0.0, REF, AIR)
+    loads = air_loads(HOME, up, 0.0, AIR)
     q_rel = 0.5 * A.air_density * (A.airspeed ** 2 + 1.0) * A.reference_area
     assert loads[2] == pytest.approx(q_rel * (A.CZ_0 + A.CZ_alpha * alpha))
     assert loads[4] == pytest.approx(q_rel * A.reference_chord * A.Cm_alpha * alpha)
@@ -39,7 +39,7 @@ def test_the_balance_at_rest_reads_the_weight_and_the_air():
     weight = balance_loads(HOME, np.zeros(6), np.zeros(6), np.zeros(6), REF, A.model_mass,
                            np.asarray(A.model_inertia), np.array([0.0, 0.0, -9.81]))
     assert weight == pytest.approx([0, 0, A.model_mass * 9.81, 0, 0, 0])  # body z is down
-    air = air_loads(HOME, np.zeros(6), 0.0, REF, AIR)
+    air = air_loads(HOME, np.zeros(6), 0.0, AIR)
     wrench = platform_wrench(HOME, air, REF)
     assert wrench[:3] == pytest.approx([qS * A.CX_0, 0.0, -qS * A.CZ_0])  # body x forward, z down
     assert wrench[4] == pytest.approx(-air[4] + REF[2] * wrench[0])  # -M (y_body = -y) + r x f
@@ -64,7 +64,7 @@ def test_the_linearised_stiffness_and_damping_are_the_closed_forms():
 def test_the_air_wrench_is_carried_by_the_motor_forces():
     """At rest the motors carry gravity and the air: J_t^T (F_air - F_still) = -wext (virtual work)."""
     plat = Platform(PARAMS)
-    wext = platform_wrench(HOME, air_loads(HOME, np.zeros(6), 0.0, REF, AIR), REF)
+    wext = platform_wrench(HOME, air_loads(HOME, np.zeros(6), 0.0, AIR), REF)
     still = plat.mechanism.inverse_dynamics(HOME)
     windy = plat.mechanism.inverse_dynamics(HOME, wext=wext)
     assert plat.jacobian(HOME).T @ (windy - still) == pytest.approx(-wext, abs=1e-9)
@@ -78,7 +78,7 @@ def test_the_in_process_cascade_holds_the_model_against_the_wind():
     dynamics with the air wrench; the same run without wind needs the still-air forces."""
     plat = Platform(PARAMS)
     still_air = Platform(dataclasses.replace(PARAMS, aero=dataclasses.replace(A, airspeed=0.0)))
-    wext = platform_wrench(HOME, air_loads(HOME, np.zeros(6), 0.0, REF, AIR), REF)
+    wext = platform_wrench(HOME, air_loads(HOME, np.zeros(6), 0.0, AIR), REF)
     for p, wrench in ((plat, wext), (still_air, np.zeros(6))):
         result = p.simulate(lambda t: np.tile(HOME, (np.size(t), 1)) if np.ndim(t) else HOME, 1.0)
         assert np.abs(result.pose[-1] - HOME).max() < 1e-6

@@ -9,17 +9,19 @@ pytest.importorskip("matplotlib")
 from PIL import Image  # noqa: E402
 
 from stewart_lm import Platform  # noqa: E402
-from stewart_lm.animation import animate, frames_from_recording  # noqa: E402
+from stewart_lm.plots import animation  # noqa: E402
+from stewart_lm.recording import Recording, Series  # noqa: E402
+from stewart_lm.reference import DOF_NAMES  # noqa: E402
 
 
 def test_gif_has_a_frame_per_pose_and_draws_the_pose(tmp_path):
     plat = Platform.default()
     t = np.arange(0.0, 0.5, 0.001)
     true = plat.home + np.outer(np.sin(2 * np.pi * 2.0 * t), [0, 0, 0.01, 0, np.radians(2.0), 0])
-    times, poses = frames_from_recording({"poses": {"true": np.column_stack([t, true])}}, fps=20.0)
-    np.testing.assert_allclose(times, np.arange(10) * 0.05, atol=1e-12)
-    np.testing.assert_allclose(poses[:, 2], true[::50, 2], atol=1e-12)  # on the recorded samples
-    gif = animate(plat, times, poses, tmp_path / "platform.gif", fps=20.0)
+    empty = Series.of([], DOF_NAMES)
+    rec = Recording(tmp_path, {"true": Series(t, true, DOF_NAMES), "setpoint": empty}, {}, {}, empty,
+                    np.zeros(0, np.int64), None, None)
+    gif = animation(plat, rec, tmp_path / "platform.gif", fps=20.0)  # frames at 0, 0.05, ... 0.45 s
     with Image.open(gif) as img:
         assert img.n_frames == 10
         frames = []

@@ -153,7 +153,9 @@ def test_motion_quality_numbers_match_the_construction():
     2 % second and a 1 % third harmonic and 0.2 mm of heave at the fundamental: THD sqrt(2^2 + 1^2) %, the
     cross-axis ratio 0.2 mm / 52.4 mrad, and the rotation about the centre counts as no surge."""
     from stewart_lm.geometry import rotation
-    from stewart_lm.report import motion_quality
+    from stewart_lm.metrics import motion_quality
+    from stewart_lm.recording import Series
+    from stewart_lm.reference import DOF_NAMES
 
     f, amp, centre = 1.5, math.radians(3.0), np.array([0.0, 0.0, 0.35])
     t = np.arange(0.0, 6.0, 1e-3)
@@ -171,7 +173,7 @@ def test_motion_quality_numbers_match_the_construction():
     setpoint = about_centre(amp * env * np.sin(w * t), np.zeros_like(t))
     true = about_centre(0.995 * amp * env * (np.sin(phase) + 0.02 * np.sin(2 * phase) + 0.01 * np.sin(3 * phase)),
                         2e-4 * env * np.sin(phase))
-    q = motion_quality(t, true, f, np.column_stack([t, setpoint]), centre)
+    q = motion_quality(t, true, f, Series(t, setpoint, DOF_NAMES), centre)
     assert list(q) == ["theta"]  # the only DOF the setpoint moves (0.1 mm / 0.1 mrad and up)
     theta = q["theta"]
     assert theta["cycles"] == 6  # whole periods of the grid from the onset (~0.3 s) inside the full 0.5-5.5 s

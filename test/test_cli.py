@@ -34,9 +34,10 @@ def test_bad_config_is_a_clear_error(tmp_path, capsys):
 
 @pytest.mark.parametrize("mode", [[], ["--processes"]], ids=["composed", "processes"])
 def test_run_flies_a_manoeuvre_records_and_analyses_it(tmp_path, mode):
-    """`stewart-lm run`, the twelve nodes composed in one process or as thirteen processes (bringup): each ends with
-    exit code 0, the bag holds every cycle, the report is written and tracks the 20 mrad pitch sine to its
-    measured accuracy, and the progress lines are few when the output is not a terminal."""
+    """`stewart-lm run`, the platform's nodes with the manoeuvre and the recorder composed in one process or as
+    processes (bringup too): each ends with exit code 0, the bag holds every cycle, the report is written and
+    tracks the 20 mrad pitch sine to its measured accuracy, and the progress lines are few when the output is not
+    a terminal."""
     import ast
     import os
     import re
@@ -46,6 +47,8 @@ def test_run_flies_a_manoeuvre_records_and_analyses_it(tmp_path, mode):
     import pytest
 
     pytest.importorskip("rclpy")
+    from stewart_lm.ros.graph import PLATFORM_NODES
+
     man = tmp_path / "short_pitch.yaml"
     man.write_text("/**:\n  ros__parameters:\n    manoeuvre:\n      name: short_pitch\n      description: test\n"
                    "      kind: sine\n      amplitude: [0.0, 0.0, 0.0, 0.0, 0.02, 0.0]\n      frequency: 5.0\n"
@@ -54,9 +57,10 @@ def test_run_flies_a_manoeuvre_records_and_analyses_it(tmp_path, mode):
                           *mode], capture_output=True, text=True, timeout=300, env=dict(os.environ))
     assert out.returncode == 0, out.stdout + out.stderr
     if mode:
-        assert "starting 13 processes" in out.stdout
-        ended = ast.literal_eval(re.search(r"nodes ended: (\{.*\})", out.stdout).group(1))
-        assert len(ended) == 13 and set(ended.values()) == {0}, ended
+        processes = PLATFORM_NODES + 3  # bringup, manoeuvre, recorder
+        assert f"starting {processes} processes" in out.stdout
+        ended = ast.literal_eval(re.search(r"nodes ended: finished; exit codes (\{.*\})", out.stdout).group(1))
+        assert len(ended) == processes and set(ended.values()) == {0}, ended
     else:
         assert "composed in one process" in out.stdout and "nodes ended: finished" in out.stdout
     assert out.stdout.count("simulated") <= 4  # one line per 10 s of wall time at most, into a pipe
@@ -72,7 +76,8 @@ def test_run_flies_a_manoeuvre_records_and_analyses_it(tmp_path, mode):
 @pytest.mark.parametrize("mode", [[], ["--processes"]], ids=["composed", "processes"])
 def test_ctrl_c_during_a_run_stops_the_platform_and_returns_it_home(tmp_path, mode):
     """SIGINT while a 30 s manoeuvre runs: the platform brakes to rest, goes home at the motion limits (the
-    simulation runs on for that), the bag is closed and analysed; its last true pose is home."""
+    simulation runs on for that), the bag is closed and analysed; its last true pose is home; the exit code says
+    the run was interrupted (130)."""
     import os
     import re
     import signal
@@ -85,7 +90,8 @@ def test_ctrl_c_during_a_run_stops_the_platform_and_returns_it_home(tmp_path, mo
 
     pytest.importorskip("rclpy")
     from stewart_lm import Platform
-    from stewart_lm.report import load_recording
+    from stewart_lm.recording import read_recording
+    from stewart_lm.ros.runs import INTERRUPTED
 
     man = tmp_path / "long_heave.yaml"
     man.write_text("/**:\n  ros__parameters:\n    manoeuvre:\n      name: long_heave\n      kind: sine\n"
@@ -114,12 +120,12 @@ def test_ctrl_c_during_a_run_stops_the_platform_and_returns_it_home(tmp_path, mo
             proc.wait(timeout=30)
     reader.join(timeout=10)
     out = "".join(lines)
-    assert proc.returncode == 0, out
+    assert proc.returncode == INTERRUPTED, out
     assert "interrupted: stopped, returned home" in out, out
     (bag,) = (tmp_path / "r").glob("*/bag")
-    true = load_recording(bag)["poses"]["true"]
-    assert true[-1, 0] < 30.0  # stopped early
-    assert np.abs(true[-1, 1:] - Platform.default().home).max() < 1e-5, true[-1]  # back home
+    true = read_recording(bag, ("poses",)).true
+    assert true.t[-1] < 30.0  # stopped early
+    assert np.abs(true.values[-1] - Platform.default().home).max() < 1e-5, true.values[-1]  # back home
     assert (bag.parent / "report" / "metrics.json").is_file()
 
 

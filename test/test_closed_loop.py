@@ -51,7 +51,7 @@ from closed_loop_table import (
 )
 from scipy.integrate import solve_ivp
 
-from stewart_lm.drive import drive_cycle, initial_drive_state
+from stewart_lm.drive import I_Q, U_D, U_Q, drive_cycle, initial_drive_state
 from stewart_lm.kinematics import UnreachablePoseError, twist_jacobian
 from stewart_lm.platform import Platform
 from stewart_lm.reference import DOF_NAMES, FIG6_AMPLITUDES, sine_reference, single_dof
@@ -74,7 +74,7 @@ def drive_replay(plat: Platform, result):
     in each period (N, n_c, 6) and the mean force of each cycle (N, 6).
     """
     assert plat.params.control.command_delay == 1, "the replay takes the initial current from the pending command"
-    cg = plat.current_array
+    cg = plat.current_loop
     n_c = plat.params.control.current_steps_per_servo
     N = result.F.shape[0]
     iq, u, F = np.empty((N, n_c, 6)), np.empty((N, n_c, 6)), np.empty((N, 6))
@@ -83,9 +83,9 @@ def drive_replay(plat: Platform, result):
         for k in range(N):
             total = 0.0
             for m in range(n_c):
-                u[k, m, j] = math.hypot(state[2], state[3])  # applied in this period (computed in the previous)
+                u[k, m, j] = math.hypot(state[U_D], state[U_Q])  # applied in this period (computed in the previous)
                 total += drive_cycle(state, result.i_q_ref[k, j], result.dV_dot[k, j], 1, cg)
-                iq[k, m, j] = state[1]
+                iq[k, m, j] = state[I_Q]
             F[k, j] = total / n_c
     return iq, u, F
 

@@ -31,7 +31,7 @@ def synthetic_run(axis_index: int, sign: float, m_index: int, delay: float, load
     angles[:, axis_index] = angle
     loads = np.zeros((t.size, 6))
     loads[:, m_index] = loads_of(angle, rate)
-    return Run("synthetic", t, angles, t, loads, {})
+    return Run("synthetic", t, angles, t, loads)
 
 
 @pytest.mark.parametrize("axis, index, length", [("roll", 0, 1.0), ("pitch", 1, 0.2), ("yaw", 2, 1.0)])

@@ -11,12 +11,12 @@ import numpy as np
 
 SCRIPT = """
 import json, numpy as np
-from stewart_lm import Platform, _jit
+from stewart_lm import Platform, jit
 from stewart_lm.reference import sine_reference, FIG6_AMPLITUDES
 plat = Platform.default()
 poses = plat.home + np.array([[0.01, -0.02, 0.03, 0.05, -0.04, 0.1], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]])
 res = plat.simulate(sine_reference(plat.home, FIG6_AMPLITUDES, 2.0), 0.05)  # 200 servo cycles
-print(json.dumps({"jit": _jit.HAVE_NUMBA, "ik": plat.inverse_kinematics(poses).tolist(),
+print(json.dumps({"jit": jit.HAVE_NUMBA, "ik": plat.inverse_kinematics(poses).tolist(),
                   "F": plat.static_forces(poses[0]).tolist(), "pose": res.pose.tolist(), "i_q": res.i_q.tolist(),
                   "fk": plat.forward_kinematics(plat.inverse_kinematics(poses[0])).tolist()}))
 """

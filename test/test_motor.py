@@ -14,8 +14,9 @@ import pytest
 from scipy.integrate import quad, solve_ivp
 from scipy.linalg import expm
 
+from stewart_lm.jit import fields, replaced
 from stewart_lm.control import current_step, pi_step, tune_current_loop
-from stewart_lm.drive import drive_cycle, initial_drive_state, voltage_period
+from stewart_lm.drive import I_Q, U_D, U_Q, drive_cycle, initial_drive_state, voltage_period
 from stewart_lm.mechanism import actuator_state_space, linearised_reduced_mass, reduced_mass_acceleration
 from stewart_lm.motor import (
     abc_current_derivative,
@@ -46,8 +47,8 @@ SHIFT = np.array([0.0, 2.0 * math.pi / 3.0, -2.0 * math.pi / 3.0])  # phase a, b
 
 
 @pytest.fixture(scope="module")
-def cg() -> np.ndarray:
-    return Platform.default().current_array
+def cg():
+    return Platform.default().current_loop
 
 
 def omega(v: float) -> float:
@@ -379,19 +380,20 @@ def test_tune_current_loop_technical_optimum(cg):
     assert T_sigma == pytest.approx(1.5 * T_C)  # 93.75 us
     assert kp == pytest.approx(L_S / (3.0 * T_C), rel=1e-14)  # 213.33 V/A
     assert ki == pytest.approx(kp * R_S / L_S, rel=1e-14)  # T_n = L_s / R_s: 30400 V/(A s)
-    # the array the drive uses carries the same numbers
-    np.testing.assert_allclose(cg[[0, 1, 2, 3, 4, 5, 6, 7, 9, 10]],
+    # the record the drive uses carries the same numbers
+    c = fields(cg)
+    np.testing.assert_allclose([c.kp, c.ki_dt, c.T_c, c.R_s, c.L_s, c.psi_M, c.pole_pitch, c.u_max, c.i_peak, c.K_F],
                                [kp, ki * T_C, T_C, R_S, L_S, PSI_M, TAU, MOTOR.u_max, MOTOR.i_peak, K_F], rtol=1e-14)
 
 
 def _step_response(cg, ref, n, v=0.0):
     state = initial_drive_state(0.0, v, cg)
-    i_q = [state[1]]
+    i_q = [state[I_Q]]
     u = []
     for _ in range(n):
         drive_cycle(state, ref, v, 1, cg)
-        i_q.append(state[1])
-        u.append((state[2], state[3]))
+        i_q.append(state[I_Q])
+        u.append((state[U_D], state[U_Q]))
     return np.array(i_q), np.array(u)
 
 
@@ -431,8 +433,7 @@ def test_current_step_technical_optimum_linear(cg):
     """0 -> 2 A step at the locked motor with the voltage limit lifted (the loop stays linear)."""
     assert np.all(initial_drive_state(0.0, 0.0, cg) == 0.0)
     ref, n = 2.0, 2400
-    cg_lin = cg.copy()
-    cg_lin[7] = 1e6  # u_max: kp * 2 A = 427 V would exceed the default 346 V in the first periods
+    cg_lin = replaced(cg, u_max=1e6)  # u_max: kp * 2 A = 427 V would exceed the default 346 V in the first periods
     i_q, u = _step_response(cg_lin, ref, n)
     os = _overshoot(i_q, ref)
     assert 3.0 < os < 7.0, f"overshoot {os:.3f} % (technical optimum: ~4 %, 4.3 % in continuous time)"
@@ -454,8 +455,7 @@ def test_current_step_technical_optimum_linear(cg):
 def test_current_step_small_step_default_limits_is_linear(cg):
     """Below u_max / (kp + ki T_c) = 1.61 A the default drive is linear: same normalised response."""
     i1, _ = _step_response(cg, 1.0, 400)
-    cg_lin = cg.copy()
-    cg_lin[7] = 1e6
+    cg_lin = replaced(cg, u_max=1e6)
     i2, _ = _step_response(cg_lin, 2.0, 400)
     np.testing.assert_allclose(i1, i2 / 2.0, atol=1e-12)
     os = _overshoot(i1, 1.0)
@@ -471,8 +471,7 @@ def test_current_step_2A_default_drive(cg):
     np.testing.assert_allclose(u[:2, 1], u_max, rtol=1e-14)
     assert np.all(np.hypot(u[:, 0], u[:, 1]) <= u_max * (1.0 + 1e-12))
     os = _overshoot(i_q, ref)
-    cg_lin = cg.copy()
-    cg_lin[7] = 1e6
+    cg_lin = replaced(cg, u_max=1e6)
     lin, _ = _step_response(cg_lin, ref, 200)
     os_lin = _overshoot(lin, ref)
     assert 0.5 < os < os_lin, f"overshoot {os:.3f} % (saturated) vs {os_lin:.3f} % (linear loop)"
@@ -528,7 +527,7 @@ def _closed_current_loop(cg, v: float, h: float) -> tuple[np.ndarray, np.ndarray
     """The drive's current loop as one affine map z' = Phi_c z + c r + d on z = [i_d, i_q, u_d, u_q (applied in
     this period), I_d, I_q], written from the control law (PI, e = ref - i, back-EMF / cross-coupling
     feed-forward, the new voltage applied one period later) and _plant_zoh; with the integral row."""
-    kp, ki_dt = cg[0], cg[1]
+    kp, ki_dt = fields(cg).kp, fields(cg).ki_dt
     w = omega(v)
     Phi, Gam, integ = _plant_zoh(w, h)
     P = np.zeros((6, 6))
@@ -558,8 +557,7 @@ def test_whole_current_step_response_against_the_closed_form_of_the_loop(cg, v, 
     with the voltage limit lifted (the loop linear). The mean force of each servo cycle (four periods) is
     K_F times the integral of i_q from the same matrices. Measured: currents to 2e-14 A, voltages to 4e-12 V;
     the drive without its feed-forward misses by 0.6-1.3 A moving."""
-    cg_lin = cg.copy()
-    cg_lin[7] = 1e6
+    cg_lin = replaced(cg, u_max=1e6)
     n_c, cycles = 4, 150
     P, c, d, row = _closed_current_loop(cg_lin, v, T_C)
     z0 = initial_drive_state(0.0, v, cg_lin)[[0, 1, 2, 3, 4, 5]]
@@ -642,11 +640,11 @@ def test_voltage_stays_in_circle_at_high_speed(cg, v, ref):
     for _ in range(800):
         drive_cycle(state, ref, v, 1, cg)
         assert np.all(np.isfinite(state))
-        mags.append(math.hypot(state[2], state[3]))
+        mags.append(math.hypot(state[U_D], state[U_Q]))
     mags = np.array(mags)
     assert mags.max() <= u_max * (1.0 + 1e-12), f"max |u_dq| = {mags.max():.6f} V > u_max = {u_max:.6f} V"
     assert mags.max() > 0.999 * u_max  # the limit is really active in this scenario
-    assert abs(state[1]) <= MOTOR.i_peak * (1.0 + 1e-9)
+    assert abs(state[I_Q]) <= MOTOR.i_peak * (1.0 + 1e-9)
 
 
 def test_current_step_voltage_circle_d_axis_first(cg):
@@ -656,7 +654,7 @@ def test_current_step_voltage_circle_d_axis_first(cg):
     assert u_d == pytest.approx(u_max, rel=1e-14)
     assert u_q == pytest.approx(0.0, abs=1e-6)
     u_d, u_q, _, _ = current_step(-1.0, 0.0, 15.0, 0.0, 0.0, 0.0, cg)  # kp 1 A = 215 V on d
-    assert u_d == pytest.approx(cg[0] + cg[1], rel=1e-12)
+    assert u_d == pytest.approx(fields(cg).kp + fields(cg).ki_dt, rel=1e-12)
     assert math.hypot(u_d, u_q) == pytest.approx(u_max, rel=1e-12)
     assert u_q > 0.0
 

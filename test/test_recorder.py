@@ -148,8 +148,8 @@ def test_a_graph_run_records_its_profile_with_the_expected_counts_and_stamps(tmp
     topics every fourth cycle in both."""
     from rclpy.parameter import Parameter
 
+    from stewart_lm.ros.executor import spin
     from stewart_lm.ros.manoeuvre import ManoeuvrePlayer
-    from stewart_lm.ros.node_support import spin
     from stewart_lm.ros.recorder import Recorder as BagRecorder
     from stewart_lm.ros.recorder import msgtype_name, stewart_topics
 
@@ -159,8 +159,9 @@ def test_a_graph_run_records_its_profile_with_the_expected_counts_and_stamps(tmp
                    "      duration: 0.2\n      fade: 0.05\n")
     files = graph.param_files()
     rclpy.init(args=["test", *graph.ros_args(files, {})])
-    nodes = graph.composed_nodes(files, {"real_time_factor": 0.0},
-                                 {"platform_sim": {"duration": 0.25, "start_delay": 1.0, "recorders": 1}})
+    platform = graph.composed_nodes(files, {"real_time_factor": 0.0},
+                                    {"platform_sim": {"duration": 0.25, "start_delay": 1.0, "recorders": 1}})
+    nodes = platform.nodes
     out = tmp_path / "bag"
     recorder = BagRecorder(parameter_overrides=[Parameter("output", value=str(out)),
                                                 Parameter("manoeuvre", value=str(man)),
@@ -168,7 +169,7 @@ def test_a_graph_run_records_its_profile_with_the_expected_counts_and_stamps(tmp
     player = ManoeuvrePlayer(parameter_overrides=[Parameter("manoeuvre", value=str(man))])
     t0 = time.monotonic()
     try:
-        spin([*nodes, player, recorder], until=lambda: nodes[0].finished or time.monotonic() - t0 > 120,
+        spin([*nodes, player, recorder], until=lambda: platform.sim.finished or time.monotonic() - t0 > 120,
              linger=2.0)
     finally:
         for node in [*nodes, player, recorder]:

@@ -67,8 +67,8 @@ def test_multiprocess_lockstep_equals_in_process_simulation(multiprocess_run):
 
 
 def test_composed_equals_multiprocess(multiprocess_run):
-    rec, nodes = run_composed(DURATION, initial_setpoint=setpoint(STEP))
-    assert nodes[0].finished
+    rec, platform = run_composed(DURATION, initial_setpoint=setpoint(STEP))
+    assert platform.sim.finished
     t1, dV1, _, x1, _, _ = lockstep_record(multiprocess_run)
     t2, dV2, _, x2, _, _ = lockstep_record(rec)
     np.testing.assert_array_equal(t1, t2)
@@ -128,9 +128,9 @@ def test_a_silent_recorder_stops_being_waited_for():
         return [node]
 
     duration = 0.05
-    rec, nodes = run_composed(duration, extra_nodes=dead_recorder, start_delay=1.0,
+    rec, platform = run_composed(duration, extra_nodes=dead_recorder, start_delay=1.0,
                               node_overrides={"platform_sim": {"recorder_timeout": 0.6, "recorder_window": 20}})
-    assert nodes[0].finished
+    assert platform.sim.finished
     assert "recorder /dead_recorder silent for 0.6 s: no longer waited for" in rec.messages("platform_sim")
     # the silence counts from when the simulation began to wait (the gate closed, 20 cycles after cycle 0), not
     # from the recorder's report at start-up, which lies further back than the timeout (start_delay 1 s); less
@@ -148,8 +148,8 @@ def test_a_silent_recorder_stops_being_waited_for():
 
 def test_a_real_time_factor_it_cannot_hold_is_reported_once():
     """Asked for 1000x real time, the simulation says once (log and /diagnostics) what it holds instead."""
-    rec, nodes = run_composed(1.0, node_overrides={"platform_sim": {"real_time_factor": 1000.0}})
-    assert nodes[0].finished
+    rec, platform = run_composed(1.0, node_overrides={"platform_sim": {"real_time_factor": 1000.0}})
+    assert platform.sim.finished
     said = [m for m in rec.messages("platform_sim") if "not held" in m]
     assert len(set(said)) == 1, said
     held = float(said[0].split("runs at ")[1].split("x")[0])
@@ -167,8 +167,8 @@ def test_the_graphs_force_feed_forward_is_the_inverse_dynamics_of_its_reference(
     from stewart_lm.geometry import twist_from_rates
     from stewart_lm.trajectory import MotionLimits, SetpointSmoother
 
-    rec, nodes = run_composed(0.2, initial_setpoint=setpoint(STEP))
-    assert nodes[0].finished
+    rec, platform = run_composed(0.2, initial_setpoint=setpoint(STEP))
+    assert platform.sim.finished
     t, dV = rec.series(ifc.REFERENCE, "position")
     _, effort = rec.series(ifc.REFERENCE, "effort")
     check_complete(t, len(t))

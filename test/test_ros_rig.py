@@ -28,8 +28,8 @@ from stewart_lm.params import ParameterError  # noqa: E402
 from stewart_lm.ros import graph  # noqa: E402
 from stewart_lm.ros import interface as ifc  # noqa: E402
 from stewart_lm.ros.controller import Controller  # noqa: E402
+from stewart_lm.ros.executor import spin  # noqa: E402
 from stewart_lm.ros.linear_motor import LinearMotor  # noqa: E402
-from stewart_lm.ros.node_support import spin  # noqa: E402
 
 PLAT = Platform.default()
 HOME = PLAT.home
@@ -297,14 +297,14 @@ def test_two_platforms_side_by_side_in_one_domain(tmp_path):
                 if ns not in sent and rec.setpoints.get_subscription_count() > 0:
                     rec.setpoints.publish(setpoint(HOME + np.array([0, 0, lift if ns == "rig_a" else -lift, 0, 0, 0])))
                     sent.add(ns)
-            return rig_b[0].finished and procs.poll()["platform_sim"] is not None
+            return rig_b.sim.finished and procs.poll()["platform_sim"] is not None
 
-        spin([*rig_b, *recorders.values(), root], until, linger=1.0)
+        spin([*rig_b.nodes, *recorders.values(), root], until, linger=1.0)
         assert procs.poll()["platform_sim"] == 0
         on_root = {t: root.count_publishers(t) for t in ("/platform/pose", "/sim/carriages", "/actuator_1/state")}
         for rec in recorders.values():
             rec.drain()
-        for node in [*rig_b, *recorders.values(), root]:
+        for node in [*rig_b.nodes, *recorders.values(), root]:
             node.destroy_node()
     finally:
         procs.stop()

@@ -1,5 +1,5 @@
 """The following-error trip and the controlled stop in the core's closed loop (the controller node runs the
-same kernels: control.following_error_guard, control.stop_reference)."""
+same kernels: supervision.supervise)."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from stewart_lm import Platform
-from stewart_lm.control import following_error_guard, stop_reference
 from stewart_lm.manoeuvre import load_manoeuvre
 from stewart_lm.params import config_dir
+from stewart_lm.supervision import following_error_guard, stop_reference
 
 PLAT = Platform.default()
 CTRL = PLAT.params.control

@@ -18,7 +18,10 @@ from lifecycle_msgs.srv import ChangeState, GetState
 from rclpy.node import Node
 
 from . import interface as ifc
-from .node_support import declare, main_for, wall_timer
+from .diagnostics import Diagnostics
+from .executor import main_for
+from .parameters import declare
+from .timing import wall_timer
 
 CONFIGURE, ACTIVATE = Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE
 GOAL = {CONFIGURE: State.PRIMARY_STATE_INACTIVE, ACTIVATE: State.PRIMARY_STATE_ACTIVE}
@@ -30,8 +33,9 @@ class Bringup(Node):
 
     def __init__(self, **kwargs):
         super().__init__("bringup", **kwargs)
-        names = declare(self, "node_names", list(ifc.MANAGED_NODES))
-        self.exit_when_done = declare(self, "exit_when_done", False)
+        names = declare(self, "node_names", list(ifc.MANAGED_NODES), "the managed nodes, in the order of activation, "
+                                                                     "relative to this node's namespace")
+        self.exit_when_done = declare(self, "exit_when_done", False, "end once every managed node is active")
         self.steps = [(CONFIGURE, n) for n in names] + [(ACTIVATE, n) for n in names]
         self.change_state = {n: self.create_client(ChangeState, f"{n}/change_state") for n in names}
         self.get_state = {n: self.create_client(GetState, f"{n}/get_state") for n in names}
@@ -39,7 +43,7 @@ class Bringup(Node):
         self.ready_since: dict[str, float] = {}  # when each node's change_state service was found
         self.failed = False
         self.finished = False
-        self.diag = ifc.Diagnostics(self)
+        self.diag = Diagnostics(self)
         self.diag.set(DiagnosticStatus.OK, f"waiting for {', '.join(names)}")
         wall_timer(self, 0.05, self.on_timer)
 

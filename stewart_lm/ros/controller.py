@@ -26,21 +26,16 @@ from rclpy.lifecycle import LifecycleNode, State, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from ..control import current_step, following_error_guard, servo_step, stop_reference, trip_guard
+from ..jit import fields
+from ..control import current_step, servo_step
 from ..params import ParameterError
+from ..supervision import FOLLOWING, bumpless_speed_integral, new_stop, supervise, trip_guard
 from . import interface as ifc
-from .node_support import (
-    AwakeClock,
-    cycle_of,
-    declare,
-    declare_mode,
-    declare_platform,
-    destroy_entities,
-    exchange_period_ns,
-    main_for,
-    wall_timer,
-    warm_platform,
-)
+from .diagnostics import Diagnostics
+from .executor import destroy_entities, main_for
+from .parameters import declare, declare_initial_pose, declare_mode, declare_observation_decimation, declare_platform
+from .timing import AwakeClock, cycle_of, exchange_period_ns, wall_timer
+from .warmup import warm_platform
 
 
 class Controller(LifecycleNode):
@@ -48,8 +43,9 @@ class Controller(LifecycleNode):
         super().__init__("controller", **kwargs)
         self.plat = warm_platform(declare_platform(self))
         self.mode = declare_mode(self)
-        self.timeout = declare(self, "feedback_timeout", 3.0, 0.001, 3600.0)
-        initial_pose = np.array(declare(self, "initial_pose", list(self.plat.home)))
+        self.timeout = declare(self, "feedback_timeout", 3.0, "[s] wall time without actuator states before the "
+                                                            "controller stops commanding", 0.001, 3600.0)
+        initial_pose = np.array(declare_initial_pose(self, self.plat.home))
         ctrl = self.plat.params.control
         self.voltage_mode = ctrl.current_loop == "controller"
         if self.voltage_mode and self.mode != "lockstep":
@@ -57,14 +53,17 @@ class Controller(LifecycleNode):
         self.period_ns = exchange_period_ns(self.plat.params)
         self.servo_every = ctrl.current_steps_per_servo if self.voltage_mode else 1
         self.delay = 1 if self.voltage_mode else ctrl.command_delay
-        self.sg, self.cg = self.plat.servo_array, self.plat.current_array
-        self.K_F = self.plat.params.motor.K_F
+        self.servo, self.current_loop = self.plat.servo, self.plat.current_loop
+        motor = self.plat.params.motor
+        self.K_F, self.i_peak, self.R_s = motor.K_F, motor.i_peak, motor.R_s
+        self.T_s = 1.0 / ctrl.servo_rate
         self.F0 = self.plat.static_forces(initial_pose)  # holding forces before the first cycle
         self.guard = trip_guard(ctrl)
+        self.limit, self.trip_time = ctrl.following_error_limit, fields(self.guard).cycles * self.T_s
         self.supervision = 0.02 if self.mode == "lockstep" else self.period_ns * 1e-9  # [s] the watchdog's period
-        self.awake = AwakeClock(self.supervision)  # the watchdog's time (node_support.AwakeClock)
-        self.observe_every = declare(self, "observation_decimation", 4, 1, 100000)
-        self.diag = ifc.Diagnostics(self)
+        self.awake = AwakeClock(self.supervision)  # the watchdog's time (timing.AwakeClock)
+        self.observe_every = declare_observation_decimation(self)
+        self.diag = Diagnostics(self)
         self.state_cdr = [ifc.state_cdr(j) for j in range(1, 7)]
         self.command_cdr = [ifc.effort_cdr(j, 2 if self.voltage_mode else 1) for j in range(1, 7)]
         self.interfaces: list = []
@@ -86,10 +85,9 @@ class Controller(LifecycleNode):
         self.ref_latest = None
         self.done_cycle = -1
         self.stopped = False  # a feedback stop: no commands until reset / activate
-        self.over = np.zeros(6, np.int64)  # cycles over the following-error limit, per actuator
         self.hold_reason: str | None = "inactive"  # why the reference is not followed (None: it is)
-        self.trip = None  # (servo cycle, x0, v0, F_hold) of a hold: the controlled stop from there, then hold
-        self.hold_at = None
+        self.stop, self.since = new_stop(), FOLLOWING  # the controlled stop (supervision.supervise) and its cycle
+        self.hold_at = None  # where the actuators hold
         self.last_feedback = np.full(6, self.awake.now())  # per actuator [s, AwakeClock]
         self.steps = 0  # cycles stepped (the observation decimation on the wall clock, where every cycle is 0)
         self.started = False
@@ -156,21 +154,21 @@ class Controller(LifecycleNode):
             self.last_feedback[:] = self.awake.now()
             self.states.clear()  # what came while stopped: the next full cycle is the first again
             self.x_prev = None  # no speed across the gap
-            self.hold_reason = self.trip = None
+            self.hold_reason, self.since = None, FOLLOWING
             self._hold(f"resumed by {by} after a feedback stop: holding where the actuators are; "
                        f"reset to follow the reference")
             return None
-        if self.trip is None:  # nothing held yet (before the first cycle): follow from the start
+        if self.since == FOLLOWING:  # nothing held yet (before the first cycle): follow from the start
             self.hold_reason = None
             return None
         if self.ref_latest is None:
             return f"{by} refused: no reference yet to follow"
         gap = float(np.abs(self.ref_latest[0] - self.hold_at).max())
-        if gap > self.guard[0]:
+        if gap > self.limit:
             return (f"{by} refused: the reference is {gap:.6g} m from where the actuators hold (allowed "
-                    f"{self.guard[0]:g} m); bring the reference there first")
-        self.hold_reason = self.trip = None
-        self.over[:] = 0
+                    f"{self.limit:g} m); bring the reference there first")
+        self.hold_reason = None
+        self.stop, self.since = new_stop(), FOLLOWING
         return None
 
     def _cycle(self, ns: int) -> int | None:
@@ -241,11 +239,11 @@ class Controller(LifecycleNode):
         for old in [c for c in self.refs if c < k]:
             del self.refs[old]
         if ref is not None and k % self.servo_every == 0:
-            if self.I_v is None:  # bumpless start: feed-forward plus integral equals the holding force
-                self.I_v = self.F0 - ref[2]
+            if self.I_v is None:
+                self.I_v = bumpless_speed_integral(self.F0, ref[2])
             x_prev = x if self.x_prev is None else self.x_prev
             xr, vr, Fr = self.guarded(n // self.servo_every, x, x_prev, ref)
-            iq, _ = servo_step(x, x_prev, xr, vr, Fr, self.I_x, self.I_v, self.sg)
+            iq, _ = servo_step(x, x_prev, xr, vr, Fr, self.I_x, self.I_v, self.servo)
             self.iq_ref = iq
             self.x_prev = x
         ns = (k + self.delay) * self.period_ns if self.mode == "lockstep" else self.get_clock().now().nanoseconds
@@ -256,8 +254,8 @@ class Controller(LifecycleNode):
             v = self.last_speed(x)
             for j in range(6):
                 u_d, u_q, self.I_dq[j, 0], self.I_dq[j, 1] = current_step(
-                    i[j, 0], i[j, 1], min(max(self.iq_ref[j], -self.cg[9]), self.cg[9]), v[j],
-                    self.I_dq[j, 0], self.I_dq[j, 1], self.cg)
+                    i[j, 0], i[j, 1], min(max(self.iq_ref[j], -self.i_peak), self.i_peak), v[j],
+                    self.I_dq[j, 0], self.I_dq[j, 1], self.current_loop)
                 self.pubs[j].publish(self.command_cdr[j].encode(ns, (u_d, u_q)))
         else:
             F = (self.iq_ref * self.K_F).tolist()
@@ -265,25 +263,20 @@ class Controller(LifecycleNode):
                 self.pubs[j].publish(self.command_cdr[j].encode(ns, (F[j],)))
 
     def guarded(self, n: int, x: np.ndarray, x_prev: np.ndarray, ref) -> tuple:
-        """The reference the servo follows: the inverse kinematics', until the following error trips or the
-        controller is told to hold; then the controlled stop from where the actuators are, and hold (the same
-        kernels as the core's loop)."""
-        if self.hold_reason is None:
-            j = following_error_guard(x - ref[0], self.over, self.guard[0], self.guard[1])
-            if j >= 0:
-                message = (f"following error of actuator {j + 1}: {x[j] - ref[0][j]:+.6f} m beyond "
-                           f"following_error_limit {self.guard[0]} m for {self.guard[1] * self.sg[4]:.4f} s: "
-                           "controlled stop of all six, then holding; 'reset' to follow references again")
-                self.get_logger().error(message)
-                self._hold(message, DiagnosticStatus.ERROR)
-        if self.hold_reason is None:
-            return ref[0], ref[1], ref[2]
-        if self.trip is None:
-            self.trip = (n, x.copy(), (x - x_prev) / self.sg[4], ref[2].copy())
-        n0, x0, v0, F_hold = self.trip
-        xr, vr = stop_reference(x0, v0, self.guard[2], (n - n0) * self.sg[4], self.sg[8], self.sg[9])
-        self.hold_at = xr
-        return xr, vr, F_hold
+        """The reference the servo follows (``supervision.supervise``, as the core's loop): the inverse
+        kinematics', until the following error trips or the controller is told to hold; then the controlled stop
+        from where the actuators are, and hold."""
+        self.since, xr, vr, Fr, j = supervise(n, self.since, x, x_prev, ref[0], ref[1], ref[2],
+                                              self.hold_reason is not None, self.stop, self.guard, self.servo)
+        if j >= 0:
+            message = (f"following error of actuator {j + 1}: {x[j] - ref[0][j]:+.6f} m beyond "
+                       f"following_error_limit {self.limit} m for {self.trip_time:.4f} s: "
+                       "controlled stop of all six, then holding; 'reset' to follow references again")
+            self.get_logger().error(message)
+            self._hold(message, DiagnosticStatus.ERROR)
+        if self.since != FOLLOWING:
+            self.hold_at = xr
+        return xr, vr, Fr
 
     def on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         """Clears a following-error trip or a feedback stop (``_follow``'s rule); inactive, only activate
@@ -320,7 +313,7 @@ class Controller(LifecycleNode):
                 for c in range(self.delay):  # commands for the cycles before the first feedback: hold
                     ns = c * self.period_ns
                     for j in range(6):
-                        effort = [0.0, self.cg[3] * self.F0[j] / self.K_F] if self.voltage_mode else [self.F0[j]]
+                        effort = [0.0, self.R_s * self.F0[j] / self.K_F] if self.voltage_mode else [self.F0[j]]
                         self.pubs[j].publish(self.command_cdr[j].encode(ns, effort))
                 if self.lifecycle == "active":
                     self.diag.set(DiagnosticStatus.OK, "active: following the reference")

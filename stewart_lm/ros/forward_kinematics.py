@@ -17,16 +17,19 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from . import interface as ifc
-from .node_support import declare, declare_mode, declare_platform, main_for, warm_platform
+from .diagnostics import Diagnostics
+from .executor import main_for
+from .parameters import declare, declare_initial_pose, declare_mode, declare_platform
+from .warmup import warm_platform
 
 
 class ForwardKinematics(Node):
     def __init__(self, **kwargs):
         super().__init__("forward_kinematics", **kwargs)
         self.plat = warm_platform(declare_platform(self))
-        self.tol = declare(self, "tolerance", 1e-12, 1e-15, 1e-3)
-        self.guess = np.array(declare(self, "initial_pose", list(self.plat.home)))
-        self.diag = ifc.Diagnostics(self)
+        self.tol = declare(self, "tolerance", 1e-12, "[m] Newton's tolerance on the actuator positions", 1e-15, 1e-3)
+        self.guess = np.array(declare_initial_pose(self, self.plat.home))
+        self.diag = Diagnostics(self)
         qos = ifc.cycle_qos(declare_mode(self))
         self.pub = self.create_publisher(PoseStamped, ifc.POSE_ESTIMATE, qos)
         self.create_subscription(JointState, ifc.ACTUATORS_STATE, self.on_states, qos, raw=True)

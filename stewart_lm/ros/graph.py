@@ -1,12 +1,16 @@
-"""Start the whole simulated platform: every node in its own process, or all composed in one process.
+"""The simulated platform as a graph of nodes: every node in its own process, or all composed in this process.
 
-No ``ros2 launch`` here, so this is the launcher (``stewart-lm sim``); on a full install
-``launch/stewart_lm.launch.py`` starts the same processes.
+The platform is ``PLATFORM_NODES``: platform_sim, inverse_kinematics, controller, forward_kinematics and six
+linear_motor drives (namespace <platform>/actuator_j, the index from there); as processes ``bringup`` takes the
+drives and the controller through their lifecycle (composed, the same transitions are called directly). A run
+adds node modules (``EXTRA_NODES``: a recorder, a manoeuvre, a player). No ``ros2 launch`` here, so this is the
+launcher (``stewart-lm sim``, ``run``); on a full install ``launch/stewart_lm.launch.py`` starts the same processes.
 """
 
 from __future__ import annotations
 
 import ctypes
+import importlib
 import os
 import random
 import signal
@@ -14,14 +18,25 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
+from rclpy.parameter import Parameter
 
 from ..params import config_dir
+from .bringup import bring_up
+from .controller import Controller
+from .forward_kinematics import ForwardKinematics
+from .inverse_kinematics import InverseKinematics
+from .linear_motor import LinearMotor
+from .platform_sim import PlatformSim
 
 NODE_MODULES = ("platform_sim", "inverse_kinematics", "controller", "forward_kinematics")
+DRIVES = 6  # linear_motor nodes, one per actuator
+PLATFORM_NODES = len(NODE_MODULES) + DRIVES  # the nodes of the simulated platform (ten)
 EXTRA_NODES = {"recorder": "Recorder", "manoeuvre": "ManoeuvrePlayer", "player": "Player"}  # module: node class
+ROS_VARIABLES = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "FASTDDS_BUILTIN_TRANSPORTS")
 
 
 def _die_with_parent() -> None:
@@ -47,7 +62,15 @@ def ros_environment(domain_id: int | None = None) -> dict[str, str]:
     return env
 
 
+def use_ros_environment() -> dict[str, str]:
+    """``ros_environment()``, also set in this process (for the nodes it composes or talks to); returns it."""
+    env = ros_environment()
+    os.environ.update({k: env[k] for k in ROS_VARIABLES})
+    return env
+
+
 def param_files(extra: list[str] | None = None) -> list[str]:
+    """config/platform.yaml, config/graph.yaml and any ``extra`` parameter files, in that order (a later wins)."""
     cfg = config_dir()
     return [str(cfg / "platform.yaml"), str(cfg / "graph.yaml"), *(extra or [])]
 
@@ -88,16 +111,14 @@ def namespace_args(namespace: str, node_namespace: str = "") -> list[str]:
 
 def node_commands(files: list[str], overrides: dict[str, object], node_overrides=None,
                   extra: tuple[str, ...] = (), namespace: str = "") -> list[tuple[str, list]]:
-    """(name, argv) of the eleven processes: platform_sim, inverse_kinematics, controller, forward_kinematics,
-    linear_motor 1..6 (namespace <namespace>/actuator_j, the index from there) and bringup (which takes the
-    drives and the controller through their lifecycle); ``extra`` adds more node modules (e.g. recorder,
-    manoeuvre). Every node in ``namespace`` (default: the root)."""
+    """(name, argv) of the platform's processes and bringup, and of the ``extra`` node modules (e.g. recorder,
+    manoeuvre); every node in ``namespace`` (default: the root)."""
     files = [*files, overrides_file(overrides, node_overrides, (*NODE_MODULES, *extra, "linear_motor"))]
     commands = []
     for module in (*NODE_MODULES, *extra, "bringup"):
         commands.append((module, [sys.executable, "-m", f"stewart_lm.ros.{module}", *ros_args(files, {}),
                                   *namespace_args(namespace)]))
-    for j in range(1, 7):
+    for j in range(1, DRIVES + 1):
         argv = [sys.executable, "-m", "stewart_lm.ros.linear_motor", *ros_args(files, {}),
                 *namespace_args(namespace, f"actuator_{j}")]
         commands.append((f"linear_motor_{j}", argv))
@@ -105,12 +126,16 @@ def node_commands(files: list[str], overrides: dict[str, object], node_overrides
 
 
 class ProcessGraph:
-    """The eleven node processes (and ``extra`` ones); ``stop()`` ends them (SIGINT, then SIGTERM, then SIGKILL)."""
+    """The platform's processes (and ``extra`` ones) started here; ``stop()`` ends them (SIGINT, then SIGTERM,
+    then SIGKILL) and gives their exit codes. Their nodes are not in this process: ``nodes`` is empty."""
+
+    nodes: list = []
 
     def __init__(self, files: list[str], overrides: dict[str, object], env: dict[str, str], log_dir: Path | None,
                  node_overrides=None, extra: tuple[str, ...] = (), namespace: str = ""):
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs = []
+        self.namespace = namespace
         for name, argv in node_commands(files, overrides, node_overrides, extra, namespace):
             out = subprocess.DEVNULL
             if log_dir is not None:
@@ -123,8 +148,13 @@ class ProcessGraph:
     def poll(self) -> dict[str, int | None]:
         return {name: p.poll() for name, p in self.procs.items()}
 
-    def wait_sim(self, timeout: float | None = None) -> int | None:
-        return self.procs["platform_sim"].wait(timeout)
+    def failed(self) -> list[str]:
+        """The processes that have ended with an error (a node that finishes its job ends with 0)."""
+        return [name for name, code in self.poll().items() if code not in (None, 0)]
+
+    def running(self) -> bool:
+        """The simulation goes on: platform_sim runs and no process has failed."""
+        return self.procs["platform_sim"].poll() is None and not self.failed()
 
     def stop(self, grace: float = 5.0) -> dict[str, int]:
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
@@ -142,82 +172,60 @@ class ProcessGraph:
         return {name: p.returncode for name, p in self.procs.items()}
 
 
+@dataclass
+class ComposedGraph:
+    """The platform's nodes in this process, by role; ``extra``: the extra node modules' nodes; ``others``: more
+    nodes spun with them (a caller's own). ``nodes``: all of them, to spin in one executor."""
+
+    sim: object
+    inverse_kinematics: object
+    controller: object
+    forward_kinematics: object
+    drives: list
+    extra: dict = field(default_factory=dict)
+    others: list = field(default_factory=list)
+
+    @property
+    def nodes(self) -> list:
+        return [self.sim, self.inverse_kinematics, self.controller, self.forward_kinematics, *self.drives,
+                *self.extra.values(), *self.others]
+
+    def running(self) -> bool:
+        """The simulation goes on (platform_sim has not finished)."""
+        return not self.sim.finished
+
+    def failed(self) -> list[str]:
+        """Nothing ends early here: a node's failed callback is reported and the node goes on."""
+        return []
+
+    def stop(self) -> None:
+        for node in self.nodes:
+            node.destroy_node()
+
+
 def composed_nodes(files: list[str], overrides: dict[str, object], node_overrides=None, extra: tuple[str, ...] = (),
-                   namespace: str = ""):
-    """All ten nodes in this process (rclpy must be initialised with the same parameter files), in
+                   namespace: str = "") -> ComposedGraph:
+    """The platform's nodes in this process (rclpy must be initialised with the same parameter files), in
     ``namespace``, the drives and the controller brought up (configured, then activated: bringup.bring_up);
-    ``extra`` adds more node modules after them, as in ``ProcessGraph`` (e.g. recorder, manoeuvre)."""
-    import importlib
-
-    from rclpy.parameter import Parameter
-
-    from .bringup import bring_up
-    from .controller import Controller
-    from .forward_kinematics import ForwardKinematics
-    from .inverse_kinematics import InverseKinematics
-    from .linear_motor import LinearMotor
-    from .platform_sim import PlatformSim
-
+    ``extra`` adds node modules after them, as in ``ProcessGraph`` (e.g. recorder, manoeuvre)."""
     node_overrides = node_overrides or {}
 
-    def params(name, **extra):
-        values = {**overrides, **node_overrides.get(name, {}), **extra}
-        return [Parameter(k, value=v) for k, v in values.items()]
+    def params(name):
+        return [Parameter(k, value=v) for k, v in {**overrides, **node_overrides.get(name, {})}.items()]
 
     def where(node_namespace: str = "") -> dict:
         args = namespace_args(namespace, node_namespace)
         return {"cli_args": ["--ros-args", *args]} if args else {}
 
-    nodes = [PlatformSim(parameter_overrides=params("platform_sim"), **where()),
-             InverseKinematics(parameter_overrides=params("inverse_kinematics"), **where()),
-             Controller(parameter_overrides=params("controller"), **where()),
-             ForwardKinematics(parameter_overrides=params("forward_kinematics"), **where())]
-    nodes += [LinearMotor(parameter_overrides=params("linear_motor"), **where(f"actuator_{j}")) for j in range(1, 7)]
-    bring_up([*nodes[4:10], nodes[2]])
+    graph = ComposedGraph(
+        PlatformSim(parameter_overrides=params("platform_sim"), **where()),
+        InverseKinematics(parameter_overrides=params("inverse_kinematics"), **where()),
+        Controller(parameter_overrides=params("controller"), **where()),
+        ForwardKinematics(parameter_overrides=params("forward_kinematics"), **where()),
+        [LinearMotor(parameter_overrides=params("linear_motor"), **where(f"actuator_{j}"))
+         for j in range(1, DRIVES + 1)])
+    bring_up([*graph.drives, graph.controller])
     for module in extra:
         factory = getattr(importlib.import_module(f"stewart_lm.ros.{module}"), EXTRA_NODES[module])
-        nodes.append(factory(parameter_overrides=params(module), **where()))
-    return nodes
-
-
-def run_composed(files: list[str], overrides: dict[str, object], node_overrides=None, extra: tuple[str, ...] = (),
-                 progress=None, linger: float = 1.0, stop_then_home: bool = False, namespace: str = "") -> bool:
-    """Spin all nodes (and the ``extra`` node modules) in one process with the EventsExecutor until
-    platform_sim finishes or SIGINT / SIGTERM; ``progress(sim)`` is called every 2 s of wall time. With
-    ``stop_then_home`` the first SIGINT / SIGTERM ends the manoeuvre and asks for /platform/home (the reference
-    brakes to rest, then goes home at the motion limits; the simulation runs on until it is home) before the
-    nodes end; a second one ends at once. Returns whether the simulation finished (False: stopped by a
-    signal)."""
-    import rclpy
-
-    from .node_support import init_stoppable, spin, wall_timer
-
-    stop = init_stoppable(["stewart_lm_graph", *ros_args(files, {})])
-    nodes = composed_nodes(files, overrides, node_overrides, extra, namespace)
-    if progress is not None:
-        wall_timer(nodes[0], 2.0, lambda: progress(nodes[0]))
-    ik, homing = nodes[1], {"asked": False}
-
-    def until() -> bool:
-        if nodes[0].finished:
-            return True
-        if not stop.is_set():
-            return homing["asked"] and ik.homed()
-        if not stop_then_home or homing["asked"]:
-            return True  # a second signal, or no controlled stop asked for
-        stop.clear()
-        for node in nodes[10:]:
-            if type(node).__name__ == "ManoeuvrePlayer":
-                node.finished = True  # no more setpoints
-        ik.home()
-        nodes[0].duration = 0.0  # run on until home
-        homing["asked"] = True
-        return False
-
-    try:
-        spin(nodes, until=until, linger=linger)
-    finally:
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return nodes[0].finished
+        graph.extra[module] = factory(parameter_overrides=params(module), **where())
+    return graph

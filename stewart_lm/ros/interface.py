@@ -1,13 +1,12 @@
-"""The ROS 2 contract of stewart_lm: topic names, QoS, message conversions, diagnostics (docs/ros_interface.md)."""
+"""The ROS 2 contract of stewart_lm: QoS, message conversions, the per-cycle CDR layouts, the recording gate's
+progress (docs/ros_interface.md); the names themselves are ``stewart_lm.topics``."""
 
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -16,50 +15,36 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
 from ..geometry import angles_to_quaternion, quaternion_to_angles
+from ..topics import (  # noqa: F401 - the names, for the nodes as ifc.<NAME>
+    ACTUATORS_STATE,
+    BALANCE,
+    BALANCE_FRAME,
+    CARRIAGES,
+    CLOCK,
+    CONTROLLER_RESET,
+    DIAGNOSTICS,
+    FIXED_FRAME,
+    MARKERS,
+    MOTOR_FIELDS,
+    PLATFORM_HOME,
+    PLATFORM_RESUME,
+    PLATFORM_STATE,
+    PLATFORM_STOP,
+    POSE,
+    POSE_ESTIMATE,
+    POSE_REFERENCE,
+    POSE_SETPOINT,
+    RAILS,
+    RECORDER_PROGRESS,
+    REFERENCE,
+    actuator_topic,
+    force_topic,
+    join,
+)
 from . import cdr
-from .node_support import wall_timer
 
-FIXED_FRAME = "world"
-RAILS = tuple(f"rail_{j}" for j in range(1, 7))
-MOTOR_FIELDS = ("i_d", "i_q", "u_d", "u_q", "i_q_peak", "u_peak")
-
-# Names are relative: every node of a platform runs in the platform's namespace (``-r __ns:=/rig_a``, a launch
-# namespace, ``stewart-lm sim --namespace``) and a drive in ``<platform>/actuator_<j>``; in the root namespace they
-# resolve to /platform/pose_setpoint etc. /clock and /diagnostics stay absolute (rclpy's time source and the
-# diagnostic aggregator read them there); a namespaced lockstep platform remaps /clock into its namespace.
-POSE_SETPOINT = "platform/pose_setpoint"
-POSE = "platform/pose"
-POSE_REFERENCE = "platform/pose_reference"
-POSE_ESTIMATE = "platform/pose_estimate"
-REFERENCE = "actuators/reference"
-ACTUATORS_STATE = "actuators/state"
-CARRIAGES = "sim/carriages"
-CLOCK = "/clock"
-DIAGNOSTICS = "/diagnostics"
-MARKERS = "platform/markers"
-RECORDER_PROGRESS = "sim/recorder_progress"
-BALANCE = "balance/wrench"
-PLATFORM_STOP = "platform/stop"  # std_srvs/Trigger, served by inverse_kinematics
-PLATFORM_RESUME = "platform/resume"
-PLATFORM_HOME = "platform/home"  # std_srvs/Trigger: the controlled stop, then home at the motion limits
-CONTROLLER_RESET = "controller/reset"  # std_srvs/Trigger: clears a following-error trip or a feedback stop
 MANAGED_NODES = tuple(f"actuator_{j}/linear_motor" for j in range(1, 7)) + ("controller",)  # lifecycle nodes,
 # relative to the platform's namespace, in the order of their activation
-
-
-def actuator_topic(j: int, leaf: str) -> str:
-    """``actuator_<j>/<leaf>`` for state, command, motor, reset; j = 1..6 (the drive's own namespace)."""
-    return f"actuator_{j}/{leaf}"
-
-
-def force_topic(j: int) -> str:
-    """Simulation-only coupling: the mean force drive j puts on the mechanism over a cycle."""
-    return f"sim/actuator_{j}/force"
-
-
-def join(namespace: str, name: str) -> str:
-    """The absolute name of ``name`` in ``namespace`` (an absolute name stays as it is)."""
-    return name if name.startswith("/") else f"{namespace.rstrip('/')}/{name}"
 
 
 # Lockstep traffic: reliable and deep enough that no cycle's message is ever dropped under load; transient
@@ -90,6 +75,9 @@ def cycle_qos(mode: str, command: bool = False) -> QoSProfile:
 # User setpoints: reliable, a short queue (only the newest matters).
 SETPOINT_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
 DIAGNOSTICS_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+# A state (platform/state): the newest one, latched for whoever joins later.
+STATE_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # Recorder progress: reaches a late-matching platform_sim too; deep enough for the reports of many recorders
 # that arrive between two of its callbacks (a keep-last reader keeps the newest n of all writers together).
 PROGRESS_QOS = QoSProfile(depth=64, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
@@ -206,119 +194,3 @@ class RecorderProgress:
 
     def _send(self, ns: int) -> None:
         self._pub.publish(Header(stamp=time_msg(ns), frame_id=self._name))
-
-
-class Diagnostics:
-    """One node's /diagnostics status, in diagnostic_updater's manner (docs/ros_interface.md, "Diagnostics"),
-    named by the node's fully qualified name (two platforms in one domain keep theirs apart).
-
-    The node's state (``set``: level, message, values: what it is doing, its safe state included) and its
-    rejected inputs (``reject``: counted per kind) make one DiagnosticStatus, recomputed and published every
-    ``period`` (1 s), and at once when the state changes or a period's first rejection comes, at most every
-    ``min_interval`` (0.1 s): a fault that repeats every cycle cannot flood /diagnostics. A period with
-    rejections is WARN at least and says so ("...; rejected in the last 1.0 s: setpoint 3"); the next period
-    without drops back to the state. Values: the state's, ``rejected_<kind>`` (since start) with the newest
-    reason (``newest_<kind>``), and ``loop_rate_hz``: the node's cycles (``cycle()``) over the last period. The
-    log gets the first ``LOG_PER_PERIOD`` rejections of a kind per period in full, then one line that the rest
-    are only counted."""
-
-    LOG_PER_PERIOD = 10
-
-    def __init__(self, node: Node, hardware_id: str = "stewart_lm", period: float = 1.0, min_interval: float = 0.1):
-        self.node, self.name, self.hardware_id = node, node.get_fully_qualified_name(), hardware_id
-        self.period, self.min_interval = period, min_interval
-        self.level = DiagnosticStatus.OK
-        self.message = "starting"
-        self.values: dict[str, str] = {}
-        self.counts: dict[str, int] = {}  # rejections since start, per kind
-        self.in_period: dict[str, int] = {}  # rejections of the current period
-        self.cycles, self._cycles0 = 0, 0
-        self._period0 = self._published = time.monotonic()
-        self._dirty = False
-        self._pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
-        wall_timer(node, min_interval, self._on_timer)
-
-    def set(self, level: int, message: str, **values) -> None:
-        changed = level != self.level or message != self.message
-        self.level, self.message = level, message
-        self.values.update({k: str(v) for k, v in values.items()})
-        if changed:
-            self._dirty = True
-            self._flush()
-
-    def reject(self, kind: str, message: str) -> None:
-        """Count and report a rejected input; the node carries on."""
-        self.counts[kind] = self.counts.get(kind, 0) + 1
-        n = self.in_period[kind] = self.in_period.get(kind, 0) + 1
-        self.values[f"rejected_{kind}"], self.values[f"newest_{kind}"] = str(self.counts[kind]), message
-        if n <= self.LOG_PER_PERIOD:
-            self.node.get_logger().warning(message)
-        elif n == self.LOG_PER_PERIOD + 1:
-            self.node.get_logger().warning(f"more '{kind}' rejections this period: counted on /diagnostics only")
-        if n == 1:
-            self._dirty = True
-            self._flush()
-
-    def cycle(self) -> None:
-        """One loop cycle of the node done (for ``loop_rate_hz``)."""
-        self.cycles += 1
-
-    def status(self, rejected: dict[str, int]) -> DiagnosticStatus:
-        """The state, raised to WARN at least by ``rejected`` (counts per kind of the period)."""
-        level, message = self.level, self.message
-        if rejected:
-            level = bytes([max(level[0] if isinstance(level, bytes) else int(level), DiagnosticStatus.WARN[0])])
-            message += f"; rejected in the last {self.period:g} s: " + ", ".join(
-                f"{k} {n}" for k, n in sorted(rejected.items()))
-        status = DiagnosticStatus(level=level, name=self.name, message=message, hardware_id=self.hardware_id)
-        status.values = [KeyValue(key=k, value=v) for k, v in sorted(self.values.items())]
-        return status
-
-    def publish(self, rejected: dict[str, int] | None = None) -> None:
-        msg = DiagnosticArray(status=[self.status(self.in_period if rejected is None else rejected)])
-        msg.header.stamp = self.node.get_clock().now().to_msg()
-        self._pub.publish(msg)
-        self._published, self._dirty = time.monotonic(), False
-
-    def _flush(self) -> None:
-        if time.monotonic() - self._published >= self.min_interval:
-            self.publish()
-
-    def _on_timer(self) -> None:
-        now = time.monotonic()
-        if now - self._period0 >= self.period:
-            self.values["loop_rate_hz"] = f"{(self.cycles - self._cycles0) / (now - self._period0):.1f}"
-            ended, self.in_period = self.in_period, {}
-            self._period0, self._cycles0 = now, self.cycles
-            self.publish(ended)
-        elif self._dirty:
-            self._flush()
-
-
-def platform_markers(geometry, pose: np.ndarray, ns: int):
-    """visualization_msgs/MarkerArray of the platform for RViz / Foxglove: rails, arms, carriages, the top."""
-    from geometry_msgs.msg import Point
-    from visualization_msgs.msg import Marker, MarkerArray
-
-    from ..kinematics import leg_points
-
-    _, carriages, joints = leg_points(geometry, pose)
-
-    def marker(mid, kind, points, rgb, width):
-        m = Marker(id=mid, type=kind, action=Marker.ADD, ns="stewart_lm")
-        m.header.stamp = time_msg(ns)
-        m.header.frame_id = FIXED_FRAME
-        m.pose.orientation.w = 1.0
-        m.scale.x = m.scale.y = m.scale.z = width
-        m.color.r, m.color.g, m.color.b, m.color.a = (*rgb, 1.0)
-        m.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in points]
-        return m
-
-    rails = geometry.rail_ends().reshape(12, 3)
-    arms = [p for j in range(6) for p in (carriages[j], joints[j])]
-    return MarkerArray(markers=[
-        marker(0, Marker.LINE_LIST, rails, (0.6, 0.6, 0.6), 0.01),
-        marker(1, Marker.LINE_LIST, arms, (0.1, 0.4, 0.9), 0.008),
-        marker(2, Marker.CUBE_LIST, carriages, (0.9, 0.2, 0.2), 0.04),
-        marker(3, Marker.LINE_STRIP, [*joints, joints[0]], (0.1, 0.7, 0.2), 0.015),
-    ])

@@ -24,24 +24,27 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from .. import kinematics
+from .. import kinematics, topics
 from ..control import servo_feedforward
 from ..kinematics import UnreachablePoseError
 from ..trajectory import MotionLimits, SetpointPreview, SetpointSmoother
 from . import cdr
 from . import interface as ifc
-from .node_support import (
-    cycle_of,
+from .diagnostics import Diagnostics
+from .executor import main_for
+from .parameters import (
     declare,
+    declare_clock_decimation,
+    declare_initial_pose,
     declare_mode,
+    declare_observation_decimation,
     declare_platform,
-    exchange_period_ns,
-    main_for,
-    wall_timer,
-    warm_platform,
 )
+from .timing import cycle_of, exchange_period_ns, wall_timer
+from .warmup import warm_platform
 
 
 class InverseKinematics(Node):
@@ -50,17 +53,21 @@ class InverseKinematics(Node):
         self.plat = warm_platform(declare_platform(self))
         p = self.plat.params
         self.mode = declare_mode(self)
-        self.frame = declare(self, "fixed_frame", ifc.FIXED_FRAME)
-        self.max_age = declare(self, "max_setpoint_age", 1.0, 0.0, 3600.0)
-        self.max_future = declare(self, "max_setpoint_future", 0.1, 0.0, 3600.0)
-        self.quat_tol = declare(self, "quaternion_tolerance", 1e-3, 0.0, 0.5)
-        self.min_cond = declare(self, "min_conditioning", 0.05, 0.0, 1.0)
-        self.pose_every = declare(self, "observation_decimation", 4, 1, 100000)
-        self.stream_gap = declare(self, "stream_gap", 0.05, 0.0, 10.0)
-        self.clock_every = declare(self, "clock_decimation", 4, 1, 1000)
+        self.frame = declare(self, "fixed_frame", ifc.FIXED_FRAME, "the frame setpoints must be in")
+        self.max_age = declare(self, "max_setpoint_age", 1.0, "[s] setpoints stamped longer ago are stale", 0.0, 3600.0)
+        self.max_future = declare(self, "max_setpoint_future", 0.1, "[s] setpoints stamped further ahead are rejected "
+                                                                    "(up to it: a preview)", 0.0, 3600.0)
+        self.quat_tol = declare(self, "quaternion_tolerance", 1e-3, "allowed |1 - |q|| of a setpoint's orientation",
+                                0.0, 0.5)
+        self.min_cond = declare(self, "min_conditioning", 0.05, "setpoints whose Jacobian conditioning is below are "
+                                                                "rejected (near a singularity)", 0.0, 1.0)
+        self.pose_every = declare_observation_decimation(self)
+        self.stream_gap = declare(self, "stream_gap", 0.05, "[s] setpoints closer than this form a stream whose "
+                                                            "velocity is followed", 0.0, 10.0)
+        self.clock_every = declare_clock_decimation(self)
         self.last_setpoint = None  # (pose, stamp ns) of the last accepted setpoint
         self.ticks = 0
-        pose0 = np.array(declare(self, "initial_pose", list(self.plat.home)))
+        pose0 = np.array(declare_initial_pose(self, self.plat.home))
         self.period_ns = int(round(1e9 / p.control.servo_rate))
         limits = MotionLimits(p.motion.velocity, p.motion.acceleration, p.motion.jerk)
         self.smoother = SetpointSmoother(pose0, limits, self.period_ns * 1e-9)
@@ -68,7 +75,7 @@ class InverseKinematics(Node):
         self.model = self.plat.reference_model(pose0, np.zeros(6), np.zeros(6))  # (dV, model force) of t_k-1
         self.last_good = pose0.copy()
         self.per_cycle = 0
-        self.diag = ifc.Diagnostics(self)
+        self.diag = Diagnostics(self)
         self.pub_ref = self.create_publisher(JointState, ifc.REFERENCE, ifc.cycle_qos(self.mode))
         self.pub_pose = self.create_publisher(PoseStamped, ifc.POSE_REFERENCE, ifc.cycle_qos(self.mode))
         self.create_subscription(PoseStamped, ifc.POSE_SETPOINT, self.on_setpoint, ifc.SETPOINT_QOS)
@@ -77,7 +84,11 @@ class InverseKinematics(Node):
         self.create_service(Trigger, ifc.PLATFORM_STOP, self.on_stop)
         self.create_service(Trigger, ifc.PLATFORM_RESUME, self.on_resume)
         self.homing: str | None = None  # /platform/home: "braking", then "returning"; None when home or not asked
+        self.went_home = False  # the stop under way is /platform/home's
         self.create_service(Trigger, ifc.PLATFORM_HOME, self.on_home)
+        self.pub_state = self.create_publisher(String, ifc.PLATFORM_STATE, ifc.STATE_QOS)
+        self.state = ""
+        self.publish_state()
         if self.mode == "lockstep":
             self.create_subscription(Clock, ifc.CLOCK, self.on_clock, ifc.LOCKSTEP_QOS, raw=True)
         else:
@@ -115,6 +126,7 @@ class InverseKinematics(Node):
         self.preview.clear()
         self.last_setpoint = None
         stop = self.smoother.brake()
+        self.publish_state()
         message = (f"stopped on request (/platform/stop): braking to rest at {np.round(stop, 6).tolist()}; "
                    "setpoints refused until /platform/resume")
         self.get_logger().warning(message)
@@ -126,13 +138,27 @@ class InverseKinematics(Node):
         ``resume``). Returns what it did."""
         if self.homing is not None:
             return "already returning home"
+        self.homing, self.went_home = "braking", True
         braking = self.stop()
-        self.homing = "braking"
+        self.publish_state()
         return f"{braking}; then home at the motion limits"
 
-    def homed(self) -> bool:
-        """A ``home`` asked for has arrived."""
-        return self.stopped and self.homing is None and self.at_rest(self.plat.home)
+    def motion_state(self) -> str:
+        """What the reference does (``topics.PLATFORM_STATES``)."""
+        if not self.stopped:
+            return topics.FOLLOWING
+        if self.homing == "returning":
+            return topics.HOMING
+        if self.homing == "braking" or not self.at_rest():
+            return topics.STOPPING
+        return topics.AT_HOME if self.went_home else topics.STOPPED
+
+    def publish_state(self) -> None:
+        """PLATFORM_STATE, when it changed."""
+        state = self.motion_state()
+        if state != self.state:
+            self.state = state
+            self.pub_state.publish(String(data=state))
 
     def _homing_step(self) -> None:
         if self.homing == "braking" and self.at_rest():
@@ -148,7 +174,8 @@ class InverseKinematics(Node):
     def resume(self) -> str:
         """Back to following setpoints, from where the reference stands (bumpless: the smoother never jumped);
         a way home under way ends where it stands."""
-        was, self.stopped, self.homing = self.stopped, False, None
+        was, self.stopped, self.homing, self.went_home = self.stopped, False, None, False
+        self.publish_state()
         self.diag.set(DiagnosticStatus.OK, "resumed: following setpoints from where the platform stands")
         return "resumed" if was else "was not stopped"
 
@@ -233,6 +260,8 @@ class InverseKinematics(Node):
         self.pose, self.rates = pose, rates
         if self.homing is not None:
             self._homing_step()
+        if self.stopped:
+            self.publish_state()
         previous = self.model
         try:
             self.model = self.plat.reference_model(pose, rates, rate_dots)

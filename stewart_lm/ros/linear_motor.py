@@ -26,23 +26,21 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from ..control import quantize, servo_step
-from ..drive import drive_cycle, initial_drive_state, voltage_period
-from ..faults import IN_PLATFORM, FaultError, parse_faults
-from ..params import ParameterError
+from ..drive import MOTOR_VALUES, drive_cycle, initial_drive_state, voltage_period
+from ..faults import IN_PLATFORM
 from . import interface as ifc
-from .node_support import (
-    AwakeClock,
-    cycle_of,
+from .diagnostics import Diagnostics
+from .executor import destroy_entities, main_for
+from .parameters import (
     declare,
+    declare_faults,
     declare_mode,
+    declare_observation_decimation,
     declare_platform,
-    destroy_entities,
     drive_index,
-    exchange_period_ns,
-    main_for,
-    wall_timer,
-    warm_platform,
 )
+from .timing import AwakeClock, cycle_of, exchange_period_ns, wall_timer
+from .warmup import warm_platform
 
 ENABLED, HOLD, INACTIVE, UNCONFIGURED = "ENABLED", "HOLD", "INACTIVE", "UNCONFIGURED"
 
@@ -53,39 +51,37 @@ class LinearMotor(LifecycleNode):
         self.plat = warm_platform(declare_platform(self))
         self.j, self.platform_ns = drive_index(self)
         self.mode = declare_mode(self)
-        self.timeout = declare(self, "command_timeout", 3.0, 0.001, 3600.0)
-        try:  # fault drills of this drive (its power stage, its encoder)
-            self.faults = [f for f in parse_faults(declare(self, "faults", ""))
-                           if f.actuator == self.j and f.kind not in IN_PLATFORM]
-        except FaultError as exc:
-            raise ParameterError(f"parameter 'faults': {exc}") from None
+        self.timeout = declare(self, "command_timeout", 3.0, "[s] wall time without a command before the drive goes "
+                                                            "to HOLD", 0.001, 3600.0)
+        # fault drills of this drive (its power stage, its encoder)
+        self.faults = declare_faults(self, lambda f: f.actuator == self.j and f.kind not in IN_PLATFORM)
         self.frozen = None  # the encoder value of an encoder drill
         self.unpowered = False  # a power drill
-        self.motor_every = declare(self, "observation_decimation", 4, 1, 100000)
+        self.motor_every = declare_observation_decimation(self)
         self.runs = 0  # cycles run (the observation decimation on the wall clock, where k is a time)
         ctrl = self.plat.params.control
         self.voltage_mode = ctrl.current_loop == "controller"
         self.n_c = 1 if self.voltage_mode else ctrl.current_steps_per_servo
         self.period_ns = exchange_period_ns(self.plat.params)
-        self.cg = self.plat.current_array
-        self.sg = self.plat.servo_array.copy()
-        ratio = self.period_ns * 1e-9 / self.sg[4]  # the hold loops run at the exchange rate:
-        self.sg[[1, 3, 4]] *= ratio  # ki dt of both integrals and the period scale with it
+        self.current_loop = self.plat.current_loop
+        # the drive's own position and speed loops (inactive, HOLD) run at the exchange rate
+        self.servo = self.plat.gains.servo(self.plat.params.motor, self.plat.stroke, ctrl.encoder_resolution,
+                                           period=self.period_ns * 1e-9)
         self.K_F = self.plat.params.motor.K_F
         self.state = UNCONFIGURED
         self.latched: str | None = None  # the reason of a HOLD, until reset
-        self.awake = AwakeClock(0.01)  # the watchdog's time (node_support.AwakeClock)
+        self.awake = AwakeClock(0.01)  # the watchdog's time (timing.AwakeClock)
         j = self.j
         self.names = {leaf: ifc.join(self.platform_ns, ifc.actuator_topic(j, leaf)) for leaf in
                       ("state", "motor", "command", "reset")}
         self.names.update(carriages=ifc.join(self.platform_ns, ifc.CARRIAGES),
                           force=ifc.join(self.platform_ns, ifc.force_topic(j)))
         hardware = ifc.join(self.platform_ns, f"actuator_{j}").lstrip("/")
-        self.diag = ifc.Diagnostics(self, hardware_id=hardware)
+        self.diag = Diagnostics(self, hardware_id=hardware)
         self.state_cdr, self.force_cdr = ifc.state_cdr(j), ifc.effort_cdr(j)
         self.command_cdr = ifc.effort_cdr(j, 2 if self.voltage_mode else 1)
         self.dt = self.period_ns * 1e-9
-        self.resolution = float(self.sg[10])
+        self.resolution = ctrl.encoder_resolution
         self.interfaces: list = []
         self._reset_cycle_state()
         wall_timer(self, 0.01, self.on_timer)  # the watchdog, and the duplicate-index check
@@ -233,21 +229,21 @@ class LinearMotor(LifecycleNode):
                 i0 = command[1] / self.plat.params.motor.R_s
             else:
                 i0 = command[0] / self.K_F
-            self.el = initial_drive_state(i0, v, self.cg)
+            self.el = initial_drive_state(i0, v, self.current_loop)
         if self.state == ENABLED and command is not None:
             if self.voltage_mode:
-                self.force = voltage_period(self.el, command[0], command[1], v, self.cg)
+                self.force = voltage_period(self.el, command[0], command[1], v, self.current_loop)
             else:
-                self.force = drive_cycle(self.el, command[0] / self.K_F, v, self.n_c, self.cg)
+                self.force = drive_cycle(self.el, command[0] / self.K_F, v, self.n_c, self.current_loop)
             self.x_last = x
         else:  # INACTIVE and HOLD: the drive's own position and speed loops on its encoder
             if self.x_last is None:  # the first cycle: hold where the carriage is
                 self._hold_here()
             target, I_x, I_v, F_ff = self.hold
             iq, _ = servo_step(np.array([x]), np.array([self.x_last]), np.array([target]), np.zeros(1),
-                               np.array([F_ff]), I_x, I_v, self.sg)
+                               np.array([F_ff]), I_x, I_v, self.servo)
             self.x_last = x
-            self.force = drive_cycle(self.el, float(iq[0]), v, self.n_c, self.cg)
+            self.force = drive_cycle(self.el, float(iq[0]), v, self.n_c, self.current_loop)
         if self.unpowered:  # a power drill: the power stage is gone
             self.force = 0.0
         ns = k * self.period_ns if self.mode == "lockstep" else self.get_clock().now().nanoseconds
@@ -255,7 +251,7 @@ class LinearMotor(LifecycleNode):
         n = k if self.mode == "lockstep" else self.runs
         self.runs += 1
         if self.voltage_mode or n % self.motor_every == 0:  # the controller's current loop needs every one
-            self.pub_motor.publish(ifc.MOTOR_CDR.encode(ns, self.el[[0, 1, 2, 3, 6, 7]].tolist()))
+            self.pub_motor.publish(ifc.MOTOR_CDR.encode(ns, self.el[list(MOTOR_VALUES)].tolist()))
 
     def drill(self, t: float, x: float) -> float:
         """Apply this drive's fault drills due by ``t``: a lost power stage (no force from now on, ERROR), a

@@ -20,19 +20,25 @@ from ..manoeuvre import ManoeuvreError, load_manoeuvre
 from ..params import ParameterError
 from ..sizing import manoeuvre_requirements
 from . import interface as ifc
-from .node_support import declare, declare_mode, declare_platform, main_for, on_time, warm_platform
+from .diagnostics import Diagnostics
+from .executor import main_for
+from .parameters import declare, declare_mode, declare_platform, declare_preview
+from .timing import on_time
+from .warmup import warm_platform
 
 
 class ManoeuvrePlayer(Node):
     def __init__(self, **kwargs):
         super().__init__("manoeuvre", **kwargs)
         self.plat = warm_platform(declare_platform(self))
-        name = declare(self, "manoeuvre", "pitch_oscillation")
-        self.rate = declare(self, "rate", 250.0, 1.0, 10000.0)
-        self.start_delay = declare(self, "start_delay", 0.1, 0.0, 3600.0)
-        # preview [s]: each setpoint goes out this early, stamped with the time it is due, so that the inverse
-        # kinematics' smoother can follow the manoeuvre without its own delay (below its max_setpoint_future)
-        self.preview_ns = int(round(declare(self, "preview", 0.02, 0.0, 0.1) * 1e9))
+        name = declare(self, "manoeuvre", "pitch_oscillation", "a manoeuvre YAML file or a shipped name "
+                                                               "(config/manoeuvres)")
+        self.rate = declare(self, "rate", 250.0, "setpoints per second", 1.0, 10000.0)
+        self.start_delay = declare(self, "start_delay", 0.1, "[s] from the first tick of time to the first setpoint",
+                                   0.0, 3600.0)
+        # each setpoint goes out this early, stamped with the time it is due, so that the inverse kinematics'
+        # smoother can follow the manoeuvre without its own delay (below its max_setpoint_future)
+        self.preview_ns = declare_preview(self)
         try:
             self.man = load_manoeuvre(name)
         except ManoeuvreError as exc:
@@ -45,7 +51,7 @@ class ManoeuvrePlayer(Node):
         self.t0_ns = None
         self.next_ns = 0
         self.finished = False
-        self.diag = ifc.Diagnostics(self)
+        self.diag = Diagnostics(self)
         self.pub = self.create_publisher(PoseStamped, ifc.POSE_SETPOINT, ifc.SETPOINT_QOS)
         on_time(self, declare_mode(self), min(1.0 / self.rate, 0.005), self.advance)
         self.diag.set(DiagnosticStatus.OK, f"'{self.man.name}' checked, all limits kept; waiting for the clock")

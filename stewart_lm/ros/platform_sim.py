@@ -38,25 +38,26 @@ from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
 from ..aero import AirState, BalanceModel
-from ..faults import IN_PLATFORM, FaultError, carriage_fault_forces, parse_faults
+from ..faults import IN_PLATFORM, carriage_fault_forces
 from ..kinematics import OK, leg_geometry, twist_jacobian_kernel
 from ..mechanism import mechanism_step
 from ..params import ParameterError
 from . import cdr
 from . import interface as ifc
-from .node_support import (
-    AwakeClock,
-    cycle_of,
+from .diagnostics import Diagnostics
+from .executor import main_for
+from .markers import platform_markers
+from .parameters import (
     declare,
+    declare_clock_decimation,
+    declare_faults,
+    declare_initial_pose,
     declare_mode,
+    declare_observation_decimation,
     declare_platform,
-    exchange_period_ns,
-    main_for,
-    wall_timer,
-    warm_platform,
 )
-
-BALANCE_FRAME = "balance"  # body axes of the model (x forward, y right, z down) at its moment reference
+from .timing import AwakeClock, cycle_of, exchange_period_ns, wall_timer
+from .warmup import warm_platform
 
 
 class PlatformSim(Node):
@@ -64,17 +65,23 @@ class PlatformSim(Node):
         super().__init__("platform_sim", **kwargs)
         self.plat = warm_platform(declare_platform(self))
         self.mode = declare_mode(self, owns_clock=True)
-        self.rtf = declare(self, "real_time_factor", 1.0, 0.0, 1e6)
-        self.duration = declare(self, "duration", 0.0, 0.0, 1e9, description="[s] of simulated time; 0: until stopped",
+        self.rtf = declare(self, "real_time_factor", 1.0, "simulated over wall time to keep; 0: as fast as possible",
+                           0.0, 1e6)
+        self.duration = declare(self, "duration", 0.0, "[s] of simulated time; 0: until stopped", 0.0, 1e9,
                                 read_only=False)
-        self.drive_timeout = declare(self, "drive_timeout", 5.0, 0.01, 3600.0)
-        self.pose_every = declare(self, "observation_decimation", 4, 1, 100000)
-        self.clock_every = declare(self, "clock_decimation", 4, 1, 1000)
-        self.substeps = declare(self, "mechanism_substeps", 1, 1, 1000)
-        self.start_delay = declare(self, "start_delay", 0.5, 0.0, 3600.0)
-        self.recorders = declare(self, "recorders", 0, 0, 64)
-        self.window = declare(self, "recorder_window", 50, 2 * ifc.PROGRESS_EVERY, ifc.LOCKSTEP_QOS.depth // 2)
-        self.recorder_timeout = declare(self, "recorder_timeout", 5.0, 0.01, 3600.0)
+        self.drive_timeout = declare(self, "drive_timeout", 5.0, "[s] wall time a drive may stay silent before the "
+                                                                 "simulation counts it unpowered", 0.01, 3600.0)
+        self.pose_every = declare_observation_decimation(self)
+        self.clock_every = declare_clock_decimation(self)
+        self.substeps = declare(self, "mechanism_substeps", 1, "RK4 steps of the mechanism per cycle", 1, 1000)
+        self.start_delay = declare(self, "start_delay", 0.5, "[s] wall time between everything being ready and the "
+                                                             "first cycle", 0.0, 3600.0)
+        self.recorders = declare(self, "recorders", 0, "how many recorders must have reported before cycle 0", 0, 64)
+        self.window = declare(self, "recorder_window", 50, "[cycles] how far the simulation may run ahead of the "
+                                                           "slowest recorder", 2 * ifc.PROGRESS_EVERY,
+                              ifc.LOCKSTEP_QOS.depth // 2)
+        self.recorder_timeout = declare(self, "recorder_timeout", 5.0, "[s] wall time a recorder may stay silent "
+                                                                       "while the simulation waits on it", 0.01, 3600.0)
         if self.window < 4 * self.clock_every:  # a recorder of the analysis profile reports on /clock
             raise ParameterError(f"recorder_window = {self.window} cycles must be at least 4 x clock_decimation "
                                  f"= {4 * self.clock_every}: a recorder reports its progress on /clock")
@@ -82,26 +89,24 @@ class PlatformSim(Node):
         self.gated = False  # cycle k is integrated and waits for a recorder before it is published
         self.gated_since = 0.0  # since when (AwakeClock)
         self.ready_since = None
-        self.pose = np.array(declare(self, "initial_pose", list(self.plat.home)))
+        self.pose = np.array(declare_initial_pose(self, self.plat.home))
         self.twist = np.zeros(6)
         self.period_ns = exchange_period_ns(self.plat.params)
         self.k = 0
         self.F = np.zeros(6)
-        try:
-            self.faults = [f for f in parse_faults(declare(self, "faults", "")) if f.kind in IN_PLATFORM]
-        except FaultError as exc:
-            raise ParameterError(f"parameter 'faults': {exc}") from None
+        self.faults = declare_faults(self, lambda f: f.kind in IN_PLATFORM)
         self.jam_at: dict[int, float] = {}  # actuator -> where its carriage jammed [m]
         self.fault_said: set = set()
         self.got = np.zeros(6, bool)
         self.finished = False
         self.powered = False  # wall-clock mode: all six drives have reported a force
-        self.diag = ifc.Diagnostics(self)
+        self.diag = Diagnostics(self)
         self.legs = self._legs()  # (dV, dV') of the current state; raises on an unreachable initial pose
         aero = self.plat.params.aero
         self.air = AirState(aero, self.period_ns * 1e-9)
         self.wext, air_loads = self.air.wrench(self.pose, self.twist)  # acts over the next cycle
-        self.balance = BalanceModel(aero, declare(self, "balance_seed", 0, 0, 2**31 - 1))
+        self.balance = BalanceModel(aero, declare(self, "balance_seed", 0, "seed of the balance's measurement noise",
+                                                  0, 2**31 - 1))
         self.balance.add(self.pose, self.twist, np.zeros(6), air_loads)
         self.pub_balance = (self.create_publisher(WrenchStamped, ifc.BALANCE, ifc.cycle_qos(self.mode))
                             if aero.model_mass > 0.0 or aero.airspeed > 0.0 else None)
@@ -111,7 +116,7 @@ class PlatformSim(Node):
         self.pub_carriages = self.create_publisher(JointState, ifc.CARRIAGES, qos)
         self.pub_pose = self.create_publisher(PoseStamped, ifc.POSE, qos)
         self.pub_markers = self.create_publisher(MarkerArray, ifc.MARKERS, 10)
-        self.markers_every = declare(self, "marker_decimation", 100, 1, 1000000)
+        self.markers_every = declare(self, "marker_decimation", 100, "platform/markers every n cycles", 1, 1000000)
         self.force_cdr = [ifc.effort_cdr(j) for j in range(1, 7)]
         for j in range(1, 7):
             self.create_subscription(JointState, ifc.force_topic(j), lambda m, j=j: self.on_force(j, m), qos,
@@ -126,7 +131,7 @@ class PlatformSim(Node):
         self.wall0 = 0.0
         self.cycle_wall = 0.0
         period = 0.02 if self.mode == "lockstep" else self.period_ns * 1e-9
-        self.awake = AwakeClock(period)  # the watchdogs' time (node_support.AwakeClock)
+        self.awake = AwakeClock(period)  # the watchdogs' time (timing.AwakeClock)
         wall_timer(self, period, self.on_timer)
         self.diag.set(DiagnosticStatus.OK, f"{self.mode}: waiting for the six drives")
         self.add_on_set_parameters_callback(self.on_set_parameters)
@@ -163,9 +168,9 @@ class PlatformSim(Node):
             self.pub_pose.publish(ifc.pose_bytes(self.pose, ns))
             if self.pub_balance is not None:
                 centre = ns - (self.balance.count - 1) * self.period_ns // 2  # the averaging window's middle
-                self.pub_balance.publish(ifc.wrench_msg(self.balance.read(), centre, BALANCE_FRAME))
+                self.pub_balance.publish(ifc.wrench_msg(self.balance.read(), centre, ifc.BALANCE_FRAME))
         if self.k % self.markers_every == 0:
-            self.pub_markers.publish(ifc.platform_markers(self.plat.geometry, self.pose, ns))
+            self.pub_markers.publish(platform_markers(self.plat.geometry, self.pose, ns))
         self.cycle_wall = self.awake.now()
 
     def on_force(self, j: int, raw: bytes) -> None:

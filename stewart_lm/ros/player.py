@@ -15,33 +15,31 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 
-from ..bag import read_messages
-from ..geometry import quaternion_to_angles
 from ..params import ParameterError
+from ..recording import read_recording
 from . import interface as ifc
-from .node_support import declare, declare_mode, main_for, on_time
+from .diagnostics import Diagnostics
+from .executor import main_for
+from .parameters import declare, declare_mode, declare_preview
+from .timing import on_time
 
 
 def recorded_setpoints(folder) -> tuple[np.ndarray, np.ndarray]:
-    """(stamps [s] from the first, poses (n, 6)) of a recording's setpoints, in stamp order."""
-    rows = []
-    for _, _, msg in read_messages(folder, lambda name: name.endswith("/" + ifc.POSE_SETPOINT)):  # any namespace
-        p, o = msg.pose.position, msg.pose.orientation
-        rows.append([msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9, p.x, p.y, p.z,
-                     *quaternion_to_angles(o.x, o.y, o.z, o.w)])
-    if not rows:
+    """(stamps [s] from the first, poses (n, 6)) of a recording's setpoints (any namespace), in stamp order."""
+    setpoints = read_recording(folder, ("poses",)).setpoint
+    if not len(setpoints):
         raise ValueError(f"{folder}: no {ifc.POSE_SETPOINT} messages in the recording")
-    arr = np.array(rows)[np.argsort(np.array(rows)[:, 0], kind="stable")]
-    return arr[:, 0] - arr[0, 0], arr[:, 1:]
+    return setpoints.t - setpoints.t[0], setpoints.values
 
 
 class Player(Node):
     def __init__(self, **kwargs):
         super().__init__("player", **kwargs)
-        bag = declare(self, "bag", "")
-        self.rate = declare(self, "rate", 1.0, 1e-3, 1e3)
-        self.start_delay = declare(self, "start_delay", 0.1, 0.0, 3600.0)
-        self.preview_ns = int(round(declare(self, "preview", 0.02, 0.0, 0.1) * 1e9))  # as the manoeuvre node
+        bag = declare(self, "bag", "", "the recording whose setpoints are played")
+        self.rate = declare(self, "rate", 1.0, "playback speed factor", 1e-3, 1e3)
+        self.start_delay = declare(self, "start_delay", 0.1, "[s] from the first tick of time to the first setpoint",
+                                   0.0, 3600.0)
+        self.preview_ns = declare_preview(self)  # as the manoeuvre node
         try:
             self.times, self.poses = recorded_setpoints(bag)
         except (ValueError, FileNotFoundError, OSError) as exc:
@@ -49,7 +47,7 @@ class Player(Node):
         self.next = 0
         self.t0_ns = None
         self.finished = False
-        self.diag = ifc.Diagnostics(self)
+        self.diag = Diagnostics(self)
         self.pub = self.create_publisher(PoseStamped, ifc.POSE_SETPOINT, ifc.SETPOINT_QOS)
         on_time(self, declare_mode(self), 0.002, self.advance)
         self.diag.set(DiagnosticStatus.OK, f"{len(self.times)} setpoints over {self.times[-1]:.2f} s from {bag}")

@@ -37,7 +37,10 @@ from ..manoeuvre import ManoeuvreError, load_manoeuvre
 from ..params import ParameterError
 from . import cdr
 from . import interface as ifc
-from .node_support import declare, declare_mode, declare_platform, main_for, wall_timer
+from .diagnostics import Diagnostics
+from .executor import main_for
+from .parameters import declare, declare_mode, declare_platform
+from .timing import wall_timer
 
 # lockstep: reliable (with the recording gate, nothing is lost); wall_clock: best effort, which matches the
 # sensor-data streams as well as the reliable topics (a reliable reader would not match a best-effort writer)
@@ -90,10 +93,11 @@ class Recorder(Node):
         super().__init__("recorder", **kwargs)
         params = declare_platform(self)
         stamp = datetime.datetime.now().strftime("%Y%m%d_%H%M%S")
-        out = declare(self, "output", f"out/bags/stewart_lm_{stamp}")
-        seconds = declare(self, "split_seconds", 60.0, 0.05, 3600.0)
-        manoeuvre = declare(self, "manoeuvre", "")
-        self.profile = declare(self, "profile", "analysis", choices=PROFILES)
+        out = declare(self, "output", f"out/bags/stewart_lm_{stamp}", "the bag folder to write (never overwritten)")
+        seconds = declare(self, "split_seconds", 60.0, "[s] wall time per MCAP file of the bag", 0.05, 3600.0)
+        manoeuvre = declare(self, "manoeuvre", "", "the manoeuvre flown, for the metadata (a file or a shipped name)")
+        self.profile = declare(self, "profile", "analysis", "analysis: the observation-rate topics; all: every topic",
+                               choices=PROFILES)
         info = {"parameters": yaml.safe_dump({"/**": {"ros__parameters": params.as_ros_parameters()}})}
         if manoeuvre:
             try:
@@ -115,7 +119,7 @@ class Recorder(Node):
         progress_topic, every = PROGRESS_TOPIC[self.profile]
         self.progress_topic = self.resolve_topic_name(progress_topic)
         self.progress = ifc.RecorderProgress(self, every)
-        self.diag = ifc.Diagnostics(self)
+        self.diag = Diagnostics(self)
         self.diag.set(DiagnosticStatus.OK, f"recording ({self.profile}) to {out} (MCAP, split every {seconds} s)")
         self.get_logger().info(f"recording to {Path(out).resolve()}")
 

@@ -1,0 +1,264 @@
+"""One way to run the simulated platform from a command, composed in this process or as processes alike: start
+the graph, show its progress, and end it, when the simulation is done or on Ctrl-C (SIGINT / SIGTERM): first the
+platform is brought to rest and home through its own interface (platform_sim's ``duration`` set to 0 to run on,
+``/platform/home``), and the run ends once the platform says it is home (``platform/state``); a second Ctrl-C ends
+at once. ``fly_manoeuvre`` is ``stewart-lm run``: a manoeuvre checked, flown and recorded."""
+
+from __future__ import annotations
+
+import datetime
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import rclpy
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+from .. import topics
+from ..manoeuvre import load_manoeuvre
+from ..platform import Platform
+from ..sizing import manoeuvre_requirements
+from . import graph
+from .executor import init_stoppable, spin
+from .interface import STATE_QOS, time_ns
+from .player import recorded_setpoints
+
+HOME_TIMEOUT = 120.0  # [s] of wall time the platform may take to come home after Ctrl-C
+SERVICE_TIMEOUT = 5.0  # [s] for a service to appear, and again for its answer
+LINGER = 1.5  # [s] spun on after the end: a recorder (at most recorder_window cycles behind) takes what is queued
+INTERRUPTED = 130  # the exit code of a run ended by Ctrl-C (128 + SIGINT), however safely
+
+
+@dataclass
+class Outcome:
+    """How a run ended: ``finished`` (the simulation ran its course), or interrupted and what was done then."""
+
+    finished: bool
+    message: str
+    codes: dict[str, int] | None = None  # the processes' exit codes (processes only)
+    home: bool = False  # interrupted, and the platform came home
+
+    @property
+    def failed(self) -> list[str]:
+        """The processes that ended with an error (not 0, nor the SIGINT / SIGTERM the end sent them)."""
+        return [name for name, code in (self.codes or {}).items() if code not in (0, -2, -15)]
+
+    @property
+    def exit_code(self) -> int:
+        """0: finished; 1: a node failed; INTERRUPTED: stopped by Ctrl-C (home or not: ``message`` says)."""
+        if self.failed:
+            return 1
+        return 0 if self.finished else INTERRUPTED
+
+    def __str__(self) -> str:
+        return self.message + ("" if self.codes is None else f"; exit codes {self.codes}")
+
+
+class Supervisor(Node):
+    """This process's view of the platform it runs, in the platform's namespace and on its clock: simulated time
+    from /clock, the platform's state, and the two calls that bring it home."""
+
+    def __init__(self, namespace: str):
+        super().__init__("stewart_lm_run", cli_args=["--ros-args", *graph.namespace_args(namespace)])
+        self.sim_time = 0.0
+        self.state = ""
+        clock_qos = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.create_subscription(Clock, topics.CLOCK, self._on_clock, clock_qos)
+        self.create_subscription(String, topics.PLATFORM_STATE, self._on_state, STATE_QOS)
+        self.run_on = self.create_client(SetParameters, "platform_sim/set_parameters")
+        self.home = self.create_client(Trigger, topics.PLATFORM_HOME)
+        self.calls: list = []  # (client, request) still to make, in order
+        self.pending = None  # (client, future, when sent)
+        self.failure = ""
+
+    def _on_clock(self, msg: Clock) -> None:
+        self.sim_time = time_ns(msg.clock) * 1e-9
+
+    def _on_state(self, msg: String) -> None:
+        self.state = msg.data
+
+    def ask_home(self) -> None:
+        """Run the simulation on (duration 0) and call /platform/home, in that order (``calling`` makes them)."""
+        duration = Parameter(name="duration", value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                                   double_value=0.0))
+        self.calls = [(self.run_on, SetParameters.Request(parameters=[duration])), (self.home, Trigger.Request())]
+        self.pending = None
+
+    def calling(self) -> bool:
+        """Advance the calls asked for; True while some are still to make (``failure`` says why they stopped)."""
+        now = time.monotonic()
+        if self.pending is not None:
+            client, future, sent = self.pending
+            if not future.done():
+                if now - sent > SERVICE_TIMEOUT:
+                    self.failure, self.calls = f"no answer from {client.srv_name}", []
+                return not self.failure
+            self.pending = None
+        if not self.calls:
+            return False
+        client, request = self.calls[0]
+        if client.service_is_ready():
+            self.calls.pop(0)
+            self.pending = (client, client.call_async(request), now)
+        elif not hasattr(client, "waiting_since"):
+            client.waiting_since = now
+        elif now - client.waiting_since > SERVICE_TIMEOUT:
+            self.failure, self.calls = f"{client.srv_name} did not answer", []
+        return not self.failure
+
+
+def run_graph(platform: graph.ComposedGraph | graph.ProcessGraph, supervisor: Supervisor, stop,
+              progress: Callable[[float], None] | None = None, every: float = 2.0,
+              home_on_interrupt: bool = True) -> Outcome:
+    """Spin ``platform`` (composed: its nodes here; processes: none here) with ``supervisor`` until the simulation
+    ends or ``stop`` (a threading.Event, set by SIGINT / SIGTERM: ``executor.init_stoppable``) is set; then, with
+    ``home_on_interrupt``, until the platform is home (HOME_TIMEOUT at most) or ``stop`` is set again. Calls
+    ``progress(simulated seconds)`` every ``every`` s of wall time."""
+    phase = {"name": "flying", "since": 0.0, "shown": time.monotonic(), "message": ""}
+
+    def end(message: str) -> bool:
+        phase["message"] = message
+        return True
+
+    def until() -> bool:
+        now = time.monotonic()
+        if progress is not None and now - phase["shown"] >= every - 0.01:
+            phase["shown"] = now
+            progress(supervisor.sim_time)
+        if phase["name"] == "flying":
+            if not platform.running():
+                failed = platform.failed()
+                return end(f"node(s) {', '.join(failed)} ended early (see their logs)" if failed else "finished")
+            if stop.is_set():
+                stop.clear()
+                if not home_on_interrupt:
+                    return end("interrupted: stopped where it stood")
+                print("  interrupted: stopping the platform, then home (Ctrl-C again ends at once)", flush=True)
+                supervisor.ask_home()
+                phase.update(name="homing", since=now)
+            return False
+        if stop.is_set():
+            return end("interrupted twice: ended where it stood")
+        if not supervisor.calling() and supervisor.failure:
+            return end(f"interrupted: stopped where it stood ({supervisor.failure})")
+        if supervisor.state == topics.AT_HOME:
+            return end("interrupted: stopped, returned home; the recorder closed the bag")
+        if not platform.running():
+            return end("interrupted: the simulation ended before the platform was home")
+        if now - phase["since"] > HOME_TIMEOUT:
+            return end(f"interrupted: stopped; not home within {HOME_TIMEOUT:g} s")
+        return False
+
+    spin([*platform.nodes, supervisor], until=until, linger=LINGER)
+    finished = phase["message"] == "finished"
+    return Outcome(finished, phase["message"], home=supervisor.state == topics.AT_HOME and not finished)
+
+
+def run(files: list[str], overrides: dict, node_overrides: dict | None = None, extra: tuple[str, ...] = (),
+        processes: bool = False, namespace: str = "", log_dir: Path | None = None, progress=None,
+        every: float = 2.0, home_on_interrupt: bool = True) -> Outcome:
+    """Start the platform (and the ``extra`` node modules) with these parameters, composed here or as
+    processes (their output in ``log_dir``), in ``namespace``, and run it to its end (``run_graph``)."""
+    env = graph.use_ros_environment()
+    if processes:
+        stop = init_stoppable([])
+        platform = graph.ProcessGraph(files, overrides, env, log_dir, node_overrides, extra, namespace)
+    else:
+        stop = init_stoppable(["stewart_lm_graph", *graph.ros_args(files, {})])
+        platform = graph.composed_nodes(files, overrides, node_overrides, extra, namespace)
+    supervisor = Supervisor(namespace)
+    try:
+        outcome = run_graph(platform, supervisor, stop, progress, every, home_on_interrupt)
+    finally:
+        supervisor.destroy_node()
+        codes = platform.stop()
+        rclpy.try_shutdown()
+    outcome.codes = codes
+    return outcome
+
+
+@dataclass
+class Flight:
+    """A manoeuvre flown and recorded (``fly_manoeuvre``): how it ended and where the bag is."""
+
+    outcome: Outcome | None  # None: refused before anything moved (``refused`` says why)
+    bag: Path | None
+    refused: str = ""
+
+
+def fly_manoeuvre(manoeuvre: str, out: str | Path, *, aero: str | None = None, wind_off: bool = False,
+                  processes: bool = False, profile: str = "analysis", real_time_factor: float = 0.0,
+                  namespace: str = "", every: float = 10.0, say: Callable[[str], None] = print) -> Flight:
+    """`stewart-lm run`: check ``manoeuvre`` against every limit, fly it through the platform's nodes with the
+    manoeuvre and recorder nodes (composed, or as processes), record it to ``out/<name>_<stamp>/bag``; a progress
+    line every ``every`` s of wall time."""
+    files = graph.param_files([aero] if aero else [])
+    plat = Platform.configured(aero=aero, wind_off=wind_off)
+    man = load_manoeuvre(manoeuvre)
+    report = manoeuvre_requirements(plat, man)
+    if report.violations:
+        return Flight(None, None, report.format())
+    del report  # its time series (~200 MB per simulated minute at 4 kHz) are not needed while the graph runs
+    stamp = datetime.datetime.now().strftime("%Y%m%d_%H%M%S")
+    folder = Path(out) / f"{man.name}_{stamp}"
+    bag = folder / "bag"
+    duration = man.duration + 0.25
+    overrides: dict = {"real_time_factor": real_time_factor}
+    say(f"stewart-lm run: '{man.name}' ({man.description}), {man.duration} s, checked against every limit")
+    if aero:
+        a = plat.params.aero
+        overrides["aero.airspeed"] = a.airspeed  # 0 wind off
+        say(f"  model {aero}: {a.model_mass} kg on the balance at {list(a.moment_reference)} m, "
+            + (f"wind on, {a.airspeed} m/s" if a.airspeed > 0 else "wind off (the tare)"))
+    node_overrides = {"platform_sim": {"duration": duration, "start_delay": 1.0, "recorders": 1,
+                                       "balance_seed": 1 if wind_off else 0},  # the tare's noise is its own
+                      "recorder": {"output": str(bag), "manoeuvre": manoeuvre, "profile": profile},
+                      "manoeuvre": {"manoeuvre": manoeuvre, "start_delay": 0.05}}
+    extra = ("recorder", "manoeuvre")
+    nodes = graph.PLATFORM_NODES + len(extra)
+    if processes:
+        say(f"  starting {nodes + 1} processes ({graph.PLATFORM_NODES} platform nodes, bringup, manoeuvre, "
+            f"recorder)")
+    else:
+        say(f"  {nodes} nodes ({graph.PLATFORM_NODES} platform nodes, manoeuvre, recorder) composed in one process")
+    t0 = time.monotonic()
+
+    def show(sim_time: float) -> None:
+        frac = min(sim_time / duration, 1.0)
+        say(f"  [{'#' * int(30 * frac):<30}] simulated {sim_time:6.2f} / {duration:.2f} s, "
+            f"wall {time.monotonic() - t0:5.0f} s")
+
+    outcome = run(files, overrides, node_overrides, extra, processes, namespace,
+                  folder / "logs" if processes else None, show, every)
+    return Flight(outcome, bag)
+
+
+def play(bag: str | Path, rate: float = 1.0, with_sim: bool = False, real_time_factor: float = 0.0,
+         say: Callable[[str], None] = print) -> int:
+    """`stewart-lm play`: a recording's setpoints published again at their recorded timing (x ``rate``), onto a
+    freshly started simulated platform (``with_sim``) or onto the running graph of this ROS_DOMAIN_ID. Returns
+    an exit code."""
+    times, _ = recorded_setpoints(bag)
+    say(f"stewart-lm play: {len(times)} setpoints over {times[-1]:.2f} s from {bag}, at {rate}x")
+    player = {"bag": str(Path(bag).resolve()), "rate": rate}
+    if with_sim:
+        say(f"  with the simulated platform ({graph.PLATFORM_NODES} nodes and the player, composed)")
+        sim = {"duration": times[-1] / rate + 1.0, "start_delay": 1.0}
+        outcome = run(graph.param_files(), {"real_time_factor": real_time_factor},
+                      {"player": player, "platform_sim": sim}, ("player",), home_on_interrupt=False)
+        say(f"  done: {outcome}")
+        return 1 if outcome.failed else 0
+    env = graph.ros_environment()
+    say(f"  onto the running graph on ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']} (set it to the graph's)")
+    argv = [sys.executable, "-m", "stewart_lm.ros.player", "--ros-args", "-p", f"bag:={player['bag']}",
+            "-p", f"rate:={rate}"]
+    return subprocess.call(argv, env=env)

@@ -1,0 +1,63 @@
+"""Time in the nodes: wall (steady) timers for supervision, the watchdogs' awake time, the lockstep cycle grid."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+from rclpy.clock import Clock as RclClock
+from rclpy.clock import ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from ..params import PlatformParams
+from ..topics import CLOCK
+from .interface import LOCKSTEP_QOS, time_ns
+
+
+def wall_timer(node: Node, period: float, callback: Callable[[], None]):
+    """A timer on the steady (wall) clock: supervision must tick while simulated time stands still."""
+    return node.create_timer(period, callback, clock=RclClock(clock_type=ClockType.STEADY_TIME))
+
+
+class AwakeClock:
+    """The wall time a watchdog counts: steady time less this node's own pauses. The node's supervision timer
+    (period ``period``) calls ``tick``; a tick more than ``pause`` late means the process itself stood still
+    (the machine busy, a first compile, a debugger), and that time is no peer's silence: a watchdog that counted
+    it would declare a live peer lost on waking (measured: a drive counted silent during a compile pause)."""
+
+    def __init__(self, period: float, pause: float = 0.1, clock: Callable[[], float] = time.monotonic):
+        self.period, self.pause, self.clock = period, pause, clock
+        self.paused = 0.0
+        self._last = clock()
+
+    def tick(self) -> None:
+        now = self.clock()
+        late = now - self._last - self.period
+        if late > self.pause:
+            self.paused += late
+        self._last = now
+
+    def now(self) -> float:
+        return self.clock() - self.paused
+
+
+def on_time(node: Node, mode: str, period: float, callback: Callable[[int], None]) -> None:
+    """Call ``callback(now [ns])`` as time goes on: on every /clock in lockstep (simulated time), every
+    ``period`` s of the node's clock in wall_clock mode. For the nodes that only follow time (manoeuvre, player)."""
+    if mode == "lockstep":
+        node.create_subscription(Clock, CLOCK, lambda msg: callback(time_ns(msg.clock)), LOCKSTEP_QOS)
+    else:
+        node.create_timer(period, lambda: callback(node.get_clock().now().nanoseconds))
+
+
+def cycle_of(ns: int, period_ns: int) -> int | None:
+    """The lockstep cycle a stamp names, or None when it is not on the cycle grid."""
+    k, rem = divmod(ns, period_ns)
+    return k if rem == 0 else None
+
+
+def exchange_period_ns(params: PlatformParams) -> int:
+    """Lockstep period: the servo cycle, or the current period when the controller runs the current loop."""
+    rate = params.control.servo_rate if params.control.current_loop == "drive" else params.control.current_rate
+    return int(round(1e9 / rate))

@@ -1,0 +1,37 @@
+"""Every compiled kernel a node calls, loaded before the node shows itself on the graph."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..control import current_step, quantize, servo_step
+from ..drive import drive_cycle, initial_drive_state, voltage_period
+from ..mechanism import mechanism_step
+from ..params import PlatformParams
+from ..platform import Platform
+from ..supervision import FOLLOWING, new_stop, supervise, trip_guard
+from ..trajectory import MotionLimits, SetpointSmoother
+
+
+def warm_platform(params: PlatformParams) -> Platform:
+    """The node's Platform, with every compiled kernel the nodes call loaded (from numba's cache, or compiled),
+    so that a node is only seen on the graph once it can keep its cycle: a first numba call can take seconds."""
+    plat = Platform(params)
+    home, zeros = plat.home, np.zeros(6)
+    m = params.motion
+    SetpointSmoother(home, MotionLimits(m.velocity, m.acceleration, m.jerk), 1.0 / params.control.servo_rate).step()
+    plat.forward_kinematics(plat.inverse_kinematics(home))
+    plat.workspace_violations(home)
+    plat.reference_model(home, zeros, zeros, "full")
+    resolution = params.control.encoder_resolution
+    quantize(zeros, resolution)
+    quantize(0.0, resolution)
+    servo_step(zeros + 0.0, zeros + 0.0, zeros, zeros, zeros, zeros.copy(), zeros.copy(), plat.servo)
+    supervise(0, FOLLOWING, zeros, zeros, zeros, zeros, zeros, False, new_stop(), trip_guard(params.control),
+              plat.servo)
+    state = initial_drive_state(0.0, 0.0, plat.current_loop)
+    drive_cycle(state, 0.0, 0.0, 1, plat.current_loop)
+    voltage_period(state, 0.0, 0.0, 0.0, plat.current_loop)
+    current_step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, plat.current_loop)
+    mechanism_step(home, zeros, plat.static_forces(home), zeros, 1e-4, 1, *plat.mechanism.args)
+    return plat
