@@ -23,7 +23,7 @@ setup(
     extras_require={
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
         "all": ["numba", "rosbags", "mcap", "matplotlib"],
-        "test": ["pytest", "ruff", "mcap-ros2-support", "hypothesis"],
+        "test": ["pytest", "pytest-xdist", "ruff", "mcap-ros2-support", "hypothesis"],
     },
     python_requires=">=3.10",
     zip_safe=True,

@@ -4,7 +4,8 @@ through the composed node graph, reduced by `stewart-lm derivatives`: the README
     python benchmarks/derivatives_table.py        # ~1-2 min
 
 Prints the sentence before the table (amplitude, frequency, k, cycles) and the table as the README shows them;
-`test/test_readme_figures.py` (marked slow) holds the README's to this output at its printed precision. The
+`test/test_readme_figures.py` (marked slow) holds the README's to the same reduction of the suite's own flights
+of the manoeuvre (test/conftest.py, tunnel_bags), at its printed precision. The
 lockstep graph and the seeded balance noise make the run reproducible: every figure is the code's, not chance's.
 """
 
@@ -29,14 +30,19 @@ def minus(text: str) -> str:
     return text.replace("-", "−")
 
 
-def reduce_pair(out: Path) -> dict:
-    """Fly the manoeuvre wind off and wind on, reduce the pair; derivatives.json's pitch entry."""
+def fly_pair(out: Path) -> tuple[Path, Path]:
+    """Fly the manoeuvre wind off and wind on (the README's first two commands); (wind-on bag, wind-off bag)."""
     aero = str(config_dir() / AERO)
     for wind in ("off", "on"):
         subprocess.run([sys.executable, "-m", "stewart_lm.cli", "run", MANOEUVRE, "--aero", aero, "--no-analyze",
                         "--out", str(out / wind), *(["--wind-off"] if wind == "off" else [])],
                        check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     (on,), (off,) = (out / "on").glob("*/bag"), (out / "off").glob("*/bag")
+    return on, off
+
+
+def reduce_pair(on: Path, off: Path, out: Path) -> dict:
+    """The README's third command on the pair: derivatives.json's pitch entry."""
     subprocess.run([sys.executable, "-m", "stewart_lm.cli", "derivatives", str(on), str(off), "--out",
                     str(out / "derivatives")], check=True, stdout=subprocess.DEVNULL)
     return json.loads((out / "derivatives" / "derivatives.json").read_text())["pitch"]
@@ -59,7 +65,7 @@ def table(r: dict) -> list[str]:
 def main() -> int:
     argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()
     with tempfile.TemporaryDirectory(prefix="stewart_lm_derivatives_") as tmp:
-        r = reduce_pair(Path(tmp))
+        r = reduce_pair(*fly_pair(Path(tmp)), Path(tmp))
     lines = table(r)
     print(sentence(r))
     print("\n".join(lines))

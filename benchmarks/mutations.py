@@ -42,10 +42,13 @@ MUTATIONS = {
     "command delay ignored by the simulation": (
         "stewart_lm/simulation.py", "if delay == 0:", "if delay <= 1:", NON_ROS),
     "stroke clearance left out at the upper end": (
-        "stewart_lm/geometry.py", "dv_max = (p.f0 - c - clr) / 2.0", "dv_max = (p.f0 - c) / 2.0", NON_ROS),
+        "stewart_lm/params.py", "dv_max = (p.f0 - c - clr) / 2.0", "dv_max = (p.f0 - c) / 2.0", NON_ROS),
     "the recorder's last file never finished": (
-        "stewart_lm/bag.py", "        self._mcap.finish()\n", "        pass\n",
+        "stewart_lm/bag/writer.py", "        self._mcap.finish()\n", "        pass\n",
         ["test/test_recorder.py", "test/test_bag_analysis.py"]),
+    "the encoder's quantisation left out of the loop": (
+        "stewart_lm/simulation.py", "x_meas = quantize(dV, resolution)", "x_meas = dV.copy()",
+        ["test/test_closed_loop.py::test_the_encoder_reads_on_its_grid_and_sets_the_hold_noise_floor"]),
 }
 
 

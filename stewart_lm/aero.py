@@ -23,8 +23,8 @@ import math
 
 import numpy as np
 
-from .jit import KernelRecord, njit
 from .geometry import angular_velocity_map, rotation
+from .jit import KernelRecord, njit
 from .params import AERO_COEFFICIENTS, AeroParams
 
 BODY = np.array([1.0, -1.0, -1.0])  # C_bp: platform axes -> body axes (a diagonal)

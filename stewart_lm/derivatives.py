@@ -44,8 +44,8 @@ AXES = {
 
 @dataclass
 class Run:
-    """One recording: measured body angles (n, 3) at ``t_pose`` and balance loads (m, 6) at ``t_balance`` [s], and
-    what its metadata says of the run (a rig's bag has neither)."""
+    """One recording: measured body angles (n, 3) at ``t_pose`` and balance loads (m, 6) at ``t_balance`` [s] from
+    its first stamp ``start_ns``, and what its metadata says of the run (a rig's bag has neither)."""
     path: str
     t_pose: np.ndarray
     angles: np.ndarray
@@ -53,6 +53,7 @@ class Run:
     loads: np.ndarray
     params: PlatformParams | None = None
     manoeuvre: Manoeuvre | None = None
+    start_ns: int = 0
 
 
 def load_run(path: str | Path) -> Run:
@@ -64,7 +65,7 @@ def load_run(path: str | Path) -> Run:
         raise BagError(f"{path}: a forced-oscillation reduction needs /platform/pose (or /platform/pose_estimate) "
                        f"and /balance/wrench; found {len(pose)} poses and {len(rec.wrench)} balance samples")
     body = pose.values[:, 3:] * np.array([AXES["roll"][1], AXES["pitch"][1], AXES["yaw"][1]])
-    return Run(str(path), pose.t, body, rec.wrench.t, rec.wrench.values, rec.params, rec.manoeuvre)
+    return Run(str(path), pose.t, body, rec.wrench.t, rec.wrench.values, rec.params, rec.manoeuvre, rec.start_ns)
 
 
 def aero_of(run: Run, aero: AeroParams | None) -> AeroParams:
@@ -101,7 +102,8 @@ def _project(t: np.ndarray, angle: np.ndarray, coef: np.ndarray, f: float) -> tu
 
 def reduce(wind_on: Run, wind_off: Run | None, aero: AeroParams | None = None) -> dict:
     """The dynamic derivatives of the oscillated axis (module docstring); ``wind_off`` None: no tare (shows
-    what the inertial loads do to an untared result)."""
+    what the inertial loads do to an untared result). ``tare_shift_s``: the tare's stamps less the wind-on
+    run's at the same point of the motion."""
     air = aero_of(wind_on, aero)
     k = int(np.argmax(np.ptp(wind_on.angles, axis=0)))
     axis = [name for name, spec in AXES.items() if spec[0] == k][0]
@@ -138,7 +140,8 @@ def reduce(wind_on: Run, wind_off: Run | None, aero: AeroParams | None = None) -
                    "reduced_frequency": k_red, "frequency_Hz": f, "amplitude_deg": math.degrees(amplitude),
                    "cycles": len(cycles), "spread": {"in_phase": float(spread[0]),
                                                      "out_of_phase": float(spread[1] / k_red)},
-                   "tare": wind_off.path if wind_off is not None else None, "tare_shift_s": shift,
+                   "tare": wind_off.path if wind_off is not None else None,
+                   "tare_shift_s": shift + (0.0 if wind_off is None else (wind_off.start_ns - wind_on.start_ns) * 1e-9),
                    "airspeed_m_s": air.airspeed, "dynamic_pressure_Pa": air.dynamic_pressure}}
 
 
@@ -150,8 +153,9 @@ def tared_moment(run_on: Run, run_off: Run | None, result: dict) -> tuple[np.nda
     t = run_on.t_balance
     angle = np.interp(t, run_on.t_pose, run_on.angles[:, k])
     moment = run_on.loads[:, m_index]
-    if run_off is not None:
-        moment = moment - np.interp(t + r["tare_shift_s"], run_off.t_balance, run_off.loads[:, m_index])
+    if run_off is not None:  # the shift on the tare's own times
+        shift = r["tare_shift_s"] - (run_off.start_ns - run_on.start_ns) * 1e-9
+        moment = moment - np.interp(t + shift, run_off.t_balance, run_off.loads[:, m_index])
     return angle, moment
 
 

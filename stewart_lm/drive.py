@@ -14,8 +14,8 @@ import math
 
 import numpy as np
 
-from .jit import njit
 from .control import current_step
+from .jit import njit
 from .motor import dq_zoh_step, electrical_speed, force
 
 # A drive's state, one float array the kernels update in place, by slot: i_d, i_q [A]; u_d, u_q [V] (applied in

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .jit import njit
 from .geometry import Geometry, angular_velocity_map, rotation
+from .jit import njit
 
 OK, ARM_TOO_SHORT, NOT_FINITE = 0, 1, 2
 _REASONS = {ARM_TOO_SHORT: "arm too short: the joint is farther than L from the rail", NOT_FINITE: "pose is not finite"}

@@ -17,8 +17,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .jit import njit
 from .geometry import Geometry, rotation, twist_from_rates
+from .jit import njit
 from .kinematics import OK, leg_geometry, leg_points, raise_unreachable, twist_jacobian_kernel
 from .params import AeroParams, MassParams, MotorParams
 

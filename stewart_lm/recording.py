@@ -48,14 +48,17 @@ class Series:
     columns: tuple[str, ...]
 
     @classmethod
-    def of(cls, rows: list, columns: tuple[str, ...]) -> Series:
-        """From rows [t, value...] in any order; a repeated stamp keeps its first row."""
+    def of(cls, rows: list, columns: tuple[str, ...], start_ns: int = 0) -> Series:
+        """From rows [stamp [ns], value...] in any order, times from ``start_ns``; a repeated stamp keeps its first
+        row. (The stamps are integers until then: a wall-clock stamp, 1.7e18 ns, has no nanoseconds left as a
+        float of seconds.)"""
         if not rows:
             return cls(np.zeros(0), np.zeros((0, len(columns))), columns)
-        a = np.array(rows, float)
-        a = a[np.argsort(a[:, 0], kind="stable")]
-        a = a[np.unique(a[:, 0], return_index=True)[1]]
-        return cls(a[:, 0], a[:, 1:], columns)
+        stamps = np.array([row[0] for row in rows], np.int64)
+        order = np.argsort(stamps, kind="stable")
+        first = order[np.unique(stamps[order], return_index=True)[1]]
+        values = np.array([row[1:] for row in rows], float)[first]
+        return cls((stamps[first] - start_ns) * 1e-9, values, columns)
 
     def __len__(self) -> int:
         return self.t.size
@@ -77,6 +80,7 @@ class Recording:
     """What a recording holds of the platform (a series is empty where its topic is not in the bag)."""
 
     path: Path
+    start_ns: int  # the earliest stamp read: every series' times are from it [s]
     poses: dict[str, Series]  # POSE_ROLES -> [x, y, z, phi, theta, psi] (m, rad)
     states: dict[int, Series]  # actuator 1..6 -> STATE_COLUMNS (its own topic, else /actuators/state)
     motor: dict[int, Series]  # actuator 1..6 -> MOTOR_FIELDS (the first four where a drive gives only those)
@@ -96,8 +100,9 @@ class Recording:
         return self.poses["true"]
 
     def shifted(self, dt: float) -> Recording:
-        """The recording with ``dt`` [s] taken off every sample's time (e.g. the first stamp: times from 0)."""
-        return replace(self, poses={r: s.shifted(dt) for r, s in self.poses.items()},
+        """The recording with its times from ``dt`` [s] later (``start_ns`` moved with them)."""
+        return replace(self, start_ns=self.start_ns + int(round(dt * 1e9)),
+                       poses={r: s.shifted(dt) for r, s in self.poses.items()},
                        states={j: s.shifted(dt) for j, s in self.states.items()},
                        motor={j: s.shifted(dt) for j, s in self.motor.items()}, wrench=self.wrench.shifted(dt))
 
@@ -123,8 +128,8 @@ _KIND_OF = {"pose": "poses", "state": "states", "states": "states", "motor": "mo
             "cycle": "cycles"}
 
 
-def _stamp(msg) -> float:
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+def _stamp(msg) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
 
 
 def read_recording(path: str | Path, kinds: Collection[str] = KINDS) -> Recording:
@@ -171,11 +176,14 @@ def read_recording(path: str | Path, kinds: Collection[str] = KINDS) -> Recordin
     if "manoeuvre" in meta:
         stored = yaml.safe_load(meta["manoeuvre"])
         manoeuvre = manoeuvre_from_dict({k: v for k, v in stored.items() if v not in ((), [])}, "recording")
+    every = [*poses.values(), *states.values(), *together.values(), *motor.values(), wrench]
+    start = min((row[0] for rows in every for row in rows), default=0)
     return Recording(
-        path=Path(path), poses={role: Series.of(rows, DOF_NAMES) for role, rows in poses.items()},
-        states={j: Series.of(rows or together[j], STATE_COLUMNS) for j, rows in states.items()},
-        motor={j: Series.of(rows, MOTOR_FIELDS[:len(rows[0]) - 1] if rows else MOTOR_FIELDS)
+        path=Path(path), start_ns=start,
+        poses={role: Series.of(rows, DOF_NAMES, start) for role, rows in poses.items()},
+        states={j: Series.of(rows or together[j], STATE_COLUMNS, start) for j, rows in states.items()},
+        motor={j: Series.of(rows, MOTOR_FIELDS[:len(rows[0]) - 1] if rows else MOTOR_FIELDS, start)
                for j, rows in motor.items()},
-        wrench=Series.of(wrench, WRENCH_COLUMNS),
+        wrench=Series.of(wrench, WRENCH_COLUMNS, start),
         cycle_stamps_ns=np.unique(np.array(cycles["carriages"] or cycles["clock"], dtype=np.int64)),
         params=params, manoeuvre=manoeuvre, files=files, topics=sorted(set().union(*(f.topics for f in files))))

@@ -38,13 +38,12 @@ def analyse(folder: str | Path, frequency: float | None = None) -> tuple[dict, R
         found = ", ".join(rec.topics) or "none"
         raise BagError(f"{folder}: nothing to analyse: no platform pose or actuator topic with two messages "
                        f"(topics found: {found})" + (f"; {'; '.join(notes)}" if notes else ""))
-    t0 = min(s.t[0] for s in series)
-    rec = rec.shifted(t0)  # times from the first sample (wall-clock stamps are 1.7e9 s)
+    rec = rec.shifted(min(s.t[0] for s in series))  # times from the first sample analysed
     man = rec.manoeuvre
     exc = excitation(rec, frequency)
     freq = exc["frequency_Hz"] if exc else None
     true = rec.true
-    metrics: dict = {"recording": str(folder), "start_stamp_s": float(t0), "samples": len(true),
+    metrics: dict = {"recording": str(folder), "start_stamp_s": rec.start_ns * 1e-9, "samples": len(true),
                      "duration_s": float(np.ptp(true.t)) if len(true) else 0.0,
                      "manoeuvre": None if man is None else man.name, "excitation": exc,
                      "completeness": completeness(rec.cycle_stamps_ns), "notes": notes}

@@ -17,11 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .jit import njit
 from .aero import air_record, air_step
 from .control import quantize, servo_feedforward, servo_step
 from .drive import I_D, I_Q, I_Q_PEAK, STATE_SIZE, U_D, U_PEAK, U_Q, drive_cycle, initial_drive_state
 from .geometry import angular_velocity_map
+from .jit import njit
 from .kinematics import OK, UnreachablePoseError, leg_geometry, twist_jacobian_kernel
 from .mechanism import inverse_dynamics_batch, mechanism_step
 from .params import FEEDFORWARD_MODES

@@ -16,7 +16,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import Log
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -26,43 +26,64 @@ from stewart_lm.ros import interface as ifc
 from stewart_lm.ros.executor import spin
 
 PERIOD_NS = 250_000  # default servo cycle
-ROSOUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # a reader of /rosout (the log)
+# A reader of /rosout (the log): transient local like the nodes' rosout publishers (depth 1000, lifespan 10 s), so
+# that it gets the lines published before it matched them. Fast DDS matches endpoints in its discovery thread,
+# within one process too, and on a loaded machine that can come after the first cycles: a volatile reader lost the
+# rejections a drive logged in a run's first 25 ms (test_ros_commands, seen only under load).
+ROSOUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+EVERY_CYCLE = (ifc.REFERENCE, ifc.CARRIAGES, *(ifc.actuator_topic(j, leaf) for j in range(1, 7)
+                                               for leaf in ("state", "command", "motor")),
+               *(ifc.force_topic(j) for j in range(1, 7)))  # the per-cycle topics a test may keep
 
 
 class Recorder(Node):
-    """Keeps every message of the lockstep topics, keyed by stamp [ns], every diagnostic status and every log
-    line of the nodes (/rosout: where each rejected input is told, /diagnostics counts them). It reports
-    its progress like the recorder node, and the graph runs below make platform_sim wait for it, so that no
+    """Keeps every message of the per-cycle topics it is given (``lockstep_topics``, of EVERY_CYCLE: each costs a
+    typed delivery a cycle), keyed by stamp [ns], the poses, every diagnostic status and every log line of the
+    nodes (/rosout: where each rejected input is told, /diagnostics counts them). It reports its progress like
+    the recorder node once it hears the platform's nodes on /diagnostics and /rosout (``report_when_heard``), and
+    the graph runs below make platform_sim wait for that, so that no status or line of a run is missed and no
     message is lost however far this process falls behind."""
 
-    def __init__(self, setpoint_at=None, lockstep_topics: bool = True, listen=(), **kwargs):
+    def __init__(self, setpoint_at=None, lockstep_topics=(), listen=(), **kwargs):
         super().__init__("test_recorder", **kwargs)
-        self.heard = {topic: [] for _, topic in listen}  # every message of the extra (type, topic) pairs
-        for cls, topic in listen:  # volatile: matches volatile and transient-local publishers alike
-            self.create_subscription(cls, topic, self.heard[topic].append, ifc.DIAGNOSTICS_QOS)
+        self.heard = {topic: [] for _, topic, *_ in listen}  # every message of the extra (type, topic[, QoS])
+        for cls, topic, *qos in listen:  # default volatile: matches volatile and transient-local publishers alike
+            self.create_subscription(cls, topic, self.heard[topic].append, qos[0] if qos else ifc.DIAGNOSTICS_QOS)
         self.joint = defaultdict(dict)  # topic -> {ns: JointState}
         self.poses = defaultdict(dict)  # topic -> {ns: PoseStamped}
         self.diagnostics: list[tuple[str, int, str]] = []
         self.diagnostics_wall: list[float] = []
         self.clock_ns = None
         self.carriages_ns = None
-        topics = [ifc.REFERENCE, ifc.CARRIAGES] + [ifc.actuator_topic(j, leaf) for j in range(1, 7)
-                                                   for leaf in ("state", "command", "motor")]
-        topics += [ifc.force_topic(j) for j in range(1, 7)]
-        for topic in topics if lockstep_topics else ():
+        unknown = set(lockstep_topics) - set(EVERY_CYCLE)
+        assert not unknown, f"not per-cycle topics: {unknown}"
+        for topic in lockstep_topics:
             self.create_subscription(JointState, topic, lambda m, t=topic: self._on_joint(t, m), ifc.LOCKSTEP_QOS)
         for topic in (ifc.POSE, ifc.POSE_REFERENCE, ifc.POSE_ESTIMATE):
             self.create_subscription(PoseStamped, topic, lambda m, t=topic: self._on_pose(t, m), ifc.LOCKSTEP_QOS)
-        self.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, self._on_diag, ifc.DIAGNOSTICS_QOS)
+        self.diagnostics_in = self.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, self._on_diag,
+                                                       ifc.DIAGNOSTICS_QOS)
         self.logs: list[tuple[str, str]] = []  # (logger name, message)
-        self.create_subscription(Log, "/rosout", lambda m: self.logs.append((m.name, m.msg)), ROSOUT_QOS)
+        self.rosout = self.create_subscription(Log, "/rosout", self._on_log, ROSOUT_QOS)
         self.create_subscription(Clock, ifc.CLOCK, self._on_clock, ifc.LOCKSTEP_QOS)
         self.setpoints = self.create_publisher(PoseStamped, ifc.POSE_SETPOINT, ifc.SETPOINT_QOS)
         self.setpoint_at = setpoint_at  # callable(clock_ns) -> list of PoseStamped to publish, or None
         self.last_rx = time.monotonic()
-        self.lockstep_topics = lockstep_topics
-        # without /sim/carriages it reports every /clock it takes (one per clock_decimation = 4 cycles)
-        self.progress = ifc.RecorderProgress(self, ifc.PROGRESS_EVERY if lockstep_topics else 1)
+        self.on_carriages = ifc.CARRIAGES in lockstep_topics
+        self.progress = None
+
+    def report_when_heard(self, nodes: int) -> bool:
+        """Start the progress reports (and so let platform_sim start) once /diagnostics and /rosout have matched
+        ``nodes`` publishers; True from then on. Without /sim/carriages it reports every /clock it takes (one per
+        clock_decimation = 4 cycles)."""
+        if self.progress is None and min(self.diagnostics_in.get_publisher_count(),
+                                         self.rosout.get_publisher_count()) >= nodes:
+            self.progress = ifc.RecorderProgress(self, ifc.PROGRESS_EVERY if self.on_carriages else 1)
+        return self.progress is not None
+
+    def _on_log(self, msg):
+        self.last_rx = time.monotonic()
+        self.logs.append((msg.name, msg.msg))
 
     def _on_joint(self, topic, msg):
         self.last_rx = time.monotonic()
@@ -91,8 +112,8 @@ class Recorder(Node):
         if self.setpoint_at is not None:
             for sp in self.setpoint_at(self.clock_ns):
                 self.setpoints.publish(sp)
-        if not self.lockstep_topics:  # no /sim/carriages here: report the clock (after the setpoints, so that
-            self.progress.heard(self.clock_ns)  # the gate bounds their latency too)
+        if not self.on_carriages and self.progress is not None:  # report the clock (after the setpoints, so
+            self.progress.heard(self.clock_ns)  # that the gate bounds their latency too)
 
     def series(self, topic: str, field: str) -> tuple[np.ndarray, np.ndarray]:
         """(stamps [ns], values (n, k)) of a JointState topic, sorted by stamp."""
@@ -123,9 +144,10 @@ def sim_overrides(duration: float, start_delay: float, node_overrides=None) -> d
 
 
 def run_processes(duration: float, initial_setpoint=None, setpoint_at=None, node_overrides=None, log_dir=None,
-                  during=None, timeout: float = 240.0, start_delay: float = 1.5, lockstep_topics: bool = True,
+                  during=None, timeout: float = 240.0, start_delay: float = 1.5, lockstep_topics=(),
                   extra_params=None):
-    """Ten node processes plus an in-test recorder; the initial setpoint is published before cycle 0.
+    """The platform's node processes plus an in-test recorder (keeping ``lockstep_topics``); the initial setpoint
+    is published before cycle 0.
     ``during(recorder, procs)`` is called repeatedly while the graph runs; ``extra_params``: more parameter
     files, after config/. Returns (recorder, return codes)."""
     overrides = {"real_time_factor": 0.0}
@@ -140,6 +162,7 @@ def run_processes(duration: float, initial_setpoint=None, setpoint_at=None, node
         sent = initial_setpoint is None
         while procs.poll()["platform_sim"] is None and time.monotonic() - t0 < timeout:
             rclpy.spin_once(rec, timeout_sec=0.01)
+            rec.report_when_heard(graph.PLATFORM_NODES)
             if not sent and rec.setpoints.get_subscription_count() > 0:
                 rec.setpoints.publish(initial_setpoint)
                 sent = True
@@ -155,11 +178,12 @@ def run_processes(duration: float, initial_setpoint=None, setpoint_at=None, node
 
 def run_composed(duration: float, initial_setpoint=None, setpoint_at=None, node_overrides=None,
                  extra_params=None, timeout: float = 240.0, start_delay: float = 0.5, during=None,
-                 ros_args=(), extra_nodes=None, lockstep_topics: bool = True, listen=(), linger: float = 0.0):
-    """The platform's nodes and the recorder in this process (EventsExecutor); returns (recorder, the
+                 ros_args=(), extra_nodes=None, lockstep_topics=(), listen=(), linger: float = 0.0):
+    """The platform's nodes and the recorder (keeping ``lockstep_topics``) in this process (EventsExecutor); returns
+    (recorder, the
     ``graph.ComposedGraph``). ``ros_args``: more ROS arguments for this process, e.g. node-specific remappings
     ``["-r", "controller:/a:=/b"]``; ``extra_nodes()`` builds more nodes (after rclpy.init) to spin with the
-    graph: they are its ``others``. ``listen``: (message type, topic) pairs the recorder also keeps, in
+    graph: they are its ``others``. ``listen``: (message type, topic[, QoS]) the recorder also keeps, in
     ``rec.heard[topic]``; ``linger``: wall seconds the nodes are spun on after the run."""
     files = graph.param_files(extra_params)
     rclpy.init(args=["test", *graph.ros_args(files, {}), *ros_args])
@@ -172,6 +196,7 @@ def run_composed(duration: float, initial_setpoint=None, setpoint_at=None, node_
     state = {"sent": initial_setpoint is None}
 
     def until():
+        rec.report_when_heard(graph.PLATFORM_NODES)
         if not state["sent"] and rec.setpoints.get_subscription_count() > 0:
             rec.setpoints.publish(initial_setpoint)
             state["sent"] = True

@@ -19,7 +19,7 @@ def test_gif_has_a_frame_per_pose_and_draws_the_pose(tmp_path):
     t = np.arange(0.0, 0.5, 0.001)
     true = plat.home + np.outer(np.sin(2 * np.pi * 2.0 * t), [0, 0, 0.01, 0, np.radians(2.0), 0])
     empty = Series.of([], DOF_NAMES)
-    rec = Recording(tmp_path, {"true": Series(t, true, DOF_NAMES), "setpoint": empty}, {}, {}, empty,
+    rec = Recording(tmp_path, 0, {"true": Series(t, true, DOF_NAMES), "setpoint": empty}, {}, {}, empty,
                     np.zeros(0, np.int64), None, None)
     gif = animation(plat, rec, tmp_path / "platform.gif", fps=20.0)  # frames at 0, 0.05, ... 0.45 s
     with Image.open(gif) as img:

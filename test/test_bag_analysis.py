@@ -100,7 +100,11 @@ def run_cli(*args: str) -> subprocess.CompletedProcess:
                           timeout=120)
 
 
-def test_bad_input_is_one_line_and_a_nonzero_exit(tmp_path):
+def test_bad_input_is_one_line_and_a_nonzero_exit(tmp_path, capsys):
+    """`stewart-lm analyze` of what is no bag of the platform: exit code 2 and one line naming what was found (the
+    command's body here, and once as its own process: nothing else on stderr there either)."""
+    from stewart_lm.cli import main
+
     (tmp_path / "not_a_bag").mkdir()
     (tmp_path / "not_a_bag" / "notes.txt").write_text("hello")
     no_pose = tmp_path / "no_pose"
@@ -111,17 +115,20 @@ def test_bad_input_is_one_line_and_a_nonzero_exit(tmp_path):
     crashed_sqlite.mkdir()
     (crashed_sqlite / "crashed_sqlite_0.db3").write_bytes(b"SQLite format 3\x00" + b"\x00" * 84)  # cut header
     cases = {
-        tmp_path / "missing": "no such file or folder",
         tmp_path / "not_a_bag": "not a rosbag2 bag",
         no_pose: "nothing to analyse: no platform pose or actuator topic with two messages (topics found: /chatter)",
         crashed_sqlite: "nothing to analyse",
     }
     for path, message in cases.items():
-        out = run_cli("analyze", str(path), "--out", str(tmp_path / "report"))
-        assert out.returncode == 2, (path, out.stdout, out.stderr)
-        assert out.stderr.startswith("stewart-lm analyze: error: ") and message in out.stderr, out.stderr
-        assert "Traceback" not in out.stderr and len(out.stderr.strip().splitlines()) == 1, out.stderr
-        assert out.stdout == ""
+        assert main(["analyze", str(path), "--out", str(tmp_path / "report")]) == 2, path
+        out, err = capsys.readouterr()
+        assert err.startswith("stewart-lm analyze: error: ") and message in err, err
+        assert len(err.strip().splitlines()) == 1 and out == "", (out, err)
+    missing = run_cli("analyze", str(tmp_path / "missing"), "--out", str(tmp_path / "report"))
+    assert missing.returncode == 2, (missing.stdout, missing.stderr)
+    assert missing.stderr.startswith("stewart-lm analyze: error: ") and "no such file or folder" in missing.stderr
+    assert "Traceback" not in missing.stderr and len(missing.stderr.strip().splitlines()) == 1, missing.stderr
+    assert missing.stdout == ""
 
 
 def test_a_cut_file_is_analysed_up_to_the_cut_and_repaired(tmp_path):

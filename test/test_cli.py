@@ -1,6 +1,7 @@
-"""The demo command: runs the closed loop, writes plots and metrics that say the platform tracked."""
+"""The commands: the demo (in-process and through the graph), a run interrupted, sizing, bode, analyze, sim."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -32,54 +33,33 @@ def test_bad_config_is_a_clear_error(tmp_path, capsys):
     assert "motor.K_F" in err and "allowed" in err
 
 
-@pytest.mark.parametrize("mode", [[], ["--processes"]], ids=["composed", "processes"])
-def test_run_flies_a_manoeuvre_records_and_analyses_it(tmp_path, mode):
-    """`stewart-lm run`, the platform's nodes with the manoeuvre and the recorder composed in one process or as
-    processes (bringup too): each ends with exit code 0, the bag holds every cycle, the report is written and
-    tracks the 20 mrad pitch sine to its measured accuracy, and the progress lines are few when the output is not
-    a terminal."""
-    import ast
-    import os
-    import re
-    import subprocess
-    import sys
+SHORT_PITCH = ("/**:\n  ros__parameters:\n    manoeuvre:\n      name: short_pitch\n      description: test\n"
+               "      kind: sine\n      amplitude: [0.0, 0.0, 0.0, 0.0, 0.02, 0.0]\n      frequency: 5.0\n"
+               "      duration: 0.4\n      fade: 0.1\n")  # 20 mrad at 5 Hz, 0.4 s
 
-    import pytest
 
-    pytest.importorskip("rclpy")
-    from stewart_lm.ros.graph import PLATFORM_NODES
-
-    man = tmp_path / "short_pitch.yaml"
-    man.write_text("/**:\n  ros__parameters:\n    manoeuvre:\n      name: short_pitch\n      description: test\n"
-                   "      kind: sine\n      amplitude: [0.0, 0.0, 0.0, 0.0, 0.02, 0.0]\n      frequency: 5.0\n"
-                   "      duration: 0.4\n      fade: 0.1\n")
-    out = subprocess.run([sys.executable, "-m", "stewart_lm.cli", "run", str(man), "--out", str(tmp_path / "runs"),
-                          *mode], capture_output=True, text=True, timeout=300, env=dict(os.environ))
-    assert out.returncode == 0, out.stdout + out.stderr
-    if mode:
-        processes = PLATFORM_NODES + 3  # bringup, manoeuvre, recorder
-        assert f"starting {processes} processes" in out.stdout
-        ended = ast.literal_eval(re.search(r"nodes ended: finished; exit codes (\{.*\})", out.stdout).group(1))
-        assert len(ended) == processes and set(ended.values()) == {0}, ended
-    else:
-        assert "composed in one process" in out.stdout and "nodes ended: finished" in out.stdout
-    assert out.stdout.count("simulated") <= 4  # one line per 10 s of wall time at most, into a pipe
-    (run,) = (tmp_path / "runs").iterdir()
-    metrics = json.loads((run / "report" / "metrics.json").read_text())
+def check_flight(run_folder, stdout: str) -> None:
+    """What `stewart-lm run` of SHORT_PITCH leaves: progress lines 10 s apart into a pipe, every lockstep cycle on
+    /clock in the bag, and the pitch tracked to the lockstep graph's own figure (the same as processes:
+    test_ros_graph.py::test_composed_equals_multiprocess)."""
+    walls = [float(w) for w in re.findall(r"simulated .* wall +([0-9.]+) s", stdout)]
+    assert np.all(np.diff(walls) >= 9.0), walls  # into a pipe: one line per 10 s (printed to the second)
+    metrics = json.loads((run_folder / "report" / "metrics.json").read_text())
     c = metrics["completeness"]
     ticks = round((0.4 + 0.25) * 1000) + 1  # the manoeuvre, 0.25 s after it, cycle 0: on /clock (1 kHz)
     assert (c["cycles_recorded"], c["cycles_missing"], c["cycle_s"]) == (ticks, 0, 1e-3)
-    # lockstep: the same number composed and as processes (the graph is exact to 1e-12 m)
     assert metrics["true_vs_reference"]["theta"]["max_error"] == pytest.approx(PITCH_MAX_ERROR, rel=1e-6)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", [[], ["--processes"]], ids=["composed", "processes"])
 def test_ctrl_c_during_a_run_stops_the_platform_and_returns_it_home(tmp_path, mode):
     """SIGINT while a 30 s manoeuvre runs: the platform brakes to rest, goes home at the motion limits (the
     simulation runs on for that), the bag is closed and analysed; its last true pose is home; the exit code says
-    the run was interrupted (130)."""
+    the run was interrupted (130). As processes: every node in its own process (bringup too), each ending with
+    exit code 0."""
+    import ast
     import os
-    import re
     import signal
     import subprocess
     import sys
@@ -91,6 +71,7 @@ def test_ctrl_c_during_a_run_stops_the_platform_and_returns_it_home(tmp_path, mo
     pytest.importorskip("rclpy")
     from stewart_lm import Platform
     from stewart_lm.recording import read_recording
+    from stewart_lm.ros.graph import PLATFORM_NODES
     from stewart_lm.ros.runs import INTERRUPTED
 
     man = tmp_path / "long_heave.yaml"
@@ -98,7 +79,7 @@ def test_ctrl_c_during_a_run_stops_the_platform_and_returns_it_home(tmp_path, mo
                    "      amplitude: [0.0, 0.0, 0.01, 0.0, 0.0, 0.0]\n      frequency: 1.0\n"
                    "      duration: 30.0\n      fade: 0.2\n")
     proc = subprocess.Popen([sys.executable, "-m", "stewart_lm.cli", "run", str(man), "--out", str(tmp_path / "r"),
-                             *mode],
+                             "--progress", "0.5", *mode],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=dict(os.environ))
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
@@ -122,6 +103,11 @@ def test_ctrl_c_during_a_run_stops_the_platform_and_returns_it_home(tmp_path, mo
     out = "".join(lines)
     assert proc.returncode == INTERRUPTED, out
     assert "interrupted: stopped, returned home" in out, out
+    if mode:
+        processes = PLATFORM_NODES + 3  # bringup, manoeuvre, recorder
+        assert f"starting {processes} processes" in out
+        ended = ast.literal_eval(re.search(r"; exit codes (\{.*\})", out).group(1))
+        assert len(ended) == processes and set(ended.values()) == {0}, ended
     (bag,) = (tmp_path / "r").glob("*/bag")
     true = read_recording(bag, ("poses",)).true
     assert true.t[-1] < 30.0  # stopped early
@@ -190,18 +176,15 @@ def test_sim_runs_a_short_simulation_in_a_namespace(capfd):
 
 
 def test_the_graph_demo_flies_records_analyses_and_animates(tmp_path, capfd):
-    """`stewart-lm demo` (the README's first command) on a short manoeuvre: exit 0, the bag, the report and the
-    GIF written, and the report's tracking figure of the flown pitch sine is a few µrad (the graph tracks)."""
+    """`stewart-lm demo` (the README's first command) on a short manoeuvre: the run composed (the platform's nodes,
+    the manoeuvre and the recorder in one process), exit 0, the bag, the report and the GIF written, and the
+    flight as `check_flight` has it."""
     pytest.importorskip("rclpy")
     short = tmp_path / "short.yaml"
-    short.write_text("/**:\n  ros__parameters:\n    manoeuvre:\n      kind: sine\n"
-                     "      amplitude: [0, 0, 0, 0, 0.01, 0]\n      frequency: 2.0\n      duration: 0.5\n"
-                     "      fade: 0.1\n")
+    short.write_text(SHORT_PITCH)
     assert main(["demo", "--manoeuvre", str(short), "--out", str(tmp_path / "out")]) == 0
     out = capfd.readouterr().out
-    gif = next((tmp_path / "out").glob("short_*/report/platform.gif"))  # named by the file, under --out
+    assert "composed in one process" in out and "nodes ended: finished" in out
+    gif = next((tmp_path / "out").glob("short_pitch_*/report/platform.gif"))  # named by the manoeuvre, under --out
     assert gif.stat().st_size > 10_000 and f"animation: {gif}" in out
-    metrics = json.loads((gif.parent / "metrics.json").read_text())
-    theta = metrics["true_vs_setpoint"]["theta"]["max_error"]
-    print(f"pitch max |true - setpoint| in the demo's recording: {theta:.3g} rad")
-    assert 0.0 < theta < 2e-5  # rad, of a 10 mrad sine (measured 8.2e-6: the jerk-limited start and end)
+    check_flight(gif.parent.parent, out)

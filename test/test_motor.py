@@ -14,9 +14,9 @@ import pytest
 from scipy.integrate import quad, solve_ivp
 from scipy.linalg import expm
 
-from stewart_lm.jit import fields, replaced
 from stewart_lm.control import current_step, pi_step, tune_current_loop
 from stewart_lm.drive import I_Q, U_D, U_Q, drive_cycle, initial_drive_state, voltage_period
+from stewart_lm.jit import fields, replaced
 from stewart_lm.mechanism import actuator_state_space, linearised_reduced_mass, reduced_mass_acceleration
 from stewart_lm.motor import (
     abc_current_derivative,

@@ -23,7 +23,7 @@ ROS_PACKAGES = {"rclpy", "builtin_interfaces", "geometry_msgs", "sensor_msgs", "
                 "rosgraph_msgs", "visualization_msgs", "std_srvs", "rcl_interfaces", "ament_index_python", "launch",
                 "launch_ros", "lifecycle_msgs"}
 PIP_ONLY = {"mcap": "mcap", "mcap_ros2": "mcap-ros2-support"}  # module -> what pip installs
-LOCAL = {"stewart_lm", "ros_support", "stand_ins", "test_report",  # this repository: the package, test helpers,
+LOCAL = {"stewart_lm", "ros_support", "stand_ins", "flights", "domains", "readme", "test_report",  # this repo,
          "closed_loop_table", "derivatives_table", "frequency_table",  # and the benchmarks/ scripts
          "recording_table", "results"}  # the README tests import
 

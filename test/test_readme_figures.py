@@ -1,31 +1,14 @@
-"""The README's tables (and the docs' figures on the tuning) against the code that computes them (issue 12): a
-published figure that moves by more than its printed precision, in either direction or in sign, fails here."""
+"""The README's tables (and the docs' figures on the tuning) against the code that computes them: a published
+figure that moves by more than its printed precision, in either direction or in sign, fails here (the tables of
+the wind-tunnel flights: test_tunnel.py)."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import closed_loop_table  # benchmarks/ (conftest puts it on the path)
-import derivatives_table
 import frequency_table
 import pytest
-import recording_table
 import results
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def prose(path: str = "README.md") -> str:
-    """A markdown file of the repository with its line breaks and runs of spaces as single spaces."""
-    return " ".join((ROOT / path).read_text().split())
-
-
-def readme_table(header: str) -> list[str]:
-    """The README's markdown table that starts with ``header``, line by line."""
-    lines = (ROOT / "README.md").read_text().splitlines()
-    start = lines.index(header)
-    end = next((i for i in range(start, len(lines)) if not lines[i].startswith("|")), len(lines))
-    return lines[start:end]
+from readme import ROOT, prose, readme_table
 
 
 @pytest.fixture(scope="module")
@@ -73,32 +56,6 @@ def test_a_measured_table_is_the_recorded_output_of_its_script(script):
     assert readme_table(recorded[0]) == recorded
     first = (results.DIRECTORY / f"{script}.md").read_text().splitlines()[0]
     assert first.startswith(f"<!-- python benchmarks/{script}.py: commit ") and "+edits" not in first
-
-
-@pytest.mark.slow
-def test_the_recording_table_is_what_a_recording_holds_now(tmp_path):
-    """`stewart-lm run pitch_oscillation` with the default profile, recorded now: the bag's size and the
-    simulated-time topics' message count as the README prints them (size to 0.1 MB, the count exactly; the
-    wall-clock /diagnostics and the wall time are this machine's and not compared)."""
-    published = readme_table(recording_table.HEADER)[2].split(" | ")
-    computed = recording_table.row(recording_table.record("analysis", tmp_path)).split(" | ")
-
-    def size_and_count(cell: str) -> str:
-        return cell.split(" + ")[0]
-
-    assert published[0] == computed[0] == "| `analysis` (default)"
-    assert size_and_count(published[1]) == size_and_count(computed[1])
-    assert published[2] == computed[2]  # MB per simulated second, two significant figures
-
-
-@pytest.mark.slow
-def test_the_derivatives_table_is_what_the_readme_commands_give_now(tmp_path):
-    """The README's three wind-tunnel commands (the pitch oscillation wind off and on through the graph, then
-    `derivatives`): the sentence before the table and the table as printed, every figure at its precision."""
-    r = derivatives_table.reduce_pair(tmp_path)
-    text = prose()
-    assert f"for the pitch run above {derivatives_table.sentence(r)}:" in text, derivatives_table.sentence(r)
-    assert readme_table(derivatives_table.HEADER) == derivatives_table.table(r)
 
 
 def test_the_docs_tuning_figures_are_the_code_s():

@@ -32,6 +32,7 @@ def test_rogue_force_command_is_clamped_to_the_peak_current():
     controller's own commands for those cycles, arriving after the cycles ran, are rejected."""
     rogue = range(40, 100)
     rec, platform = run_composed(0.05, ros_args=remap("controller", ifc.actuator_topic(1, "command"), CTRL_CMD_1),
+                                 lockstep_topics=(ifc.actuator_topic(1, "motor"), ifc.force_topic(1)),
                               extra_nodes=lambda: [RogueCommands(rogue)], node_overrides=PATIENT_DRIVES)
     assert platform.sim.finished
     drive = platform.drives[0]
@@ -87,6 +88,7 @@ def rogue_reference_run():
     overrides = {**PATIENT_DRIVES, "platform_sim": start, "controller": start,
                  "inverse_kinematics": start, "forward_kinematics": start}
     rec, platform = run_composed(0.12, ros_args=remap("inverse_kinematics", ifc.REFERENCE, IK_REFERENCE),
+                                 lockstep_topics=(ifc.CARRIAGES,),
                                  extra_nodes=lambda: [RogueReference(ROGUE_FROM, ROGUE_REFERENCE)],
                                  node_overrides=overrides)
     assert platform.sim.finished and platform.sim.k == 480

@@ -21,7 +21,7 @@ PLAT = Platform.default()
 def drill(fault: str, duration: float = 0.45):
     """The composed graph on a 4 Hz, 5 mm heave stream with one fault drill at 0.1 s (platform_sim and the
     drives get the same ``faults``); returns the recorder, the controller's trips and the drill notices."""
-    rec, _ = run_composed(duration, setpoint_at=heave_stream(), lockstep_topics=False,
+    rec, _ = run_composed(duration, setpoint_at=heave_stream(),
                           node_overrides={"platform_sim": {"faults": fault}, "linear_motor": {"faults": fault}})
     trips = [m for n, lvl, m in rec.diagnostics if n == "/controller" and lvl == ERROR and "following error" in m]
     return rec, trips

@@ -19,6 +19,7 @@ from stewart_lm.simulation import run_cascade  # noqa: E402
 PLAT = Platform.default()
 STEP = PLAT.home + np.array([0.004, -0.003, 0.01, 0.01, np.radians(2.0), -0.01])
 DURATION = 0.1  # s of simulated time: 400 servo cycles
+LOCKSTEP = (ifc.CARRIAGES, ifc.REFERENCE, *(ifc.force_topic(j) for j in range(1, 7)))  # what the lockstep tests keep
 
 
 def lockstep_record(rec):
@@ -40,6 +41,7 @@ def multiprocess_run(tmp_path_factory):
     """Ten processes and the test recorder, which is slowed to ~1000 messages/s of wall time (the graph makes
     ~3500): without the recording gate it would fall more than 200 messages behind and lose cycles."""
     rec, codes = run_processes(DURATION, initial_setpoint=setpoint(STEP), log_dir=tmp_path_factory.mktemp("logs"),
+                               lockstep_topics=LOCKSTEP,
                                during=lambda rec, procs: time.sleep(0.001))
     assert codes["platform_sim"] == 0, codes
     return rec
@@ -50,6 +52,7 @@ def in_process(x_ref, v_ref, F_ff):
     return run_cascade(PLAT, x_ref, v_ref, F_ff, PLAT.home, np.zeros(6), PLAT.static_forces(PLAT.home))
 
 
+@pytest.mark.slow
 def test_multiprocess_lockstep_equals_in_process_simulation(multiprocess_run):
     n = int(round(DURATION * 1e9 / PERIOD_NS)) + 1
     t_car, dV, t_ref, x_ref, v_ref, F_ff = lockstep_record(multiprocess_run)
@@ -66,8 +69,9 @@ def test_multiprocess_lockstep_equals_in_process_simulation(multiprocess_run):
         np.testing.assert_allclose(F[:m - 1, 0], result.F[:, j - 1], rtol=0, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_composed_equals_multiprocess(multiprocess_run):
-    rec, platform = run_composed(DURATION, initial_setpoint=setpoint(STEP))
+    rec, platform = run_composed(DURATION, initial_setpoint=setpoint(STEP), lockstep_topics=LOCKSTEP)
     assert platform.sim.finished
     t1, dV1, _, x1, _, _ = lockstep_record(multiprocess_run)
     t2, dV2, _, x2, _, _ = lockstep_record(rec)
@@ -76,6 +80,7 @@ def test_composed_equals_multiprocess(multiprocess_run):
     np.testing.assert_array_equal(dV1, dV2)
 
 
+@pytest.mark.slow
 def test_end_to_end_sine_setpoints_tracked(tmp_path):
     """Setpoints streamed from the test at 1 kHz of simulated time: a 4 Hz sine in heave and a 2 Hz sine in
     pitch. The true pose follows the smoothed reference (measured 8.7-9.1 um heave, 11 urad pitch, from the
@@ -92,7 +97,7 @@ def test_end_to_end_sine_setpoints_tracked(tmp_path):
         return [setpoint(target(ns * 1e-9), ns)] if ns % 1_000_000 == 0 else []
 
     window = 20  # cycles platform_sim may run ahead of this test's recorder, which publishes the setpoints
-    rec, codes = run_processes(0.5, setpoint_at=setpoints, log_dir=tmp_path, lockstep_topics=False,
+    rec, codes = run_processes(0.5, setpoint_at=setpoints, log_dir=tmp_path,
                                node_overrides={"platform_sim": {"recorder_window": window}})
     assert codes["platform_sim"] == 0, codes
     t_true, true = rec.pose_series(ifc.POSE)
@@ -128,7 +133,7 @@ def test_a_silent_recorder_stops_being_waited_for():
         return [node]
 
     duration = 0.05
-    rec, platform = run_composed(duration, extra_nodes=dead_recorder, start_delay=1.0,
+    rec, platform = run_composed(duration, extra_nodes=dead_recorder, start_delay=1.0, lockstep_topics=(ifc.CARRIAGES,),
                               node_overrides={"platform_sim": {"recorder_timeout": 0.6, "recorder_window": 20}})
     assert platform.sim.finished
     assert "recorder /dead_recorder silent for 0.6 s: no longer waited for" in rec.messages("platform_sim")
@@ -148,7 +153,7 @@ def test_a_silent_recorder_stops_being_waited_for():
 
 def test_a_real_time_factor_it_cannot_hold_is_reported_once():
     """Asked for 1000x real time, the simulation says once (log and /diagnostics) what it holds instead."""
-    rec, platform = run_composed(1.0, node_overrides={"platform_sim": {"real_time_factor": 1000.0}})
+    rec, platform = run_composed(0.4, node_overrides={"platform_sim": {"real_time_factor": 1000.0}})
     assert platform.sim.finished
     said = [m for m in rec.messages("platform_sim") if "not held" in m]
     assert len(set(said)) == 1, said
@@ -167,7 +172,7 @@ def test_the_graphs_force_feed_forward_is_the_inverse_dynamics_of_its_reference(
     from stewart_lm.geometry import twist_from_rates
     from stewart_lm.trajectory import MotionLimits, SetpointSmoother
 
-    rec, platform = run_composed(0.2, initial_setpoint=setpoint(STEP))
+    rec, platform = run_composed(0.2, initial_setpoint=setpoint(STEP), lockstep_topics=(ifc.REFERENCE,))
     assert platform.sim.finished
     t, dV = rec.series(ifc.REFERENCE, "position")
     _, effort = rec.series(ifc.REFERENCE, "effort")

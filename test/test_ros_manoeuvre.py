@@ -36,7 +36,7 @@ def test_a_manoeuvre_is_flown_through_the_graph(tmp_path):
     from rclpy.parameter import Parameter
     from visualization_msgs.msg import MarkerArray
 
-    rec, platform = run_composed(0.4, lockstep_topics=False, listen=[(MarkerArray, ifc.MARKERS)], extra_nodes=lambda: [
+    rec, platform = run_composed(0.4, listen=[(MarkerArray, ifc.MARKERS)], extra_nodes=lambda: [
         ManoeuvrePlayer(parameter_overrides=[Parameter("manoeuvre", value=str(path)), Parameter("rate", value=1000.0),
                                              Parameter("start_delay", value=0.02)])])
     player, markers = platform.others[-1], rec.heard[ifc.MARKERS]
@@ -93,7 +93,7 @@ def test_recorded_setpoints_are_played_back_onto_the_graph(tmp_path):
     np.testing.assert_allclose(times, [0.0, 0.05, 0.15], atol=1e-9)
     from geometry_msgs.msg import PoseStamped
 
-    rec, platform = run_composed(0.3, lockstep_topics=False, listen=[(PoseStamped, ifc.POSE_SETPOINT)],
+    rec, platform = run_composed(0.3, listen=[(PoseStamped, ifc.POSE_SETPOINT)],
                               extra_nodes=lambda: [Player(parameter_overrides=[
                                   Parameter("bag", value=str(tmp_path / "rec")), Parameter("start_delay", value=0.0)])])
     player, heard = platform.others[-1], rec.heard[ifc.POSE_SETPOINT]

@@ -52,18 +52,37 @@ def test_process_overrides_reach_per_node_parameters():
      False),
     ("recorder", ["-p", "profile:=everything"], ["'profile'", "allowed: analysis, all"], False),
 ], ids=["actuator", "K_F", "mode", "mode-over-config", "recorder-window", "window-vs-clock", "recorder-profile"])
-def test_parameter_out_of_range_stops_the_node(tmp_path, module, args, names, with_config):
+def test_parameter_out_of_range_stops_the_node(tmp_path, capfd, module, args, names, with_config):
+    """The node's console-script body (``main``, as ``ros2 run`` starts it, here in this process): exit code 2 and
+    one message naming the parameter and what is allowed, no traceback."""
+    import importlib
+    import signal
+
     bad_kf = write_params(tmp_path / "bad.yaml", "/**:\n  ros__parameters:\n    motor:\n      K_F: -1.0\n")
     args = [bad_kf if a == "K_F" else a for a in args]
     files = [a for f in graph.param_files() for a in ("--params-file", f)] if with_config else []
-    env = graph.ros_environment(int(os.environ["ROS_DOMAIN_ID"]))
-    result = subprocess.run([sys.executable, "-m", f"stewart_lm.ros.{module}", "--ros-args", *files, *args],
-                            env=env, capture_output=True, text=True, timeout=60)
-    print(result.stderr.strip())
-    assert result.returncode == 2
-    assert "parameter error" in result.stderr and "Traceback" not in result.stderr
+    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        code = importlib.import_module(f"stewart_lm.ros.{module}").main([module, "--ros-args", *files, *args])
+    finally:
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
+    err = capfd.readouterr().err
+    print(err.strip())
+    assert code == 2
+    assert "parameter error" in err and "Traceback" not in err
     for name in names:
-        assert name in result.stderr
+        assert name in err
+
+
+def test_a_bad_parameter_ends_the_process_with_its_message():
+    """The same as a process of its own (what ``ros2 run`` starts): exit code 2, the message, no traceback."""
+    env = graph.ros_environment(int(os.environ["ROS_DOMAIN_ID"]))
+    result = subprocess.run([sys.executable, "-m", "stewart_lm.ros.linear_motor", "--ros-args", "-p", "actuator:=7"],
+                            env=env, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2, result.stderr
+    assert "parameter error" in result.stderr and "'actuator'" in result.stderr and "allowed [0, 6]" in result.stderr
+    assert "Traceback" not in result.stderr
 
 
 def test_platform_sim_takes_only_a_duration_while_running():

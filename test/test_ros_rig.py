@@ -273,6 +273,7 @@ def test_wall_clock_qos_no_stale_command_reaches_a_restarted_drive(ros):
         node.destroy_node()
 
 
+@pytest.mark.slow
 def test_two_platforms_side_by_side_in_one_domain(tmp_path):
     """rig_a as eleven processes (``-r __ns:=/rig_a``), rig_b composed in this process (namespace /rig_b), one
     ROS domain: each platform follows its own setpoint on its own clock and topics; nothing of either lands on
@@ -287,13 +288,14 @@ def test_two_platforms_side_by_side_in_one_domain(tmp_path):
     rclpy.init(args=["test", *graph.ros_args(files, {})])
     try:
         rig_b = graph.composed_nodes(files, overrides, node_overrides, namespace="rig_b")
-        recorders = {ns: Recorder(lockstep_topics=False, namespace=f"/{ns}",
+        recorders = {ns: Recorder(namespace=f"/{ns}",
                                   cli_args=["--ros-args", *graph.namespace_args(ns)]) for ns in ("rig_a", "rig_b")}
         root = Node("root_listener")
         sent = set()
 
         def until() -> bool:
             for ns, rec in recorders.items():
+                rec.report_when_heard(graph.PLATFORM_NODES)
                 if ns not in sent and rec.setpoints.get_subscription_count() > 0:
                     rec.setpoints.publish(setpoint(HOME + np.array([0, 0, lift if ns == "rig_a" else -lift, 0, 0, 0])))
                     sent.add(ns)

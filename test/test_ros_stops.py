@@ -45,9 +45,9 @@ def test_stop_brakes_to_rest_refuses_setpoints_and_resume_is_bumpless():
             if name not in calls and rec.clock_ns is not None and rec.clock_ns >= at * 1e9:
                 calls[name] = (rec.clock_ns, caller.call(name))
 
-    rec, platform = run_composed(0.6, setpoint_at=setpoints, lockstep_topics=False, during=during,
+    rec, platform = run_composed(0.6, setpoint_at=setpoints, during=during,
                                  extra_nodes=lambda: [ServiceCaller(ifc.PLATFORM_STOP, ifc.PLATFORM_RESUME)],
-                                 listen=[(String, ifc.PLATFORM_STATE)])
+                                 listen=[(String, ifc.PLATFORM_STATE, ifc.STATE_QOS)])
     for name in (ifc.PLATFORM_STOP, ifc.PLATFORM_RESUME):
         assert calls[name][1].done() and calls[name][1].result().success, name
     t, ref = rec.pose_series(ifc.POSE_REFERENCE)
@@ -98,9 +98,9 @@ def test_home_brakes_then_returns_home_at_the_limits_and_holds():
         if "home" not in calls and rec.clock_ns is not None and rec.clock_ns >= home_at * 1e9:
             calls["home"] = (rec.clock_ns, platform.others[0].call(ifc.PLATFORM_HOME))
 
-    rec, platform = run_composed(0.4, setpoint_at=setpoints, lockstep_topics=False, during=during,
+    rec, platform = run_composed(0.4, setpoint_at=setpoints, during=during,
                                  extra_nodes=lambda: [ServiceCaller(ifc.PLATFORM_HOME)],
-                                 listen=[(String, ifc.PLATFORM_STATE)])
+                                 listen=[(String, ifc.PLATFORM_STATE, ifc.STATE_QOS)])
     asked, future = calls["home"]
     assert future.done() and future.result().success and "then home" in future.result().message
     t, ref = rec.pose_series(ifc.POSE_REFERENCE)
@@ -134,7 +134,7 @@ def test_a_following_error_trip_stops_and_holds_the_platform_and_refuses_a_blind
         if "reset" not in calls and rec.clock_ns is not None and rec.clock_ns >= 0.3e9:
             calls["reset"] = platform.others[0].call(ifc.CONTROLLER_RESET)
 
-    rec, platform = run_composed(0.4, setpoint_at=heave_stream(), lockstep_topics=False, during=during,
+    rec, platform = run_composed(0.4, setpoint_at=heave_stream(), during=during,
                                  extra_nodes=lambda: [ServiceCaller(ifc.CONTROLLER_RESET)],
                                  node_overrides={"controller": {"control.following_error_limit": 2e-7}})
     trips = [m for n, lvl, m in rec.diagnostics if n == "/controller" and lvl == ERROR and "following error" in m]

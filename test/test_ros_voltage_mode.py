@@ -9,7 +9,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from ros_support import MS, PATIENT_DRIVES, run_composed, setpoint  # noqa: E402
+from ros_support import EVERY_CYCLE, MS, PATIENT_DRIVES, run_composed, setpoint  # noqa: E402
 
 from stewart_lm import Platform  # noqa: E402
 from stewart_lm.ros import interface as ifc  # noqa: E402
@@ -40,7 +40,8 @@ def voltage_run(tmp_path_factory):
     def step(ns):
         return [setpoint(VOLTAGE_STEP)] if ns == 5 * MS else []
 
-    rec, platform = run_composed(0.03, setpoint_at=step, extra_params=[params], node_overrides=PATIENT_DRIVES)
+    rec, platform = run_composed(0.03, setpoint_at=step, extra_params=[params], node_overrides=PATIENT_DRIVES,
+                                 lockstep_topics=EVERY_CYCLE)
     assert platform.sim.finished
     return rec, platform
 

@@ -38,6 +38,7 @@ COMMAND_TIMEOUT = 0.5  # [s] linear_motor, where a test waits for HOLD
 LOST_COMMAND_TIMEOUT = 0.35  # [s] linear_motor in the lost-drive run (lost_drive_run says why)
 
 
+@pytest.mark.slow
 def test_drives_hold_when_the_controller_dies(tmp_path):
     """Ten processes; the platform steps up 5 mm; the controller is killed at 80 ms, when it has arrived. The six
     drives go to HOLD (command_timeout 0.5 s wall), the simulation carries on, and the platform stays put."""
@@ -58,7 +59,7 @@ def test_drives_hold_when_the_controller_dies(tmp_path):
         seen["read"] = len(rec.diagnostics)
 
     rec, codes = run_processes(0.2, initial_setpoint=setpoint(step), during=during, log_dir=tmp_path / "logs",
-                               lockstep_topics=False, extra_params=[params])
+                               extra_params=[params])
     print("return codes:", codes)
     assert codes["controller"] == -signal.SIGKILL
     assert all(codes[n] in OK_EXIT for n in codes if n != "controller"), codes
@@ -138,12 +139,15 @@ def lost_drive_run(tmp_path_factory):
             seen["stop"], seen["stop_wall"], seen["diagnostics"] = rec.carriages_ns, now, list(rec.diagnostics)
             procs.procs["platform_sim"].send_signal(signal.SIGINT)
 
-    rec, codes = run_processes(1.0, during=during, log_dir=tmp / "logs", extra_params=[params])
+    rec, codes = run_processes(1.0, during=during, log_dir=tmp / "logs", extra_params=[params],
+                               lockstep_topics=(ifc.CARRIAGES, ifc.actuator_topic(3, "state"),
+                                                *(ifc.actuator_topic(j, "command") for j in range(1, 7))))
     print("return codes:", codes)
     assert "stop" in seen, "the run ended before the drive was lost"
     return rec, codes, seen
 
 
+@pytest.mark.slow
 def test_lost_drive_is_unpowered_and_the_controller_stops(lost_drive_run):
     rec, codes, seen = lost_drive_run
     assert codes["linear_motor_3"] == -signal.SIGKILL
@@ -166,6 +170,7 @@ def test_lost_drive_is_unpowered_and_the_controller_stops(lost_drive_run):
     assert last <= last_state + PERIOD_NS and seen["stop"] >= last + 3 * PERIOD_NS
 
 
+@pytest.mark.slow
 def test_drives_left_without_commands_hold(lost_drive_run):
     """The five live drives get no command after drive 3 is lost: they must go to HOLD (their safe state) while
     the simulation runs, and never count as unpowered."""
@@ -179,6 +184,7 @@ def test_drives_left_without_commands_hold(lost_drive_run):
                     r"^HOLD: no command within 0\.35 s \(silent [0-9.]+ s\)$", ERROR), j
 
 
+@pytest.mark.slow
 def test_controller_reports_the_lost_drive(lost_drive_run):
     """The other five drives still report (once per drive_timeout, 0.3 s < feedback_timeout, 0.5 s): the
     controller must still report the lost one (ERROR), not stop commanding silently."""

@@ -29,6 +29,8 @@ def register(sub) -> None:
     run.add_argument("--namespace", default="", help="the platform's ROS namespace, e.g. rig_a (default: the root)")
     run.add_argument("--processes", action="store_true",
                      help="every node in its own process (default: all composed in one process, faster here)")
+    run.add_argument("--progress", type=float, metavar="SECONDS",
+                     help="wall seconds between progress lines (default 2 on a terminal, 10 into a log)")
     run.set_defaults(func=cmd_run)
 
     play = sub.add_parser("play", help="play a recording's setpoints back onto the graph",
@@ -46,18 +48,20 @@ def register(sub) -> None:
 def cmd_run(args: argparse.Namespace) -> int:
     return fly(args.manoeuvre, args.out, aero=args.aero, wind_off=args.wind_off, processes=args.processes,
                profile=args.profile, real_time_factor=args.real_time_factor, namespace=args.namespace,
-               analyze=not args.no_analyze)[0]
+               analyze=not args.no_analyze, progress=args.progress)[0]
 
 
 def fly(manoeuvre: str, out: str, *, aero: str | None = None, wind_off: bool = False, processes: bool = False,
-        profile: str = "analysis", real_time_factor: float = 0.0, namespace: str = "",
-        analyze: bool = True) -> tuple[int, Path | None]:
-    """Fly, record and (``analyze``) report a manoeuvre; (exit code, bag folder)."""
+        profile: str = "analysis", real_time_factor: float = 0.0, namespace: str = "", analyze: bool = True,
+        progress: float | None = None) -> tuple[int, Path | None]:
+    """Fly, record and (``analyze``) report a manoeuvre, a progress line every ``progress`` s (default 2 on a
+    terminal, 10 into a log); (exit code, bag folder)."""
     from ..ros.runs import fly_manoeuvre
 
+    every = progress or (2.0 if sys.stdout.isatty() else 10.0)
     flight = fly_manoeuvre(manoeuvre, out, aero=aero, wind_off=wind_off, processes=processes, profile=profile,
-                           real_time_factor=real_time_factor, namespace=namespace,
-                           every=2.0 if sys.stdout.isatty() else 10.0, say=lambda line: print(line, flush=True))
+                           real_time_factor=real_time_factor, namespace=namespace, every=every,
+                           say=lambda line: print(line, flush=True))
     if flight.outcome is None:
         print(flight.refused, file=sys.stderr)
         print(f"stewart-lm run: '{manoeuvre}' refused before anything moved", file=sys.stderr)

@@ -26,8 +26,8 @@ from rclpy.lifecycle import LifecycleNode, State, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from ..jit import fields
 from ..control import current_step, servo_step
+from ..jit import fields
 from ..params import ParameterError
 from ..supervision import FOLLOWING, bumpless_speed_integral, new_stop, supervise, trip_guard
 from . import interface as ifc

@@ -7,6 +7,7 @@ at once. ``fly_manoeuvre`` is ``stewart-lm run``: a manoeuvre checked, flown and
 from __future__ import annotations
 
 import datetime
+import signal
 import subprocess
 import sys
 import time
@@ -169,20 +170,25 @@ def run(files: list[str], overrides: dict, node_overrides: dict | None = None, e
     """Start the platform (and the ``extra`` node modules) with these parameters, composed here or as
     processes (their output in ``log_dir``), in ``namespace``, and run it to its end (``run_graph``)."""
     env = graph.use_ros_environment()
-    if processes:
-        stop = init_stoppable([])
-        platform = graph.ProcessGraph(files, overrides, env, log_dir, node_overrides, extra, namespace)
-    else:
-        stop = init_stoppable(["stewart_lm_graph", *graph.ros_args(files, {})])
-        platform = graph.composed_nodes(files, overrides, node_overrides, extra, namespace)
-    supervisor = Supervisor(namespace)
+    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}  # given back at the end
     try:
-        outcome = run_graph(platform, supervisor, stop, progress, every, home_on_interrupt)
+        if processes:
+            stop = init_stoppable([])
+            platform = graph.ProcessGraph(files, overrides, env, log_dir, node_overrides, extra, namespace)
+        else:
+            stop = init_stoppable(["stewart_lm_graph", *graph.ros_args(files, {})])
+            platform = graph.composed_nodes(files, overrides, node_overrides, extra, namespace)
+        supervisor = Supervisor(namespace)
+        try:
+            outcome = run_graph(platform, supervisor, stop, progress, every, home_on_interrupt)
+        finally:
+            supervisor.destroy_node()
+            outcome_codes = platform.stop()
     finally:
-        supervisor.destroy_node()
-        codes = platform.stop()
         rclpy.try_shutdown()
-    outcome.codes = codes
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
+    outcome.codes = outcome_codes
     return outcome
 
 
