@@ -1,5 +1,5 @@
 """Soak: a long lockstep run through the node graph with a recorder, checking that nothing is lost and that
-memory stays flat (issue 10).
+memory stays flat.
 
     python benchmarks/soak.py [--minutes M] [--processes]
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -33,12 +34,23 @@ from .params import AeroParams, PlatformParams
 from .recording import read_recording
 from .report import analyse
 
-# axis -> (index of the body angle among [roll, pitch, yaw], sign body = sign * platform angle, moment index
-#          in [Fx, Fy, Fz, Mx, My, Mz], reference length, in-phase and out-of-phase names)
+
+class Axis(NamedTuple):
+    """An oscillated axis: its body angle among [roll, pitch, yaw], the body angle's sign against the platform's,
+    its moment among the balance's [Fx, Fy, Fz, Mx, My, Mz], its reference length (c or b), and what the in-phase
+    and out-of-phase results are."""
+    angle: int
+    sign: float
+    moment: int
+    length: str
+    in_phase_is: str
+    out_of_phase_is: str
+
+
 AXES = {
-    "roll": (0, 1.0, 3, "b", "Cl_beta sin(alpha) - k^2 Cl_p_dot", "Cl_p + Cl_beta_dot sin(alpha)"),
-    "pitch": (1, -1.0, 4, "c", "Cm_alpha - k^2 Cm_q_dot", "Cm_q + Cm_alpha_dot"),
-    "yaw": (2, -1.0, 5, "b", "-Cn_beta cos(alpha) - k^2 Cn_r_dot", "Cn_r - Cn_beta_dot cos(alpha)"),
+    "roll": Axis(0, 1.0, 3, "b", "Cl_beta sin(alpha) - k^2 Cl_p_dot", "Cl_p + Cl_beta_dot sin(alpha)"),
+    "pitch": Axis(1, -1.0, 4, "c", "Cm_alpha - k^2 Cm_q_dot", "Cm_q + Cm_alpha_dot"),
+    "yaw": Axis(2, -1.0, 5, "b", "-Cn_beta cos(alpha) - k^2 Cn_r_dot", "Cn_r - Cn_beta_dot cos(alpha)"),
 }
 
 
@@ -64,7 +76,7 @@ def load_run(path: str | Path) -> Run:
     if len(pose) < 16 or len(rec.wrench) < 16:
         raise BagError(f"{path}: a forced-oscillation reduction needs /platform/pose (or /platform/pose_estimate) "
                        f"and /balance/wrench; found {len(pose)} poses and {len(rec.wrench)} balance samples")
-    body = pose.values[:, 3:] * np.array([AXES["roll"][1], AXES["pitch"][1], AXES["yaw"][1]])
+    body = pose.values[:, 3:] * np.array([AXES[name].sign for name in ("roll", "pitch", "yaw")])
     return Run(str(path), pose.t, body, rec.wrench.t, rec.wrench.values, rec.params, rec.manoeuvre, rec.start_ns)
 
 
@@ -79,7 +91,7 @@ def aero_of(run: Run, aero: AeroParams | None) -> AeroParams:
 
 def _frequency(run: Run, k: int) -> float:
     """The manoeuvre's frequency, else the dominant line of the motion, refined on its full-amplitude cycles
-    (the fades of a whole record pull a sine fit off)."""
+    (the fades of a whole record pull a sine fit off; a rig's bag holds no manoeuvre)."""
     if run.manoeuvre is not None and run.manoeuvre.kind == "sine":
         return run.manoeuvre.frequency
     t, y = run.t_pose, run.angles[:, k]
@@ -100,16 +112,18 @@ def _project(t: np.ndarray, angle: np.ndarray, coef: np.ndarray, f: float) -> tu
     return a.amplitude, c[1] / a.amplitude, c[2] / a.amplitude
 
 
-def reduce(wind_on: Run, wind_off: Run | None, aero: AeroParams | None = None) -> dict:
+def reduce(wind_on: Run, wind_off: Run | None, aero: AeroParams | None = None, frequency: float | None = None) -> dict:
     """The dynamic derivatives of the oscillated axis (module docstring); ``wind_off`` None: no tare (shows
     what the inertial loads do to an untared result). ``tare_shift_s``: the tare's stamps less the wind-on
-    run's at the same point of the motion."""
+    run's at the same point of the motion. ``frequency`` [Hz]: the oscillation's, where the recording does not
+    say (else the manoeuvre's in the metadata, else found in the motion)."""
     air = aero_of(wind_on, aero)
     k = int(np.argmax(np.ptp(wind_on.angles, axis=0)))
-    axis = [name for name, spec in AXES.items() if spec[0] == k][0]
-    _, _, m_index, length, in_name, out_name = AXES[axis]
+    axis = next(name for name, spec in AXES.items() if spec.angle == k)
+    spec = AXES[axis]
+    m_index, length, in_name, out_name = spec.moment, spec.length, spec.in_phase_is, spec.out_of_phase_is
     ref_len = air.reference_chord if length == "c" else air.reference_span
-    f = _frequency(wind_on, k)
+    f = frequency or _frequency(wind_on, k)
     w = 2.0 * math.pi * f
     t = wind_on.t_balance
     angle = np.interp(t, wind_on.t_pose, wind_on.angles[:, k])
@@ -149,7 +163,7 @@ def tared_moment(run_on: Run, run_off: Run | None, result: dict) -> tuple[np.nda
     """(angle [rad], air moment [N m]) of the reduced axis at the wind-on balance samples, the tare's loads at
     the same point of the motion taken off (``result``: what ``reduce`` gave): the hysteresis loop's data."""
     (axis, r), = result.items()
-    k, _, m_index, *_ = AXES[axis]
+    k, m_index = AXES[axis].angle, AXES[axis].moment
     t = run_on.t_balance
     angle = np.interp(t, run_on.t_pose, run_on.angles[:, k])
     moment = run_on.loads[:, m_index]
@@ -163,7 +177,7 @@ def hysteresis(run_on: Run, run_off: Run | None, result: dict, out: Path) -> Pat
     """The classic loop (``plots.hysteresis``) of the tared moment against the angle, in ``out``."""
     (axis, r), = result.items()
     angle, moment = tared_moment(run_on, run_off, result)
-    return plots.hysteresis(angle, moment, axis, "xyz"[AXES[axis][2] - 3], run_off is not None, r,
+    return plots.hysteresis(angle, moment, axis, "xyz"[AXES[axis].moment - 3], run_off is not None, r,
                             out / f"hysteresis_{axis}.png")
 
 

@@ -222,8 +222,9 @@ def run_cascade(plat, dV_ref: np.ndarray, v_ref: np.ndarray, F_ff: np.ndarray, p
     t = np.arange(N + 1) * T_s
     if done <= N:
         raise SimulationError("the platform left the reachable workspace", float(t[done]))
-    tripped = None if trip[0] < 0 else {"t": float(trip[0] * T_s), "actuator": int(trip[1]) + 1,
-                                        "error_m": float(trip[2]), "limit_m": ctrl.following_error_limit}
+    trip_cycle, trip_actuator, trip_error = trip
+    tripped = None if trip_cycle < 0 else {"t": float(trip_cycle * T_s), "actuator": int(trip_actuator) + 1,
+                                           "error_m": float(trip_error), "limit_m": ctrl.following_error_limit}
     return SimulationResult(t, pose, None, dV, dVd, dV_ref, v_ref, F_ff, F, iq_ref, el[:, :, I_D], el[:, :, I_Q],
                             el[:, :, U_D], el[:, :, U_Q], el[:, :, I_Q_PEAK], el[:, :, U_PEAK], v_cmd, tripped)
 

@@ -1,4 +1,4 @@
-"""Issue 11, ready for the rig: namespaces (two platforms in one domain, a drive's index, a duplicate index),
+"""Ready for the rig: namespaces (two platforms in one domain, a drive's index, a duplicate index),
 the drives and the controller as lifecycle nodes, QoS per mode (docs/ros_interface.md)."""
 
 from __future__ import annotations

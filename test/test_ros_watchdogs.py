@@ -35,7 +35,9 @@ PLAT = Platform.default()
 HOME = PLAT.home
 # The timeouts are wall seconds and config/graph.yaml's values change; every test that depends on one sets it.
 COMMAND_TIMEOUT = 0.5  # [s] linear_motor, where a test waits for HOLD
-LOST_COMMAND_TIMEOUT = 0.35  # [s] linear_motor in the lost-drive run (lost_drive_run says why)
+# The lost-drive run (lost_drive_run says why these): platform_sim's drive_timeout, the drives' command_timeout,
+# the controller's feedback_timeout [s], and how long the run is watched after the kill
+LOST_DRIVE_TIMEOUT, LOST_COMMAND_TIMEOUT, LOST_FEEDBACK_TIMEOUT, LOST_WATCH = 1.0, 1.2, 1.5, 5.0
 
 
 @pytest.mark.slow
@@ -113,17 +115,19 @@ def test_drive_does_not_hold_on_a_late_first_command():
 
 @pytest.fixture(scope="module")
 def lost_drive_run(tmp_path_factory):
-    """Ten processes; linear_motor_3 is killed at 20 ms. platform_sim's drive_timeout is 0.3 s, the controller's
-    feedback_timeout 0.5 s, the drives' command_timeout 0.35 s. 2 s of wall time after the kill the diagnostics
-    seen so far are kept and platform_sim is stopped (SIGINT): it would otherwise crawl one cycle per 0.3 s.
+    """The platform's processes; linear_motor_3 is killed at 20 ms. platform_sim's drive_timeout is 1 s, the
+    drives' command_timeout 1.2 s, the controller's feedback_timeout 1.5 s. 5 s of wall time after the kill the
+    diagnostics seen so far are kept and platform_sim is stopped (SIGINT): it would otherwise crawl one cycle per
+    second.
 
     The order that must hold: the live drives' last command is that of the cycle published at P; the next cycle
-    comes at P + 0.3 s (drive 3's timeout) and would time out at P + 0.6 s, so they must be in HOLD (running on
-    their own) before then: command_timeout 0.35 s leaves 0.25 s of wall time for a loaded machine (0.5 s left
-    0.1 s, and a busy core made live drives count as unpowered)."""
+    comes at P + 1 s (drive 3's timeout) and would time out at P + 2 s, so they must be in HOLD (running on
+    their own) before then: command_timeout 1.2 s leaves 0.8 s of wall time for a loaded machine (with 0.3 s /
+    0.35 s, 0.25 s, the two workers of the suite and a busy core made a live drive count as unpowered); and the
+    live drives answer once per drive_timeout, within the controller's feedback_timeout."""
     tmp = tmp_path_factory.mktemp("lost_drive")
-    params = node_params(tmp / "timeouts.yaml", {"platform_sim": {"drive_timeout": 0.3},
-                                                 "controller": {"feedback_timeout": 0.5},
+    params = node_params(tmp / "timeouts.yaml", {"platform_sim": {"drive_timeout": LOST_DRIVE_TIMEOUT},
+                                                 "controller": {"feedback_timeout": LOST_FEEDBACK_TIMEOUT},
                                                  "linear_motor": {"command_timeout": LOST_COMMAND_TIMEOUT}})
     kill_ns = 20 * MS
     seen = {"ticks": []}
@@ -135,7 +139,7 @@ def lost_drive_run(tmp_path_factory):
             seen["kill"], seen["kill_wall"] = rec.clock_ns, now
         if "kill" in seen and (not seen["ticks"] or seen["ticks"][-1][0] != rec.carriages_ns):
             seen["ticks"].append((rec.carriages_ns, now))  # every cycle (/clock comes every 4)
-        if "kill" in seen and "stop" not in seen and now - seen["kill_wall"] > 2.0:
+        if "kill" in seen and "stop" not in seen and now - seen["kill_wall"] > LOST_WATCH:
             seen["stop"], seen["stop_wall"], seen["diagnostics"] = rec.carriages_ns, now, list(rec.diagnostics)
             procs.procs["platform_sim"].send_signal(signal.SIGINT)
 
@@ -153,16 +157,17 @@ def test_lost_drive_is_unpowered_and_the_controller_stops(lost_drive_run):
     assert codes["linear_motor_3"] == -signal.SIGKILL
     assert all(codes[n] in OK_EXIT for n in codes if n != "linear_motor_3"), codes
     diagnostics = seen["diagnostics"]  # what was said while the simulation still ran
-    assert said(diagnostics, "/platform_sim", r"^drives \[3\] silent for 0\.3 s: unpowered$")
-    # the simulation goes on without drive 3, one cycle per drive_timeout (0.3 s): in the 2 s after the kill the
-    # recorder sees its backlog (up to the recording gate's window) quickly, then 3-7 cycles 0.3 s apart. (Not
+    assert said(diagnostics, "/platform_sim", rf"^drives \[3\] silent for {LOST_DRIVE_TIMEOUT} s: unpowered$")
+    # the simulation goes on without drive 3, one cycle per drive_timeout (1 s): in the 5 s after the kill the
+    # recorder sees its backlog (up to the recording gate's window) quickly, then 3-5 cycles 1 s apart. (Not
     # counted from drive 3's last state as the recorder has it: a SIGKILL can lose the last states in flight
     # to the recorder but not to platform_sim, and a count from there came out 51 once, on a loaded machine.)
     last_state = max(rec.joint[ifc.actuator_topic(3, "state")])  # drive 3's last cycle the recorder has
     gaps = np.diff([w for _, w in seen["ticks"] if w <= seen["stop_wall"]])
-    slow = int(np.sum(gaps >= 0.25))
-    print(f"{slow} cycles 0.25 s or more apart in the 2 s without drive 3; longest wait {gaps.max():.3f} s")
-    assert 3 <= slow <= 8 and gaps.max() <= 0.6
+    slow = int(np.sum(gaps >= 0.85 * LOST_DRIVE_TIMEOUT))
+    print(f"{slow} cycles {0.85 * LOST_DRIVE_TIMEOUT} s or more apart in the {LOST_WATCH} s without drive 3; "
+          f"longest wait {gaps.max():.3f} s")
+    assert 3 <= slow <= LOST_WATCH / LOST_DRIVE_TIMEOUT + 1 and gaps.max() <= 2 * LOST_DRIVE_TIMEOUT
     # the controller stops commanding: no command after the one computed from drive 3's last state
     last = max(max(rec.joint[ifc.actuator_topic(j, "command")]) for j in range(1, 7))
     print(f"last state of drive 3 for cycle {last_state // PERIOD_NS}, last command for cycle "
@@ -181,12 +186,12 @@ def test_drives_left_without_commands_hold(lost_drive_run):
     assert not said(diagnostics, "/platform_sim", r"drives \[(?!3\])")  # only drive 3 ever unpowered
     for j in (1, 2, 4, 5, 6):
         assert said(diagnostics, f"/actuator_{j}/linear_motor",
-                    r"^HOLD: no command within 0\.35 s \(silent [0-9.]+ s\)$", ERROR), j
+                    rf"^HOLD: no command within {LOST_COMMAND_TIMEOUT} s \(silent [0-9.]+ s\)$", ERROR), j
 
 
 @pytest.mark.slow
 def test_controller_reports_the_lost_drive(lost_drive_run):
-    """The other five drives still report (once per drive_timeout, 0.3 s < feedback_timeout, 0.5 s): the
+    """The other five drives still report (once per drive_timeout, 1 s < feedback_timeout, 1.5 s): the
     controller must still report the lost one (ERROR), not stop commanding silently."""
     _, _, seen = lost_drive_run
     controller = [(lvl, m) for n, lvl, m in seen["diagnostics"] if n == "/controller"]

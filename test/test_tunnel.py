@@ -158,19 +158,26 @@ def rig_copy(bag, out, t0: float):
 
 
 def test_the_reduction_of_a_rig_bag_needs_only_pose_and_balance(tunnel_runs, tmp_path):
-    """The same pitch pair as rig bags (namespace, wall-clock stamps 37.3 s apart, nothing else): the same
-    derivatives, given --aero for the airspeed and reference values; without it, one line saying so."""
+    """The same pitch pair as rig bags (namespace, wall-clock stamps 37.3 s apart, nothing else): given --aero for
+    the airspeed and reference values and --frequency (a rig's bag holds no manoeuvre), the same derivatives; the
+    frequency found in the motion instead is within 2e-5 of 2 Hz (the 5 cycles and the balance noise), which moves
+    the in-phase part by 4e-5 (measured 3e-5: its printed fourth digit, at most); without --aero, one line saying
+    so."""
     bags, aero = tunnel_runs
     on = rig_copy(bags["pitch", "on"], tmp_path / "on", 1.765e9)
     off = rig_copy(bags["pitch", "off"], tmp_path / "off", 1.765e9 + 37.3)
     aero_file = str(config_dir() / "aero" / "generic_transport.yaml")
-    result = run_cli("derivatives", str(on), str(off), "--aero", aero_file, "--out", str(tmp_path / "d"))
-    assert result.returncode == 0, result.stderr
-    rig = json.loads((tmp_path / "d" / "derivatives.json").read_text())["pitch"]
     ours = derivatives(bags, "pitch")
-    assert rig["tare_shift_s"] == pytest.approx(37.3, abs=1e-6)
-    assert rig["in_phase"] == pytest.approx(ours["in_phase"], rel=1e-6)
-    assert rig["out_of_phase"] == pytest.approx(ours["out_of_phase"], rel=1e-6)
+    for extra, rel, name in ((["--frequency", "2"], 1e-7, "given"), ([], 1e-4, "found")):
+        result = run_cli("derivatives", str(on), str(off), "--aero", aero_file, "--out", str(tmp_path / name), *extra)
+        assert result.returncode == 0, result.stderr
+        rig = json.loads((tmp_path / name / "derivatives.json").read_text())["pitch"]
+        print(f"rig bag, frequency {name}: {rig['frequency_Hz']:.8f} Hz, in-phase {rig['in_phase']:.6f} "
+              f"(ours {ours['in_phase']:.6f}), out-of-phase {rig['out_of_phase']:.5f} ({ours['out_of_phase']:.5f})")
+        assert rig["tare_shift_s"] == pytest.approx(37.3, abs=1e-6)
+        assert rig["frequency_Hz"] == pytest.approx(2.0, rel=rel * 0.2)
+        assert rig["in_phase"] == pytest.approx(ours["in_phase"], rel=rel)
+        assert rig["out_of_phase"] == pytest.approx(ours["out_of_phase"], rel=rel)
     missing = run_cli("derivatives", str(on), str(off), "--out", str(tmp_path / "e"))
     assert missing.returncode == 2 and "give --aero FILE" in missing.stderr and "Traceback" not in missing.stderr
 

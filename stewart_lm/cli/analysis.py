@@ -31,6 +31,8 @@ def register(sub) -> None:
     der.add_argument("--out", help="output folder (default: <wind_on>/../derivatives)")
     der.add_argument("--aero", help="airspeed and reference values (default: the recording's own parameters)")
     der.add_argument("--no-tare", action="store_true", help="no wind-off subtraction (to see what the tare does)")
+    der.add_argument("--frequency", type=float, help="the oscillation's frequency [Hz] (default: the manoeuvre's "
+                                                     "in the metadata, else found in the motion)")
     der.set_defaults(func=cmd_derivatives)
 
 
@@ -54,7 +56,7 @@ def cmd_derivatives(args: argparse.Namespace) -> int:
     on = load_run(args.wind_on)
     off = None if args.no_tare else load_run(args.wind_off)
     aero = load_params(config_dir() / "platform.yaml", args.aero).aero if args.aero else None
-    result = reduce(on, off, aero)
+    result = reduce(on, off, aero, args.frequency)
     tracking = tracking_beside(args.wind_on, None if args.no_tare else args.wind_off)
     for r in result.values():
         r["tracking_rms_error"] = tracking

@@ -2,7 +2,8 @@
 the graph, show its progress, and end it, when the simulation is done or on Ctrl-C (SIGINT / SIGTERM): first the
 platform is brought to rest and home through its own interface (platform_sim's ``duration`` set to 0 to run on,
 ``/platform/home``), and the run ends once the platform says it is home (``platform/state``); a second Ctrl-C ends
-at once. ``fly_manoeuvre`` is ``stewart-lm run``: a manoeuvre checked, flown and recorded."""
+at once. Home, the simulation is ended there (its ``duration``: the simulated time then), so that the nodes end at
+rest. ``fly_manoeuvre`` is ``stewart-lm run``: a manoeuvre checked, flown and recorded."""
 
 from __future__ import annotations
 
@@ -34,6 +35,8 @@ from .interface import STATE_QOS, time_ns
 from .player import recorded_setpoints
 
 HOME_TIMEOUT = 120.0  # [s] of wall time the platform may take to come home after Ctrl-C
+END_TIMEOUT = 30.0  # [s] of wall time the simulation may take to end once home
+END_MARGIN = 0.05  # [s] of simulated time the simulation runs on at home, while the end is asked for
 SERVICE_TIMEOUT = 5.0  # [s] for a service to appear, and again for its answer
 LINGER = 1.5  # [s] spun on after the end: a recorder (at most recorder_window cycles behind) takes what is queued
 INTERRUPTED = 130  # the exit code of a run ended by Ctrl-C (128 + SIGINT), however safely
@@ -89,10 +92,17 @@ class Supervisor(Node):
 
     def ask_home(self) -> None:
         """Run the simulation on (duration 0) and call /platform/home, in that order (``calling`` makes them)."""
-        duration = Parameter(name="duration", value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
-                                                                   double_value=0.0))
-        self.calls = [(self.run_on, SetParameters.Request(parameters=[duration])), (self.home, Trigger.Request())]
+        self.calls = [self._duration(0.0), (self.home, Trigger.Request())]
         self.pending = None
+
+    def ask_end(self) -> None:
+        """End the simulation where it is (its duration: the simulated time now, and a little for the request)."""
+        self.calls = [self._duration(self.sim_time + END_MARGIN)]
+        self.pending = None
+
+    def _duration(self, seconds: float) -> tuple:
+        value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(seconds))
+        return self.run_on, SetParameters.Request(parameters=[Parameter(name="duration", value=value)])
 
     def calling(self) -> bool:
         """Advance the calls asked for; True while some are still to make (``failure`` says why they stopped)."""
@@ -151,12 +161,19 @@ def run_graph(platform: graph.ComposedGraph | graph.ProcessGraph, supervisor: Su
             return end("interrupted twice: ended where it stood")
         if not supervisor.calling() and supervisor.failure:
             return end(f"interrupted: stopped where it stood ({supervisor.failure})")
-        if supervisor.state == topics.AT_HOME:
-            return end("interrupted: stopped, returned home; the recorder closed the bag")
+        if phase["name"] == "homing":
+            if supervisor.state == topics.AT_HOME:  # the simulation ends there: the nodes then end at rest
+                supervisor.ask_end()
+                phase.update(name="ending", since=now)
+            elif not platform.running():
+                return end("interrupted: the simulation ended before the platform was home")
+            elif now - phase["since"] > HOME_TIMEOUT:
+                return end(f"interrupted: stopped; not home within {HOME_TIMEOUT:g} s")
+            return False
         if not platform.running():
-            return end("interrupted: the simulation ended before the platform was home")
-        if now - phase["since"] > HOME_TIMEOUT:
-            return end(f"interrupted: stopped; not home within {HOME_TIMEOUT:g} s")
+            return end("interrupted: stopped, returned home; the recorder closed the bag")
+        if now - phase["since"] > END_TIMEOUT:
+            return end(f"interrupted: stopped, returned home; the simulation did not end within {END_TIMEOUT:g} s")
         return False
 
     spin([*platform.nodes, supervisor], until=until, linger=LINGER)
