@@ -54,7 +54,7 @@ def check_flight(run_folder, stdout: str) -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("mode", [[], ["--processes"]], ids=["composed", "processes"])
 def test_ctrl_c_during_a_run_stops_the_platform_and_returns_it_home(tmp_path, mode):
-    """SIGINT while a 30 s manoeuvre runs: the platform brakes to rest, goes home at the motion limits (the
+    """SIGINT while an 8 s manoeuvre runs: the platform brakes to rest, goes home at the motion limits (the
     simulation runs on for that), the bag is closed and analysed; its last true pose is home; the exit code says
     the run was interrupted (130). As processes: every node in its own process (bringup too), each ending with
     exit code 0."""
@@ -77,7 +77,7 @@ def test_ctrl_c_during_a_run_stops_the_platform_and_returns_it_home(tmp_path, mo
     man = tmp_path / "long_heave.yaml"
     man.write_text("/**:\n  ros__parameters:\n    manoeuvre:\n      name: long_heave\n      kind: sine\n"
                    "      amplitude: [0.0, 0.0, 0.01, 0.0, 0.0, 0.0]\n      frequency: 1.0\n"
-                   "      duration: 30.0\n      fade: 0.2\n")
+                   "      duration: 8.0\n      fade: 0.2\n")
     proc = subprocess.Popen([sys.executable, "-m", "stewart_lm.cli", "run", str(man), "--out", str(tmp_path / "r"),
                              "--progress", "0.5", *mode],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=dict(os.environ))
@@ -110,7 +110,7 @@ def test_ctrl_c_during_a_run_stops_the_platform_and_returns_it_home(tmp_path, mo
         assert len(ended) == processes and set(ended.values()) == {0}, ended
     (bag,) = (tmp_path / "r").glob("*/bag")
     true = read_recording(bag, ("poses",)).true
-    assert true.t[-1] < 30.0  # stopped early
+    assert true.t[-1] < 8.0  # stopped early
     assert np.abs(true.values[-1] - Platform.default().home).max() < 1e-5, true.values[-1]  # back home
     assert (bag.parent / "report" / "metrics.json").is_file()
 
@@ -167,6 +167,7 @@ def test_analyze_a_recording(tmp_path, capsys):
     assert (tmp_path / "report" / "report.md").exists()
 
 
+@pytest.mark.slow
 def test_sim_runs_a_short_simulation_in_a_namespace(capfd):
     """`stewart-lm sim --composed --namespace rig_c --duration 0.05`: exit 0, says where its topics are."""
     pytest.importorskip("rclpy")
@@ -175,6 +176,7 @@ def test_sim_runs_a_short_simulation_in_a_namespace(capfd):
     assert "in namespace /rig_c" in out and "/rig_c/platform/pose_setpoint" in out
 
 
+@pytest.mark.slow
 def test_the_graph_demo_flies_records_analyses_and_animates(tmp_path, capfd):
     """`stewart-lm demo` (the README's first command) on a short manoeuvre: the run composed (the platform's nodes,
     the manoeuvre and the recorder in one process), exit 0, the bag, the report and the GIF written, and the

@@ -141,6 +141,7 @@ def test_sigkill_loses_at_most_the_file_in_progress_and_repair_salvages_it(tmp_p
     np.testing.assert_array_equal(anyreader_numbers(out), got)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("profile", ["all", "analysis"])
 def test_a_graph_run_records_its_profile_with_the_expected_counts_and_stamps(tmp_path, profile):
     """Composed graph + manoeuvre + recorder: read back with the mcap library, every topic of the profile is

@@ -10,6 +10,7 @@ import re
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.slow  # runs the node graph
 pytest.importorskip("rclpy")
 
 from ros_support import PATIENT_DRIVES, PERIOD_NS, run_composed  # noqa: E402

@@ -8,6 +8,7 @@ import re
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.slow  # runs the node graph
 pytest.importorskip("rclpy")
 
 from ros_support import ERROR, heave_stream, run_composed  # noqa: E402

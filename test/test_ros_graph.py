@@ -8,6 +8,7 @@ import time
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.slow  # runs the node graph
 rclpy = pytest.importorskip("rclpy")
 
 from ros_support import PERIOD_NS, run_composed, run_processes, setpoint  # noqa: E402
@@ -52,7 +53,6 @@ def in_process(x_ref, v_ref, F_ff):
     return run_cascade(PLAT, x_ref, v_ref, F_ff, PLAT.home, np.zeros(6), PLAT.static_forces(PLAT.home))
 
 
-@pytest.mark.slow
 def test_multiprocess_lockstep_equals_in_process_simulation(multiprocess_run):
     n = int(round(DURATION * 1e9 / PERIOD_NS)) + 1
     t_car, dV, t_ref, x_ref, v_ref, F_ff = lockstep_record(multiprocess_run)
@@ -69,7 +69,6 @@ def test_multiprocess_lockstep_equals_in_process_simulation(multiprocess_run):
         np.testing.assert_allclose(F[:m - 1, 0], result.F[:, j - 1], rtol=0, atol=1e-9)
 
 
-@pytest.mark.slow
 def test_composed_equals_multiprocess(multiprocess_run):
     rec, platform = run_composed(DURATION, initial_setpoint=setpoint(STEP), lockstep_topics=LOCKSTEP)
     assert platform.sim.finished
@@ -80,7 +79,6 @@ def test_composed_equals_multiprocess(multiprocess_run):
     np.testing.assert_array_equal(dV1, dV2)
 
 
-@pytest.mark.slow
 def test_end_to_end_sine_setpoints_tracked(tmp_path):
     """Setpoints streamed from the test at 1 kHz of simulated time: a 4 Hz sine in heave and a 2 Hz sine in
     pitch. The true pose follows the smoothed reference (measured 8.7-9.1 um heave, 11 urad pitch, from the

@@ -30,6 +30,7 @@ def manoeuvre_file(tmp_path, amplitude, frequency, duration, fade):
     return path
 
 
+@pytest.mark.slow
 def test_a_manoeuvre_is_flown_through_the_graph(tmp_path):
     path = manoeuvre_file(tmp_path, [0, 0, 0.002, 0, 0.01, 0], 5.0, 0.3, 0.1)
     man = load_manoeuvre(path)
@@ -73,6 +74,7 @@ def test_a_manoeuvre_beyond_the_motor_limits_is_refused(tmp_path):
     assert "t = " in out.stderr
 
 
+@pytest.mark.slow
 def test_recorded_setpoints_are_played_back_onto_the_graph(tmp_path):
     from rclpy.parameter import Parameter
     from rclpy.serialization import serialize_message

@@ -11,6 +11,7 @@ import time
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.slow  # runs the node graph
 pytest.importorskip("rclpy")
 
 from ros_support import MS, PERIOD_NS, pose_error, run_composed, setpoint  # noqa: E402

@@ -10,6 +10,7 @@ import re
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.slow  # runs the node graph
 pytest.importorskip("rclpy")
 
 from ros_support import ERROR, heave_stream, run_composed, setpoint  # noqa: E402

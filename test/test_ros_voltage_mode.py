@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.slow  # runs the node graph
 pytest.importorskip("rclpy")
 
 from ros_support import EVERY_CYCLE, MS, PATIENT_DRIVES, run_composed, setpoint  # noqa: E402

@@ -11,6 +11,7 @@ import time
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.slow  # runs the node graph
 pytest.importorskip("rclpy")
 
 from ros_support import (  # noqa: E402
@@ -40,7 +41,6 @@ COMMAND_TIMEOUT = 0.5  # [s] linear_motor, where a test waits for HOLD
 LOST_DRIVE_TIMEOUT, LOST_COMMAND_TIMEOUT, LOST_FEEDBACK_TIMEOUT, LOST_WATCH = 1.0, 1.2, 1.5, 5.0
 
 
-@pytest.mark.slow
 def test_drives_hold_when_the_controller_dies(tmp_path):
     """Ten processes; the platform steps up 5 mm; the controller is killed at 80 ms, when it has arrived. The six
     drives go to HOLD (command_timeout 0.5 s wall), the simulation carries on, and the platform stays put."""
@@ -151,7 +151,6 @@ def lost_drive_run(tmp_path_factory):
     return rec, codes, seen
 
 
-@pytest.mark.slow
 def test_lost_drive_is_unpowered_and_the_controller_stops(lost_drive_run):
     rec, codes, seen = lost_drive_run
     assert codes["linear_motor_3"] == -signal.SIGKILL
@@ -175,7 +174,6 @@ def test_lost_drive_is_unpowered_and_the_controller_stops(lost_drive_run):
     assert last <= last_state + PERIOD_NS and seen["stop"] >= last + 3 * PERIOD_NS
 
 
-@pytest.mark.slow
 def test_drives_left_without_commands_hold(lost_drive_run):
     """The five live drives get no command after drive 3 is lost: they must go to HOLD (their safe state) while
     the simulation runs, and never count as unpowered."""
@@ -189,7 +187,6 @@ def test_drives_left_without_commands_hold(lost_drive_run):
                     rf"^HOLD: no command within {LOST_COMMAND_TIMEOUT} s \(silent [0-9.]+ s\)$", ERROR), j
 
 
-@pytest.mark.slow
 def test_controller_reports_the_lost_drive(lost_drive_run):
     """The other five drives still report (once per drive_timeout, 1 s < feedback_timeout, 1.5 s): the
     controller must still report the lost one (ERROR), not stop commanding silently."""
