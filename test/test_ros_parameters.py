@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -27,17 +28,18 @@ def write_params(path, text: str) -> str:
 
 def test_process_overrides_reach_per_node_parameters():
     """The exact arguments ProcessGraph gives platform_sim, resolved by rcl for a node of that name."""
-    commands = dict(graph.node_commands(graph.param_files(), {}, {"platform_sim": {"drive_timeout": 0.3,
-                                                                                   "start_delay": 1.5}}))
-    argv = commands["platform_sim"]
+    overrides = graph.overrides_file({}, {"platform_sim": {"drive_timeout": 0.3, "start_delay": 1.5}},
+                                     graph.NODE_MODULES)
+    argv = dict(graph.node_commands([*graph.param_files(), overrides]))["platform_sim"]
     context = rclpy.Context()
-    rclpy.init(args=["platform_sim", *argv[argv.index("--ros-args"):]], context=context)
     try:
+        rclpy.init(args=["platform_sim", *argv[argv.index("--ros-args"):]], context=context)
         node = rclpy.create_node("platform_sim", context=context)
         values = {n: node.declare_parameter(n, -1.0).value for n in ("drive_timeout", "start_delay")}
         node.destroy_node()
     finally:
-        rclpy.shutdown(context=context)
+        rclpy.try_shutdown(context=context)
+        Path(overrides).unlink()
     print("platform_sim parameters in process mode:", values)
     assert values == {"drive_timeout": 0.3, "start_delay": 1.5}
 

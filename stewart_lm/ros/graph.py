@@ -109,11 +109,9 @@ def namespace_args(namespace: str, node_namespace: str = "") -> list[str]:
     return args
 
 
-def node_commands(files: list[str], overrides: dict[str, object], node_overrides=None,
-                  extra: tuple[str, ...] = (), namespace: str = "") -> list[tuple[str, list]]:
+def node_commands(files: list[str], extra: tuple[str, ...] = (), namespace: str = "") -> list[tuple[str, list]]:
     """(name, argv) of the platform's processes and bringup, and of the ``extra`` node modules (e.g. recorder,
-    manoeuvre); every node in ``namespace`` (default: the root)."""
-    files = [*files, overrides_file(overrides, node_overrides, (*NODE_MODULES, *extra, "linear_motor"))]
+    manoeuvre), with the parameter ``files``; every node in ``namespace`` (default: the root)."""
     commands = []
     for module in (*NODE_MODULES, *extra, "bringup"):
         commands.append((module, [sys.executable, "-m", f"stewart_lm.ros.{module}", *ros_args(files, {}),
@@ -127,7 +125,8 @@ def node_commands(files: list[str], overrides: dict[str, object], node_overrides
 
 class ProcessGraph:
     """The platform's processes (and ``extra`` ones) started here; ``stop()`` ends them (SIGINT, then SIGTERM,
-    then SIGKILL) and gives their exit codes. Their nodes are not in this process: ``nodes`` is empty."""
+    then SIGKILL), gives their exit codes and removes the run's overrides file. Their nodes are not in this
+    process: ``nodes`` is empty."""
 
     nodes: list = []
 
@@ -136,7 +135,8 @@ class ProcessGraph:
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs = []
         self.namespace = namespace
-        for name, argv in node_commands(files, overrides, node_overrides, extra, namespace):
+        self.overrides = overrides_file(overrides, node_overrides, (*NODE_MODULES, *extra, "linear_motor"))
+        for name, argv in node_commands([*files, self.overrides], extra, namespace):
             out = subprocess.DEVNULL
             if log_dir is not None:
                 log_dir.mkdir(parents=True, exist_ok=True)
@@ -169,6 +169,7 @@ class ProcessGraph:
                 time.sleep(0.05)
         for log in self.logs:
             log.close()
+        Path(self.overrides).unlink(missing_ok=True)
         return {name: p.returncode for name, p in self.procs.items()}
 
 
