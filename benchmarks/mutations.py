@@ -72,7 +72,7 @@ def run(name: str, file: str, old: str, new: str, tests: list[str]) -> tuple[str
                                "--deselect", RECORDED_OUTPUT_TEST, *tests],
                               cwd=copy, env=env, capture_output=True, text=True)
         seconds = time.monotonic() - t0
-    failed = re.findall(r"^(?:FAILED|ERROR) (\S+)", proc.stdout, re.M)
+    failed = re.findall(r"^(?:FAILED|ERROR) (.+?)(?: - .*)?$", proc.stdout, re.M)  # a test id may hold spaces
     if proc.returncode == 0:
         return "SURVIVED", "every test passed", seconds
     return "caught", failed[0] if failed else proc.stdout.strip().splitlines()[-1], seconds
