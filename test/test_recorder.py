@@ -18,6 +18,7 @@ from mcap.reader import make_reader  # noqa: E402
 from mcap_ros2.decoder import DecoderFactory  # noqa: E402
 from rosbags.highlevel import AnyReader  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Header  # noqa: E402
 
 from stewart_lm import Platform  # noqa: E402
 from stewart_lm.bag import custom_data, deserialize, read_messages, repair, storage_files  # noqa: E402
@@ -25,13 +26,18 @@ from stewart_lm.report import analyse  # noqa: E402
 from stewart_lm.ros import graph  # noqa: E402
 from stewart_lm.ros import interface as ifc  # noqa: E402
 
-TOPIC = ifc.join("/", ifc.actuator_topic(1, "state"))  # as the bag names it (resolved)
+TOPIC = ifc.join("/", ifc.CARRIAGES)  # as the bag names it (resolved); the topic of the recorder's progress
 RATE = 400.0  # Hz
 SPLIT = 0.5  # s
+PRIMING = -1.0  # the value of the messages sent before the numbered stream, until the recorder reports them
 
 
 def record(tmp_path, sig, seconds=3.0):
-    """Recorder process; this test publishes a numbered JointState stream for ``seconds``, then ``sig``."""
+    """Recorder process; this test publishes a numbered JointState stream for ``seconds``, then ``sig``. The
+    recorder matches this publisher in its own time (Fast DDS discovery: a publisher that sees the recorder's
+    subscription may not be seen by it yet, and a volatile reader gets nothing from before; seen as the first
+    65 messages missing under load), so PRIMING messages go first, until the recorder's progress report says it
+    has written some (as platform_sim waits for it in a run). Returns (bag, numbered messages sent, log)."""
     out = tmp_path / "rec"
     env = graph.ros_environment()
     proc = subprocess.Popen([sys.executable, "-m", "stewart_lm.ros.recorder", "--ros-args", "-p", f"output:={out}",
@@ -41,12 +47,16 @@ def record(tmp_path, sig, seconds=3.0):
     rclpy.init()
     node = rclpy.create_node("test_publisher")
     pub = node.create_publisher(JointState, TOPIC, ifc.LOCKSTEP_QOS)
+    written = []  # the stamps of the recorder's progress reports
+    node.create_subscription(Header, ifc.RECORDER_PROGRESS, lambda m: written.append(ifc.time_ns(m.stamp)),
+                             ifc.PROGRESS_QOS)
     try:
-        t0 = time.monotonic()
-        while pub.get_subscription_count() == 0 and time.monotonic() - t0 < 60:
-            time.sleep(0.05)
-        assert pub.get_subscription_count() > 0, "recorder did not come up"
-        time.sleep(0.5)
+        t0, k = time.monotonic(), 0
+        while not any(written) and time.monotonic() - t0 < 60:  # a report of a primed message: stamp > 0
+            k += 1
+            pub.publish(ifc.joint_state(k, ["rail_1"], [PRIMING]))
+            rclpy.spin_once(node, timeout_sec=1.0 / RATE)
+        assert any(written), "the recorder did not come up, or never reported the priming messages"
         n, start = 0, time.monotonic()
         while time.monotonic() - start < seconds:
             pub.publish(ifc.joint_state(n * 1_000_000, ["rail_1"], [float(n)]))
@@ -63,8 +73,15 @@ def record(tmp_path, sig, seconds=3.0):
     return out, n, log
 
 
+def numbered(values: np.ndarray) -> np.ndarray:
+    """The numbered stream of a recording's values: after the PRIMING messages, which must all come first."""
+    first = int(np.argmax(values != PRIMING)) if np.any(values != PRIMING) else len(values)
+    assert np.all(values[first:] != PRIMING), "a priming message after the numbered stream began"
+    return values[first:]
+
+
 def numbers(out):
-    return np.array([m.position[0] for t, _, m in read_messages(out, {TOPIC})])
+    return numbered(np.array([m.position[0] for t, _, m in read_messages(out, {TOPIC})]))
 
 
 def mcap_numbers(out):
@@ -85,7 +102,7 @@ def mcap_numbers(out):
             for _, channel, message in reader.iter_messages(topics=[TOPIC]):
                 assert channel.message_encoding == "cdr"
                 values.append(deserialize_message(message.data, JointState).position[0])
-    return np.array(values)
+    return numbered(np.array(values))
 
 
 def anyreader_numbers(out):
@@ -97,7 +114,7 @@ def anyreader_numbers(out):
         qos = conns[0].ext.offered_qos_profiles
         # the publisher's, as discovery tells it and rosbag2 records it (history and depth are not on the wire)
         assert len(qos) == 1 and (qos[0].reliability.name, qos[0].durability.name) == ("RELIABLE", "TRANSIENT_LOCAL")
-        return np.array([deserialize(raw, c.msgtype).position[0] for c, _, raw in reader.messages(conns)])
+        return numbered(np.array([deserialize(raw, c.msgtype).position[0] for c, _, raw in reader.messages(conns)]))
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
@@ -112,7 +129,8 @@ def test_a_clean_stop_keeps_everything(tmp_path, sig):
     info = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert (info["version"], info["ros_distro"], info["storage_identifier"]) == (9, "jazzy", "mcap")
     (topic,) = [t for t in info["topics_with_message_count"] if t["topic_metadata"]["name"] == TOPIC]
-    assert topic["message_count"] == n
+    primed = len([m for t, _, m in read_messages(out, {TOPIC}) if m.position[0] == PRIMING])
+    assert primed > 0 and topic["message_count"] == primed + n
     assert info["message_count"] == sum(f["message_count"] for f in info["files"]) == \
         sum(t["message_count"] for t in info["topics_with_message_count"])
     assert topic["topic_metadata"]["type_description_hash"].startswith("RIHS01_")

@@ -123,6 +123,12 @@ def node_commands(files: list[str], extra: tuple[str, ...] = (), namespace: str 
     return commands
 
 
+# How the processes are ended: each signal, then the wall seconds they have to exit before the next. SIGINT, the
+# clean end, has the longest: with 5 s, two nodes of a run were still spinning 3 s after it and got SIGTERM
+# (seen once, a cold clone with the suite on both cores: thirteen processes ending at once on loaded cores).
+STOP_SIGNALS = ((signal.SIGINT, 15.0), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0))
+
+
 class ProcessGraph:
     """The platform's processes (and ``extra`` ones) started here; ``stop()`` ends them (SIGINT, then SIGTERM,
     then SIGKILL), gives their exit codes and removes the run's overrides file. Their nodes are not in this
@@ -156,8 +162,8 @@ class ProcessGraph:
         """The simulation goes on: platform_sim runs and no process has failed."""
         return self.procs["platform_sim"].poll() is None and not self.failed()
 
-    def stop(self, grace: float = 5.0) -> dict[str, int]:
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+    def stop(self) -> dict[str, int]:
+        for sig, grace in STOP_SIGNALS:
             alive = [p for p in self.procs.values() if p.poll() is None]
             for p in alive:
                 try:
