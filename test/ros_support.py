@@ -44,8 +44,10 @@ class Recorder(Node):
     the graph runs below make platform_sim wait for that, so that no status or line of a run is missed and no
     message is lost however far this process falls behind."""
 
-    def __init__(self, setpoint_at=None, lockstep_topics=(), listen=(), **kwargs):
+    def __init__(self, setpoint_at=None, lockstep_topics=(), listen=(), initial_setpoint=None, **kwargs):
         super().__init__("test_recorder", **kwargs)
+        self.initial_setpoint, self.offered = initial_setpoint, float("-inf")  # (wall time of the newest offer)
+        self.inverse_kinematics = self.get_namespace().rstrip("/") + "/inverse_kinematics"  # its status name
         self.heard = {topic: [] for _, topic, *_ in listen}  # every message of the extra (type, topic[, QoS])
         for cls, topic, *qos in listen:  # default volatile: matches volatile and transient-local publishers alike
             self.create_subscription(cls, topic, self.heard[topic].append, qos[0] if qos else ifc.DIAGNOSTICS_QOS)
@@ -74,12 +76,28 @@ class Recorder(Node):
 
     def report_when_heard(self, nodes: int) -> bool:
         """Start the progress reports (and so let platform_sim start) once /diagnostics and /rosout have matched
-        ``nodes`` publishers; True from then on. Without /sim/carriages it reports every /clock it takes (one per
-        clock_decimation = 4 cycles)."""
-        if self.progress is None and min(self.diagnostics_in.get_publisher_count(),
-                                         self.rosout.get_publisher_count()) >= nodes:
+        ``nodes`` publishers and the inverse kinematics tracks the initial setpoint; True from then on. Without
+        /sim/carriages it reports every /clock it takes (one per clock_decimation = 4 cycles)."""
+        if self.progress is None and self.initial_setpoint_taken() and min(
+                self.diagnostics_in.get_publisher_count(), self.rosout.get_publisher_count()) >= nodes:
             self.progress = ifc.RecorderProgress(self, ifc.PROGRESS_EVERY if self.on_carriages else 1)
         return self.progress is not None
+
+    def initial_setpoint_taken(self, again: float = 2.0) -> bool:
+        """Offer the initial setpoint (one the platform can take) until the inverse kinematics reports that it
+        tracks it, again after ``again`` wall s without that report. Sent once, when this publisher first counts
+        the subscription, it can be lost: Fast DDS matches the two sides apart, and the volatile subscription,
+        matching this publisher later, gets nothing sent before (seen as a platform that stayed at home, with
+        the suite loading the machine). Not more often: two setpoints before a cycle are a flood to it."""
+        if self.initial_setpoint is None:
+            return True
+        if any(n == self.inverse_kinematics and m.startswith("tracking setpoints") for n, _, m in self.diagnostics):
+            self.initial_setpoint = None
+            return True
+        if self.setpoints.get_subscription_count() > 0 and time.monotonic() - self.offered >= again:
+            self.setpoints.publish(self.initial_setpoint)
+            self.offered = time.monotonic()
+        return False
 
     def _on_log(self, msg):
         self.last_rx = time.monotonic()
@@ -156,16 +174,12 @@ def run_processes(duration: float, initial_setpoint=None, setpoint_at=None, node
     procs = graph.ProcessGraph(graph.param_files(extra_params), overrides, env, Path(log_dir) if log_dir else None,
                                node_overrides)
     rclpy.init()
-    rec = Recorder(setpoint_at, lockstep_topics)
+    rec = Recorder(setpoint_at, lockstep_topics, initial_setpoint=initial_setpoint)
     try:
         t0 = time.monotonic()
-        sent = initial_setpoint is None
         while procs.poll()["platform_sim"] is None and time.monotonic() - t0 < timeout:
             rclpy.spin_once(rec, timeout_sec=0.01)
             rec.report_when_heard(graph.PLATFORM_NODES)
-            if not sent and rec.setpoints.get_subscription_count() > 0:
-                rec.setpoints.publish(initial_setpoint)
-                sent = True
             if during is not None:
                 during(rec, procs)
         rec.drain()  # the other nodes are still up: the sim's last cycles reach the recorder
@@ -191,15 +205,11 @@ def run_composed(duration: float, initial_setpoint=None, setpoint_at=None, node_
     platform = graph.composed_nodes(files, {"real_time_factor": 0.0}, node_overrides)
     platform.others = list(extra_nodes()) if extra_nodes is not None else []
     nodes = platform.nodes
-    rec = Recorder(setpoint_at, lockstep_topics, listen)
+    rec = Recorder(setpoint_at, lockstep_topics, listen, initial_setpoint)
     t0 = time.monotonic()
-    state = {"sent": initial_setpoint is None}
 
     def until():
         rec.report_when_heard(graph.PLATFORM_NODES)
-        if not state["sent"] and rec.setpoints.get_subscription_count() > 0:
-            rec.setpoints.publish(initial_setpoint)
-            state["sent"] = True
         if during is not None:
             during(rec, platform)
         return platform.sim.finished or time.monotonic() - t0 > timeout

@@ -37,7 +37,8 @@ def record(tmp_path, sig, seconds=3.0):
     recorder matches this publisher in its own time (Fast DDS discovery: a publisher that sees the recorder's
     subscription may not be seen by it yet, and a volatile reader gets nothing from before; seen as the first
     65 messages missing under load), so PRIMING messages go first, until the recorder's progress report says it
-    has written some (as platform_sim waits for it in a run). Returns (bag, numbered messages sent, log)."""
+    has written some (as platform_sim waits for it in a run). Returns (bag, numbered messages sent, log, the most
+    messages the recorder was behind the stream, as its progress reports (every 10th message) told)."""
     out = tmp_path / "rec"
     env = graph.ros_environment()
     proc = subprocess.Popen([sys.executable, "-m", "stewart_lm.ros.recorder", "--ros-args", "-p", f"output:={out}",
@@ -57,11 +58,14 @@ def record(tmp_path, sig, seconds=3.0):
             pub.publish(ifc.joint_state(k, ["rail_1"], [PRIMING]))
             rclpy.spin_once(node, timeout_sec=1.0 / RATE)
         assert any(written), "the recorder did not come up, or never reported the priming messages"
-        n, start = 0, time.monotonic()
+        n, start, behind = 0, time.monotonic(), 0
         while time.monotonic() - start < seconds:
-            pub.publish(ifc.joint_state(n * 1_000_000, ["rail_1"], [float(n)]))
+            pub.publish(ifc.joint_state((n + 1) * 1_000_000, ["rail_1"], [float(n)]))  # primed: stamps < 1 ms
             n += 1
-            time.sleep(max(0.0, start + n / RATE - time.monotonic()))
+            while (wait := start + n / RATE - time.monotonic()) > 0:
+                rclpy.spin_once(node, timeout_sec=wait)
+            newest = max(written) // 1_000_000 - 1  # the newest numbered message the recorder reports written
+            behind = max(behind, n - 1 - newest)
         time.sleep(0.3)  # let the last messages arrive
         proc.send_signal(sig)
         log, _ = proc.communicate(timeout=30)
@@ -70,7 +74,7 @@ def record(tmp_path, sig, seconds=3.0):
         rclpy.try_shutdown()
         if proc.poll() is None:
             proc.kill()
-    return out, n, log
+    return out, n, log, behind
 
 
 def numbered(values: np.ndarray) -> np.ndarray:
@@ -119,7 +123,7 @@ def anyreader_numbers(out):
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_a_clean_stop_keeps_everything(tmp_path, sig):
-    out, n, log = record(tmp_path, sig)
+    out, n, log, _ = record(tmp_path, sig)
     got = numbers(out)
     np.testing.assert_array_equal(got, np.arange(n))  # every message, in order, none twice
     np.testing.assert_array_equal(mcap_numbers(out), got)
@@ -141,13 +145,15 @@ def test_a_clean_stop_keeps_everything(tmp_path, sig):
 
 
 def test_sigkill_loses_at_most_the_file_in_progress_and_repair_salvages_it(tmp_path):
-    out, n, log = record(tmp_path, signal.SIGKILL)
+    out, n, log, behind = record(tmp_path, signal.SIGKILL)
     listed = mcap_numbers(out)  # the closed files, as metadata.yaml lists them
     assert len(listed) > 0
     np.testing.assert_array_equal(listed, np.arange(len(listed)))  # a gap-free prefix
-    # lost: the file in progress (SPLIT s of wall time), the last 0.3 s the test waits, and what had not reached
-    # the recorder yet (its backlog: ~0.1 s here idle, up to ~1 s with another process loading a core)
-    assert n - len(listed) <= (SPLIT + 0.3 + 1.0) * RATE, (n, len(listed))
+    # lost: the file in progress (SPLIT s of wall time, closed on a 0.125 s timer: 0.5 s of slack for a late
+    # timer) and what the recorder had not written yet, at most the backlog its reports showed (~10-40 messages
+    # here idle, 1.0 s and more with the suite and another process loading the cores)
+    print(f"SIGKILL: {n - len(listed)} of {n} messages not in a closed file; the recorder at most {behind} behind")
+    assert n - len(listed) <= (SPLIT + 0.5) * RATE + behind, (n, len(listed), behind)
     np.testing.assert_array_equal(anyreader_numbers(out), listed)
     got = numbers(out)  # the analysis reads the cut file too, up to the cut
     np.testing.assert_array_equal(got, np.arange(len(got)))

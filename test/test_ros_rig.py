@@ -288,17 +288,14 @@ def test_two_platforms_side_by_side_in_one_domain(tmp_path):
     rclpy.init(args=["test", *graph.ros_args(files, {})])
     try:
         rig_b = graph.composed_nodes(files, overrides, node_overrides, namespace="rig_b")
-        recorders = {ns: Recorder(namespace=f"/{ns}",
-                                  cli_args=["--ros-args", *graph.namespace_args(ns)]) for ns in ("rig_a", "rig_b")}
+        recorders = {ns: Recorder(namespace=f"/{ns}", cli_args=["--ros-args", *graph.namespace_args(ns)],
+                                  initial_setpoint=setpoint(HOME + np.array([0, 0, sign * lift, 0, 0, 0])))
+                     for ns, sign in (("rig_a", 1.0), ("rig_b", -1.0))}
         root = Node("root_listener")
-        sent = set()
 
         def until() -> bool:
-            for ns, rec in recorders.items():
+            for rec in recorders.values():
                 rec.report_when_heard(graph.PLATFORM_NODES)
-                if ns not in sent and rec.setpoints.get_subscription_count() > 0:
-                    rec.setpoints.publish(setpoint(HOME + np.array([0, 0, lift if ns == "rig_a" else -lift, 0, 0, 0])))
-                    sent.add(ns)
             return rig_b.sim.finished and procs.poll()["platform_sim"] is not None
 
         spin([*rig_b.nodes, *recorders.values(), root], until, linger=1.0)
