@@ -233,6 +233,11 @@ OK_EXIT = (0, -signal.SIGINT, -signal.SIGTERM)  # a clean exit, or the signal Pr
 # A stand-in adds one hop to the command path; runs through one use a long command_timeout, so that what reaches
 # the drive is decided by the stand-in alone, not by a watchdog (test_drive_does_not_hold_on_a_late_first_command).
 PATIENT_DRIVES = {"linear_motor": {"command_timeout": 5.0}}
+# Watchdogs out of the way, for a test of something else on a starved machine: two platforms, one as eleven
+# processes, beside the suite's other worker and a busy core took more than the 3 s of config/graph.yaml for one
+# cycle (every drive in HOLD at cycle 1, the platform left at home).
+PATIENT_GRAPH = {"linear_motor": {"command_timeout": 30.0}, "controller": {"feedback_timeout": 30.0},
+                 "platform_sim": {"drive_timeout": 30.0}}
 
 
 def node_params(path, sections: dict[str, dict]) -> str:

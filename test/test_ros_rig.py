@@ -19,7 +19,7 @@ from rclpy.lifecycle import TransitionCallbackReturn  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy  # noqa: E402
-from ros_support import PERIOD_NS, Recorder, setpoint, sim_overrides  # noqa: E402
+from ros_support import PATIENT_GRAPH, PERIOD_NS, Recorder, setpoint, sim_overrides  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
@@ -281,7 +281,7 @@ def test_two_platforms_side_by_side_in_one_domain(tmp_path):
     duration, lift = 0.25, 0.002
     env = graph.ros_environment(int(os.environ["ROS_DOMAIN_ID"]))
     overrides = {"real_time_factor": 0.0}
-    node_overrides = sim_overrides(duration, 0.5)
+    node_overrides = sim_overrides(duration, 0.5, PATIENT_GRAPH)
     procs = graph.ProcessGraph(graph.param_files(), overrides, env, Path(tmp_path) / "rig_a", node_overrides,
                                namespace="rig_a")
     files = graph.param_files()
