@@ -48,6 +48,7 @@ class Recorder(Node):
         super().__init__("test_recorder", **kwargs)
         self.initial_setpoint, self.offered = initial_setpoint, float("-inf")  # (wall time of the newest offer)
         self.inverse_kinematics = self.get_namespace().rstrip("/") + "/inverse_kinematics"  # its status name
+        self.tracking = False  # the inverse kinematics has reported tracking setpoints
         self.heard = {topic: [] for _, topic, *_ in listen}  # every message of the extra (type, topic[, QoS])
         for cls, topic, *qos in listen:  # default volatile: matches volatile and transient-local publishers alike
             self.create_subscription(cls, topic, self.heard[topic].append, qos[0] if qos else ifc.DIAGNOSTICS_QOS)
@@ -91,7 +92,7 @@ class Recorder(Node):
         the suite loading the machine). Not more often: two setpoints before a cycle are a flood to it."""
         if self.initial_setpoint is None:
             return True
-        if any(n == self.inverse_kinematics and m.startswith("tracking setpoints") for n, _, m in self.diagnostics):
+        if self.tracking:
             self.initial_setpoint = None
             return True
         if self.setpoints.get_subscription_count() > 0 and time.monotonic() - self.offered >= again:
@@ -123,6 +124,7 @@ class Recorder(Node):
     def _on_diag(self, msg):
         for s in msg.status:
             self.diagnostics.append((s.name, s.level[0] if isinstance(s.level, bytes) else int(s.level), s.message))
+            self.tracking |= s.name == self.inverse_kinematics and s.message.startswith("tracking setpoints")
             self.diagnostics_wall.append(time.monotonic())  # when each arrived
 
     def _on_clock(self, msg):
