@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -331,21 +332,29 @@ def params_from_dict(values: dict[str, Any]) -> PlatformParams:
     return PlatformParams(**built).validate()
 
 
-def ros_parameters(path: str | os.PathLike[str], node: str = "/**") -> dict[str, Any]:
-    """The ``ros__parameters`` block of ``node`` (default the wildcard ``/**``) in a ROS 2 parameter file."""
+def ros_parameters(path: str | os.PathLike[str], node: str = "/**", required: bool = True) -> dict[str, Any]:
+    """The ``ros__parameters`` block of ``node`` (default the wildcard ``/**``) in a ROS 2 parameter file (none:
+    an error, or with ``required`` False an empty block)."""
     with open(path, encoding="utf-8") as stream:
         document = yaml.safe_load(stream) or {}
+    if not isinstance(document, dict):
+        raise ParameterError(f"{path}: not a ROS 2 parameter file (a mapping of node names to 'ros__parameters:')")
     if node not in document or "ros__parameters" not in (document[node] or {}):
+        if not required:
+            return {}
         raise ParameterError(f"{path}: no '{node}: ros__parameters:' block; sections found: {list(document)}")
     return document[node]["ros__parameters"]
 
 
-def load_params(path: str | os.PathLike[str], *more: str | os.PathLike[str]) -> PlatformParams:
+def load_params(path: str | os.PathLike[str], *more: str | os.PathLike[str],
+                node_files: Sequence[str | os.PathLike[str]] = ()) -> PlatformParams:
     """Parameters of one file, or of several read in order (a later file's values win, as ROS merges
-    ``--params-file`` arguments), e.g. config/platform.yaml then config/aero/generic_transport.yaml."""
+    ``--params-file`` arguments), e.g. config/platform.yaml then config/aero/generic_transport.yaml; then the
+    ``/**`` blocks of ``node_files`` (parameter files for the nodes, which may have none)."""
     merged: dict[str, Any] = {}
-    for source in (path, *more):
-        for key, value in ros_parameters(source).items():
+    sources = [(source, True) for source in (path, *more)] + [(source, False) for source in node_files]
+    for source, required in sources:
+        for key, value in ros_parameters(source, required=required).items():
             if isinstance(value, dict) and isinstance(merged.get(key), dict):
                 merged[key] = {**merged[key], **value}
             else:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from functools import cached_property
 
 import numpy as np
@@ -38,10 +38,12 @@ class Platform:
 
     @classmethod
     def configured(cls, config: str | os.PathLike[str] | None = None, aero: str | os.PathLike[str] | None = None,
-                   wind_off: bool = False) -> Platform:
+                   wind_off: bool = False, node_files: Sequence[str | os.PathLike[str]] = ()) -> Platform:
         """The platform of ``config`` (default the shipped config/platform.yaml) with the wind-tunnel model and air
-        of ``aero`` (config/aero/) and, with ``wind_off``, the same model without air (the tare run)."""
-        params = load_params(config or config_dir() / "platform.yaml", *([aero] if aero else []))
+        of ``aero`` (config/aero/) and, with ``wind_off``, the same model without air (the tare run); ``node_files``:
+        the nodes' further parameter files (their ``/**`` blocks, if any, read last)."""
+        params = load_params(config or config_dir() / "platform.yaml", *([aero] if aero else []),
+                             node_files=node_files)
         if wind_off:
             params = dataclasses.replace(params, aero=dataclasses.replace(params.aero, airspeed=0.0))
         return cls(params)

@@ -51,13 +51,31 @@ def check_flight(run_folder, stdout: str) -> None:
     assert metrics["true_vs_reference"]["theta"]["max_error"] == pytest.approx(PITCH_MAX_ERROR, rel=1e-6)
 
 
+def test_a_run_checks_its_limits_on_the_platform_of_its_parameter_files(tmp_path, capsys):
+    """`stewart-lm run --params-file`: the file's ``/**`` block sets the platform the manoeuvre is checked on (a
+    peak current of 3 A refuses the shipped pitch oscillation, which needs 3.1 A, before anything moves); a file
+    that is not there is an error naming it."""
+    pytest.importorskip("rclpy")  # the run's module; nothing starts
+    weak = tmp_path / "weak.yaml"
+    weak.write_text("/**:\n  ros__parameters:\n    motor:\n      i_peak: 3.0\n      i_continuous: 2.5\n"
+                    "/**/controller:\n  ros__parameters:\n    feedback_timeout: 30.0\n")
+    assert main(["run", "pitch_oscillation", "--out", str(tmp_path), "--params-file", str(weak)]) == 1
+    err = capsys.readouterr().err
+    assert "peak current" in err and "refused before anything moved" in err, err
+    missing = str(tmp_path / "missing.yaml")
+    assert main(["run", "pitch_oscillation", "--out", str(tmp_path), "--params-file", missing]) == 2
+    assert missing in capsys.readouterr().err
+    assert not list(tmp_path.glob("pitch_oscillation_*"))  # nothing flown, nothing recorded
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("mode", [[], ["--processes"]], ids=["composed", "processes"])
 def test_ctrl_c_during_a_run_stops_the_platform_and_returns_it_home(tmp_path, mode):
     """SIGINT while an 8 s manoeuvre runs: the platform brakes to rest, goes home at the motion limits (the
     simulation runs on for that), the bag is closed and analysed; its last true pose is home; the exit code says
     the run was interrupted (130). As processes: every node in its own process (bringup too), each ending with
-    exit code 0."""
+    exit code 0. The watchdogs are kept out of the way (--params-file): on a cold clone with a core busy, one of
+    the thirteen processes stayed silent for more than a drive_timeout of config/graph.yaml."""
     import ast
     import os
     import signal
@@ -69,6 +87,8 @@ def test_ctrl_c_during_a_run_stops_the_platform_and_returns_it_home(tmp_path, mo
     import numpy as np
 
     pytest.importorskip("rclpy")
+    from ros_support import PATIENT_GRAPH, node_params
+
     from stewart_lm import Platform
     from stewart_lm.recording import read_recording
     from stewart_lm.ros.graph import PLATFORM_NODES
@@ -78,8 +98,9 @@ def test_ctrl_c_during_a_run_stops_the_platform_and_returns_it_home(tmp_path, mo
     man.write_text("/**:\n  ros__parameters:\n    manoeuvre:\n      name: long_heave\n      kind: sine\n"
                    "      amplitude: [0.0, 0.0, 0.01, 0.0, 0.0, 0.0]\n      frequency: 1.0\n"
                    "      duration: 8.0\n      fade: 0.2\n")
+    patient = node_params(tmp_path / "patient.yaml", PATIENT_GRAPH)
     proc = subprocess.Popen([sys.executable, "-m", "stewart_lm.cli", "run", str(man), "--out", str(tmp_path / "r"),
-                             "--progress", "0.5", *mode],
+                             "--progress", "0.5", "--params-file", patient, *mode],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=dict(os.environ))
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)

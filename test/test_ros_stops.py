@@ -148,3 +148,49 @@ def test_a_following_error_trip_stops_and_holds_the_platform_and_refuses_a_blind
     assert np.abs(true[late][-1] - PLAT.home).max() < 0.006  # stopped near where it was
     assert calls["reset"].done() and not calls["reset"].result().success
     assert "reset refused" in calls["reset"].result().message
+
+
+def test_a_run_takes_the_platform_as_home_only_once_its_measured_pose_is_there():
+    """`stewart-lm run`'s supervisor, after Ctrl-C: 'at_home' on platform/state (the reference is home) is not
+    enough; the pose estimate (the encoders) must stand within HOME_TOLERANCE of the reference too. A drive that
+    went to HOLD on the way leaves the reference home and the platform 9 mm above it (seen on a starved machine):
+    that run must not say it returned home."""
+    import rclpy
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.executors import SingleThreadedExecutor
+
+    from stewart_lm.ros.runs import HOME_TOLERANCE, Supervisor
+
+    rclpy.init()
+    try:
+        sup, pub = Supervisor(""), rclpy.create_node("platform_stand_in")
+        state = pub.create_publisher(String, topics.PLATFORM_STATE, ifc.STATE_QOS)
+        reference = pub.create_publisher(PoseStamped, topics.POSE_REFERENCE, 10)
+        estimate = pub.create_publisher(PoseStamped, topics.POSE_ESTIMATE, 10)
+        executor = SingleThreadedExecutor()
+        executor.add_node(sup)
+        executor.add_node(pub)
+        sup.ask_home()
+        state.publish(String(data=topics.AT_HOME))
+
+        def heard(measured: np.ndarray) -> bool:
+            for _ in range(500):  # discovery, then one delivery: well under a second here
+                reference.publish(ifc.pose_msg(PLAT.home, 0))
+                estimate.publish(ifc.pose_msg(measured, 0))
+                executor.spin_once(timeout_sec=0.01)
+                kept = sup.poses.get("estimate", np.inf)
+                if sup.state == topics.AT_HOME and np.allclose(kept, measured, rtol=0, atol=1e-12):
+                    return True
+            return False
+
+        assert heard(PLAT.home + [0, 0, 0.0092, 0, 0, 0]) and not sup.at_home()
+        assert heard(PLAT.home + [0, 0, 0, 0, 0, 2 * HOME_TOLERANCE]) and not sup.at_home()
+        assert heard(PLAT.home + [0, 0, 0.5 * HOME_TOLERANCE, 0, 0, 0]) and sup.at_home()
+        state.publish(String(data=topics.HOMING))
+        for _ in range(500):
+            executor.spin_once(timeout_sec=0.01)
+            if sup.state == topics.HOMING:
+                break
+        assert sup.state == topics.HOMING and not sup.at_home()  # the measured pose alone is not home either
+    finally:
+        rclpy.try_shutdown()

@@ -1,9 +1,10 @@
 """One way to run the simulated platform from a command, composed in this process or as processes alike: start
 the graph, show its progress, and end it, when the simulation is done or on Ctrl-C (SIGINT / SIGTERM): first the
 platform is brought to rest and home through its own interface (platform_sim's ``duration`` set to 0 to run on,
-``/platform/home``), and the run ends once the platform says it is home (``platform/state``); a second Ctrl-C ends
-at once. Home, the simulation is ended there (its ``duration``: the simulated time then), so that the nodes end at
-rest. ``fly_manoeuvre`` is ``stewart-lm run``: a manoeuvre checked, flown and recorded."""
+``/platform/home``), and the run ends once the platform says it is home (``platform/state``) and its measured pose
+(``platform/pose_estimate``, from the encoders) is where the reference stands; a second Ctrl-C ends at once. Home,
+the simulation is ended there (its ``duration``: the simulated time then), so that the nodes end at rest.
+``fly_manoeuvre`` is ``stewart-lm run``: a manoeuvre checked, flown and recorded."""
 
 from __future__ import annotations
 
@@ -16,7 +17,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import rclpy
+from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
@@ -31,7 +34,7 @@ from ..platform import Platform
 from ..sizing import manoeuvre_requirements
 from . import graph
 from .executor import init_stoppable, spin
-from .interface import STATE_QOS, time_ns
+from .interface import STATE_QOS, pose_from_msg, time_ns
 from .player import recorded_setpoints
 
 HOME_TIMEOUT = 120.0  # [s] of wall time the platform may take to come home after Ctrl-C
@@ -39,6 +42,7 @@ END_TIMEOUT = 30.0  # [s] of wall time the simulation may take to end once home
 END_MARGIN = 0.05  # [s] of simulated time the simulation runs on at home, while the end is asked for
 SERVICE_TIMEOUT = 5.0  # [s] for a service to appear, and again for its answer
 LINGER = 1.5  # [s] spun on after the end: a recorder (at most recorder_window cycles behind) takes what is queued
+HOME_TOLERANCE = 1e-5  # [m, rad] the measured pose at home: within this of the reference, on every axis
 INTERRUPTED = 130  # the exit code of a run ended by Ctrl-C (128 + SIGINT), however safely
 
 
@@ -69,7 +73,8 @@ class Outcome:
 
 class Supervisor(Node):
     """This process's view of the platform it runs, in the platform's namespace and on its clock: simulated time
-    from /clock, the platform's state, and the two calls that bring it home."""
+    from /clock, the platform's state, and the two calls that bring it home; once home is asked, the reference
+    and the measured pose, to tell that the platform (not only its reference) is home."""
 
     def __init__(self, namespace: str):
         super().__init__("stewart_lm_run", cli_args=["--ros-args", *graph.namespace_args(namespace)])
@@ -77,6 +82,9 @@ class Supervisor(Node):
         self.state = ""
         clock_qos = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.create_subscription(Clock, topics.CLOCK, self._on_clock, clock_qos)
+        self.latest_qos = clock_qos
+        self.watching = False  # home asked: the reference and the estimate are subscribed to
+        self.poses: dict[str, np.ndarray] = {}  # their newest poses
         self.create_subscription(String, topics.PLATFORM_STATE, self._on_state, STATE_QOS)
         self.run_on = self.create_client(SetParameters, "platform_sim/set_parameters")
         self.home = self.create_client(Trigger, topics.PLATFORM_HOME)
@@ -90,8 +98,21 @@ class Supervisor(Node):
     def _on_state(self, msg: String) -> None:
         self.state = msg.data
 
+    def _keep(self, role: str) -> Callable[[PoseStamped], None]:
+        return lambda msg: self.poses.__setitem__(role, pose_from_msg(msg))
+
+    def at_home(self) -> bool:
+        """The platform says it is home, and its measured pose is there (HOME_TOLERANCE)."""
+        if self.state != topics.AT_HOME or len(self.poses) < 2:
+            return False
+        return bool(np.abs(self.poses["estimate"] - self.poses["reference"]).max() <= HOME_TOLERANCE)
+
     def ask_home(self) -> None:
         """Run the simulation on (duration 0) and call /platform/home, in that order (``calling`` makes them)."""
+        if not self.watching:
+            self.watching = True
+            for role, topic in (("reference", topics.POSE_REFERENCE), ("estimate", topics.POSE_ESTIMATE)):
+                self.create_subscription(PoseStamped, topic, self._keep(role), self.latest_qos)
         self.calls = [self._duration(0.0), (self.home, Trigger.Request())]
         self.pending = None
 
@@ -162,13 +183,15 @@ def run_graph(platform: graph.ComposedGraph | graph.ProcessGraph, supervisor: Su
         if not supervisor.calling() and supervisor.failure:
             return end(f"interrupted: stopped where it stood ({supervisor.failure})")
         if phase["name"] == "homing":
-            if supervisor.state == topics.AT_HOME:  # the simulation ends there: the nodes then end at rest
+            if supervisor.at_home():  # the simulation ends there: the nodes then end at rest
                 supervisor.ask_end()
                 phase.update(name="ending", since=now)
             elif not platform.running():
                 return end("interrupted: the simulation ended before the platform was home")
             elif now - phase["since"] > HOME_TIMEOUT:
-                return end(f"interrupted: stopped; not home within {HOME_TIMEOUT:g} s")
+                where = "the reference is home, the measured pose is not" if supervisor.state == topics.AT_HOME \
+                    else f"the platform is {supervisor.state or 'silent'}"
+                return end(f"interrupted: stopped; not home within {HOME_TIMEOUT:g} s ({where})")
             return False
         if not platform.running():
             return end("interrupted: stopped, returned home; the recorder closed the bag")
@@ -178,7 +201,7 @@ def run_graph(platform: graph.ComposedGraph | graph.ProcessGraph, supervisor: Su
 
     spin([*platform.nodes, supervisor], until=until, linger=LINGER)
     finished = phase["message"] == "finished"
-    return Outcome(finished, phase["message"], home=supervisor.state == topics.AT_HOME and not finished)
+    return Outcome(finished, phase["message"], home=supervisor.at_home() and not finished)
 
 
 def run(files: list[str], overrides: dict, node_overrides: dict | None = None, extra: tuple[str, ...] = (),
@@ -220,12 +243,14 @@ class Flight:
 
 def fly_manoeuvre(manoeuvre: str, out: str | Path, *, aero: str | None = None, wind_off: bool = False,
                   processes: bool = False, profile: str = "analysis", real_time_factor: float = 0.0,
-                  namespace: str = "", every: float = 10.0, say: Callable[[str], None] = print) -> Flight:
+                  namespace: str = "", params_files: tuple[str, ...] = (), every: float = 10.0,
+                  say: Callable[[str], None] = print) -> Flight:
     """`stewart-lm run`: check ``manoeuvre`` against every limit, fly it through the platform's nodes with the
     manoeuvre and recorder nodes (composed, or as processes), record it to ``out/<name>_<stamp>/bag``; a progress
-    line every ``every`` s of wall time."""
-    files = graph.param_files([aero] if aero else [])
-    plat = Platform.configured(aero=aero, wind_off=wind_off)
+    line every ``every`` s of wall time. ``params_files`` go to every node after config/ and ``aero`` (a later
+    file wins); their ``/**`` blocks set the platform that the limits are checked on too."""
+    files = graph.param_files([*([aero] if aero else []), *params_files])
+    plat = Platform.configured(aero=aero, wind_off=wind_off, node_files=params_files)
     man = load_manoeuvre(manoeuvre)
     report = manoeuvre_requirements(plat, man)
     if report.violations:
