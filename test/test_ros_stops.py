@@ -194,3 +194,49 @@ def test_a_run_takes_the_platform_as_home_only_once_its_measured_pose_is_there()
         assert sup.state == topics.HOMING and not sup.at_home()  # the measured pose alone is not home either
     finally:
         rclpy.try_shutdown()
+
+
+@pytest.mark.parametrize("lost", [1, 3], ids=["one_lost", "all_lost"])
+def test_a_run_calls_again_when_an_answer_does_not_come(monkeypatch, lost):
+    """The run's supervisor makes a call unanswered within SERVICE_TIMEOUT again, SERVICE_ATTEMPTS times in all:
+    under load a response was lost (a cold clone with a core busy: "no answer from platform_sim/set_parameters",
+    the platform left where it stood). Here the stand-in's handler fails for the first ``lost`` requests (rclpy
+    then sends no response): one lost, the second call is answered; all three lost, the run says so."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from std_srvs.srv import Trigger
+
+    from stewart_lm.ros import runs
+
+    monkeypatch.setattr(runs, "SERVICE_TIMEOUT", 0.3)
+    rclpy.init()
+    try:
+        sup, server = runs.Supervisor(""), rclpy.create_node("home_stand_in")
+        heard = []
+
+        def answer(request, response):
+            heard.append(request)
+            if len(heard) <= lost:
+                raise RuntimeError("this answer is lost")
+            response.success = True
+            return response
+
+        server.create_service(Trigger, topics.PLATFORM_HOME, answer)
+        executor = SingleThreadedExecutor()
+        executor.add_node(sup)
+        executor.add_node(server)
+        sup.calls = [(sup.home, Trigger.Request())]
+        for _ in range(1000):
+            try:
+                executor.spin_once(timeout_sec=0.01)
+            except RuntimeError:
+                pass
+            if not sup.calling():
+                break
+        assert len(heard) == min(lost + 1, runs.SERVICE_ATTEMPTS)
+        if lost < runs.SERVICE_ATTEMPTS:
+            assert sup.failure == "" and sup.pending is None
+        else:
+            assert sup.failure == f"no answer from {sup.home.srv_name} to {runs.SERVICE_ATTEMPTS} calls"
+    finally:
+        rclpy.try_shutdown()

@@ -41,6 +41,7 @@ HOME_TIMEOUT = 120.0  # [s] of wall time the platform may take to come home afte
 END_TIMEOUT = 30.0  # [s] of wall time the simulation may take to end once home
 END_MARGIN = 0.05  # [s] of simulated time the simulation runs on at home, while the end is asked for
 SERVICE_TIMEOUT = 5.0  # [s] for a service to appear, and again for its answer
+SERVICE_ATTEMPTS = 3  # a call unanswered within SERVICE_TIMEOUT is made again (both calls are idempotent)
 LINGER = 1.5  # [s] spun on after the end: a recorder (at most recorder_window cycles behind) takes what is queued
 HOME_TOLERANCE = 1e-5  # [m, rad] the measured pose at home: within this of the reference, on every axis
 INTERRUPTED = 130  # the exit code of a run ended by Ctrl-C (128 + SIGINT), however safely
@@ -89,7 +90,7 @@ class Supervisor(Node):
         self.run_on = self.create_client(SetParameters, "platform_sim/set_parameters")
         self.home = self.create_client(Trigger, topics.PLATFORM_HOME)
         self.calls: list = []  # (client, request) still to make, in order
-        self.pending = None  # (client, future, when sent)
+        self.pending = None  # (client, request, future, when sent, attempts)
         self.failure = ""
 
     def _on_clock(self, msg: Clock) -> None:
@@ -129,18 +130,22 @@ class Supervisor(Node):
         """Advance the calls asked for; True while some are still to make (``failure`` says why they stopped)."""
         now = time.monotonic()
         if self.pending is not None:
-            client, future, sent = self.pending
+            client, request, future, sent, attempts = self.pending
             if not future.done():
-                if now - sent > SERVICE_TIMEOUT:
-                    self.failure, self.calls = f"no answer from {client.srv_name}", []
-                return not self.failure
+                if now - sent <= SERVICE_TIMEOUT:
+                    return True
+                if attempts >= SERVICE_ATTEMPTS:  # a lost response (the server had not matched us yet) or no server
+                    self.failure, self.calls = f"no answer from {client.srv_name} to {attempts} calls", []
+                    return False
+                self.pending = (client, request, client.call_async(request), now, attempts + 1)
+                return True
             self.pending = None
         if not self.calls:
             return False
         client, request = self.calls[0]
         if client.service_is_ready():
             self.calls.pop(0)
-            self.pending = (client, client.call_async(request), now)
+            self.pending = (client, request, client.call_async(request), now, 1)
         elif not hasattr(client, "waiting_since"):
             client.waiting_since = now
         elif now - client.waiting_since > SERVICE_TIMEOUT:
