@@ -37,8 +37,19 @@ HOME = PLAT.home
 # The timeouts are wall seconds and config/graph.yaml's values change; every test that depends on one sets it.
 COMMAND_TIMEOUT = 0.5  # [s] linear_motor, where a test waits for HOLD
 # The lost-drive run (lost_drive_run says why these): platform_sim's drive_timeout, the drives' command_timeout,
-# the controller's feedback_timeout [s], and how long the run is watched after the kill
-LOST_DRIVE_TIMEOUT, LOST_COMMAND_TIMEOUT, LOST_FEEDBACK_TIMEOUT, LOST_WATCH = 1.0, 1.2, 1.5, 5.0
+# the controller's feedback_timeout [s], how long the run is watched after the kill at least, and at most while
+# what it must say has not all come
+LOST_DRIVE_TIMEOUT, LOST_COMMAND_TIMEOUT, LOST_FEEDBACK_TIMEOUT, LOST_WATCH, LOST_WATCH_MAX = 1.0, 1.2, 1.5, 5.0, 60.0
+LIVE = (1, 2, 4, 5, 6)
+UNPOWERED = rf"^drives \[3\] silent for {LOST_DRIVE_TIMEOUT} s: unpowered$"
+LIVE_HOLD = rf"^HOLD: no command within {LOST_COMMAND_TIMEOUT} s \(silent [0-9.]+ s\)$"
+
+
+def lost_drive_said(diagnostics) -> bool:
+    """All that the lost-drive run must say: platform_sim the lost drive, every live drive its HOLD, the
+    controller the missing feedback."""
+    return (said(diagnostics, "/platform_sim", UNPOWERED) and said(diagnostics, "/controller", "no feedback", ERROR)
+            and all(said(diagnostics, f"/actuator_{j}/linear_motor", LIVE_HOLD, ERROR) for j in LIVE))
 
 
 def test_drives_hold_when_the_controller_dies(tmp_path):
@@ -116,7 +127,9 @@ def test_drive_does_not_hold_on_a_late_first_command():
 @pytest.fixture(scope="module")
 def lost_drive_run(tmp_path_factory):
     """The platform's processes; linear_motor_3 is killed at 20 ms. platform_sim's drive_timeout is 1 s, the
-    drives' command_timeout 1.2 s, the controller's feedback_timeout 1.5 s. 5 s of wall time after the kill the
+    drives' command_timeout 1.2 s, the controller's feedback_timeout 1.5 s. 5 s of wall time after the kill, or
+    later once all it must say has come (``lost_drive_said``: on a cold clone with a core busy, nothing had come
+    in 5 s once, the watchdogs' awake time leaving out their own processes' stalls), 60 s at most, the
     diagnostics seen so far are kept and platform_sim is stopped (SIGINT): it would otherwise crawl one cycle per
     second.
 
@@ -139,9 +152,12 @@ def lost_drive_run(tmp_path_factory):
             seen["kill"], seen["kill_wall"] = rec.clock_ns, now
         if "kill" in seen and (not seen["ticks"] or seen["ticks"][-1][0] != rec.carriages_ns):
             seen["ticks"].append((rec.carriages_ns, now))  # every cycle (/clock comes every 4)
-        if "kill" in seen and "stop" not in seen and now - seen["kill_wall"] > LOST_WATCH:
-            seen["stop"], seen["stop_wall"], seen["diagnostics"] = rec.carriages_ns, now, list(rec.diagnostics)
-            procs.procs["platform_sim"].send_signal(signal.SIGINT)
+        watched = now - seen.get("kill_wall", now)
+        if "kill" in seen and "stop" not in seen and watched > LOST_WATCH and now - seen.get("checked", 0.0) > 0.5:
+            seen["checked"] = now
+            if lost_drive_said(rec.diagnostics) or watched > LOST_WATCH_MAX:
+                seen["stop"], seen["stop_wall"], seen["diagnostics"] = rec.carriages_ns, now, list(rec.diagnostics)
+                procs.procs["platform_sim"].send_signal(signal.SIGINT)
 
     rec, codes = run_processes(1.0, during=during, log_dir=tmp / "logs", extra_params=[params],
                                lockstep_topics=(ifc.CARRIAGES, ifc.actuator_topic(3, "state"),
@@ -156,17 +172,18 @@ def test_lost_drive_is_unpowered_and_the_controller_stops(lost_drive_run):
     assert codes["linear_motor_3"] == -signal.SIGKILL
     assert all(codes[n] in OK_EXIT for n in codes if n != "linear_motor_3"), codes
     diagnostics = seen["diagnostics"]  # what was said while the simulation still ran
-    assert said(diagnostics, "/platform_sim", rf"^drives \[3\] silent for {LOST_DRIVE_TIMEOUT} s: unpowered$")
-    # the simulation goes on without drive 3, one cycle per drive_timeout (1 s): in the 5 s after the kill the
-    # recorder sees its backlog (up to the recording gate's window) quickly, then 3-5 cycles 1 s apart. (Not
+    assert said(diagnostics, "/platform_sim", UNPOWERED)
+    # the simulation goes on without drive 3, one cycle per drive_timeout (1 s): in the watch after the kill the
+    # recorder sees its backlog (up to the recording gate's window) quickly, then cycles 1 s apart. (Not
     # counted from drive 3's last state as the recorder has it: a SIGKILL can lose the last states in flight
     # to the recorder but not to platform_sim, and a count from there came out 51 once, on a loaded machine.)
     last_state = max(rec.joint[ifc.actuator_topic(3, "state")])  # drive 3's last cycle the recorder has
     gaps = np.diff([w for _, w in seen["ticks"] if w <= seen["stop_wall"]])
     slow = int(np.sum(gaps >= 0.85 * LOST_DRIVE_TIMEOUT))
-    print(f"{slow} cycles {0.85 * LOST_DRIVE_TIMEOUT} s or more apart in the {LOST_WATCH} s without drive 3; "
+    watch = seen["stop_wall"] - seen["kill_wall"]
+    print(f"{slow} cycles {0.85 * LOST_DRIVE_TIMEOUT} s or more apart in the {watch:.1f} s without drive 3; "
           f"longest wait {gaps.max():.3f} s")
-    assert 3 <= slow <= LOST_WATCH / LOST_DRIVE_TIMEOUT + 1 and gaps.max() <= 2 * LOST_DRIVE_TIMEOUT
+    assert 3 <= slow <= watch / LOST_DRIVE_TIMEOUT + 1 and gaps.max() <= 2 * LOST_DRIVE_TIMEOUT
     # the controller stops commanding: no command after the one computed from drive 3's last state
     last = max(max(rec.joint[ifc.actuator_topic(j, "command")]) for j in range(1, 7))
     print(f"last state of drive 3 for cycle {last_state // PERIOD_NS}, last command for cycle "
@@ -182,9 +199,8 @@ def test_drives_left_without_commands_hold(lost_drive_run):
     sim = sorted({m for n, _, m in diagnostics if n == "/platform_sim" and "silent" in m})
     print("platform_sim while drive 3 was lost:", sim)
     assert not said(diagnostics, "/platform_sim", r"drives \[(?!3\])")  # only drive 3 ever unpowered
-    for j in (1, 2, 4, 5, 6):
-        assert said(diagnostics, f"/actuator_{j}/linear_motor",
-                    rf"^HOLD: no command within {LOST_COMMAND_TIMEOUT} s \(silent [0-9.]+ s\)$", ERROR), j
+    for j in LIVE:
+        assert said(diagnostics, f"/actuator_{j}/linear_motor", LIVE_HOLD, ERROR), j
 
 
 def test_controller_reports_the_lost_drive(lost_drive_run):
