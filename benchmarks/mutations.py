@@ -30,7 +30,7 @@ NON_ROS = ["test/test_kinematics.py", "test/test_mechanism.py", "test/test_mecha
 # name: (file, the line as it is, the mutated line, the tests to run)
 MUTATIONS = {
     "feed-forward lead without the current-loop lag": (
-        "stewart_lm/platform.py", "command_delay + 0.5 + 2.0 * g.T_sigma_i / g.T_s", "command_delay + 0.5",
+        "stewart_lm/platform.py", "command_delay + 0.5 + 2.0 * g.T_sigma_i / T_b", "command_delay + 0.5",
         NON_ROS),
     "a sign in the Jacobian (pitch column)": (
         "stewart_lm/kinematics.py", "J[j, 4] = (r[j, 2] * d[j, 0] - r[j, 0] * d[j, 2]) * s",

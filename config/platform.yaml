@@ -31,13 +31,15 @@
     control:
       current_rate: 16000.0   # [Hz] current loop (and PWM) rate of the drive
       servo_rate: 4000.0      # [Hz] speed and position loop rate (one servo cycle)
+      drive_mode: cst         # where the loops run: cst (controller: position, speed) | csv | csp (drive: all)
+      exchange_rate: 4000.0   # [Hz] bus cycle between controller and drives; servo_rate / exchange_rate whole
       encoder_resolution: 1.0e-7   # [m] linear encoder resolution
       speed_so_a: 2.0         # symmetrical-optimum parameter a of the speed loop
       position_bandwidth_factor: 2.0   # K_v = 1 / (factor * T_speed_equivalent)
       position_integral_ratio: 10.0    # position-loop T_n = ratio / K_v (0 disables the integral)
       tuning_mass: 0.0        # [kg] mass for the speed-loop tuning; 0 = sqrt(min * max eigenvalue of M_a at home)
       feedforward: full       # none | velocity | static | full
-      command_delay: 1        # servo cycles between sampling and applying a current command (0 or 1)
+      command_delay: 1        # bus cycles between the drives' sample and their command taking effect (0 or 1)
       current_loop: drive     # where the current loop runs in the ROS graph: drive | controller
       following_error_limit: 5.0e-4  # [m] |encoder - reference| that trips the controlled stop (200 x the largest
       following_error_time: 0.005    # [s]   of the shipped manoeuvres) once it lasts this long (20 servo cycles)

@@ -5,10 +5,15 @@ Tuning by the standard rules for cascades (Froehr/Orttenburger, Schroeder "Elekt
   T_sigma_i = 1.5 T_c (one period of computation delay plus half a period of PWM/ZOH): T_n = L_s/R_s,
   K_p = L_s / (2 T_sigma_i); ~4.3 % step overshoot; closed loop ~ 1 / (1 + 2 T_sigma_i s).
 - speed loop, symmetrical optimum: plant 1 / (m s) behind the closed current loop, T_sigma_v =
-  2 T_sigma_i + (1 + d) T_s (half a servo period for the backward-difference speed, half for the ZOH of
-  the current reference, d whole periods of command delay): K_p = m / (a T_sigma_v), T_n = a^2 T_sigma_v.
-- position loop: K_v = 1 / (k T_ev), T_ev = a^2 T_sigma_v the speed loop's equivalent lag; a weak
-  integral T_n = ratio / K_v removes residual static error (the paper's loops are all PI).
+  2 T_sigma_i + (1 + d) T_v (half a period T_v for the backward-difference speed, half for the ZOH of the
+  current reference, d whole periods of command delay): K_p = m / (a T_sigma_v), T_n = a^2 T_sigma_v.
+- position loop: K_v = 1 / (k T_e), T_e = a^2 T_sigma_v the speed loop's equivalent lag (plus, when the speed
+  loop is across the bus, the bus cycle's hold and delay); a weak integral T_n = ratio / K_v removes residual
+  static error (the paper's loops are all PI).
+Where each loop runs and so its period T_v, T_x and delay (``control.drive_mode``, the CiA 402 cyclic modes):
+cst the controller closes both at the exchange period T_b behind the command delay d; csv the drive closes speed
+at the servo period T_s (no delay), the controller position at T_b (its speed command held a bus cycle, d late);
+csp the drive closes both at T_s. One rule, the loops' own periods and delays in it.
 """
 
 from __future__ import annotations
@@ -50,8 +55,8 @@ def pi_step(error, integral, kp, ki_dt, feedforward, low, high):
 SOFT_LIMIT_MARGIN = 0.003
 
 # What the kernels read (``jit.KernelRecord``): the servo's constants of one period, and the current loop's with
-# the motor's. ki_*_dt are the integral gains times the loop's period.
-SERVO = KernelRecord("Servo", "kp_x", "ki_x_dt", "kp_v", "ki_v_dt", "T_s", "v_max", "F_max", "K_F", "soft_lo",
+# the motor's. T_s is the loops' nominal period; a step takes the measured one (``servo_step``'s dt).
+SERVO = KernelRecord("Servo", "kp_x", "ki_x", "kp_v", "ki_v", "T_s", "v_max", "F_max", "K_F", "soft_lo",
                      "soft_hi", "resolution", "a_stop", "T_ev")
 CURRENT_LOOP = KernelRecord("CurrentLoop", "kp", "ki_dt", "T_c", "R_s", "L_s", "psi_M", "pole_pitch", "u_max",
                             "emf_feedforward", "i_peak", "K_F")
@@ -62,7 +67,9 @@ class CascadeGains:
     """Gains and sampling of the cascade; ``servo`` / ``current_loop`` make the kernels' records."""
 
     T_c: float  # current-loop period [s]
-    T_s: float  # servo (speed and position) period [s]
+    T_s: float  # servo period [s]: the drive's own loops
+    T_v: float  # speed-loop period [s]: T_s in the drive (csv, csp), the exchange period in the controller (cst)
+    T_x: float  # position-loop period [s]: T_s in the drive (csp), the exchange period in the controller
     kp_i: float  # [V/A]
     ki_i: float  # [V/(A s)]
     kp_v: float  # [N s/m]
@@ -75,15 +82,15 @@ class CascadeGains:
     tuning_mass: float
 
     def servo(self, motor: MotorParams, stroke: tuple[float, float], resolution: float, period: float | None = None):
-        """The SERVO record; ``period`` [s]: the same loops run every ``period`` instead of every T_s (a drive's
-        own hold loops at its exchange rate)."""
+        """The SERVO record of loops that run every ``period`` [s] (default T_s: the drive's own loops; T_v: the
+        controller's in cst)."""
         # Braking toward a stroke end at a quarter of the peak force over the tuning mass: what the lower end
         # (the corner, where the arms flatten) leaves a carriage, (F_peak - its gravity load) / M_a[j, j], is
         # 0.41 F_peak / tuning_mass with the others at home (M_a[j, j] 1.85x the tuning mass, gravity 0.23 F_peak)
         # and down to 0.24 with them 80 mm / 0.15 rad off home (2.9x, 0.30). The curve allows for the speed
         # loop's lag T_ev (braking_speed).
         T = self.T_s if period is None else period
-        return SERVO(kp_x=self.kp_x, ki_x_dt=self.ki_x * T, kp_v=self.kp_v, ki_v_dt=self.ki_v * T, T_s=T,
+        return SERVO(kp_x=self.kp_x, ki_x=self.ki_x, kp_v=self.kp_v, ki_v=self.ki_v, T_s=T,
                      v_max=motor.v_max, F_max=motor.K_F * motor.i_peak, K_F=motor.K_F,
                      soft_lo=stroke[0] + SOFT_LIMIT_MARGIN, soft_hi=stroke[1] - SOFT_LIMIT_MARGIN,
                      resolution=resolution, a_stop=0.25 * motor.K_F * motor.i_peak / self.tuning_mass, T_ev=self.T_ev)
@@ -103,27 +110,42 @@ def tune_current_loop(motor: MotorParams, T_c: float) -> tuple[float, float, flo
     return kp, kp / T_n, T_sigma
 
 
-def tune_speed_loop(m: float, T_sigma_i: float, T_s: float, a: float, delay: int = 0) -> tuple[float, float, float]:
-    """Symmetrical optimum on F -> v = 1/(m s): (kp [N s/m], ki [N/m], T_sigma_v [s]); force is the output."""
-    T_sigma = 2.0 * T_sigma_i + (1.0 + delay) * T_s
+def tune_speed_loop(m: float, T_sigma_i: float, T_v: float, a: float, delay: int = 0) -> tuple[float, float, float]:
+    """Symmetrical optimum on F -> v = 1/(m s) sampled every T_v, ``delay`` periods late: (kp [N s/m],
+    ki [N/m], T_sigma_v [s]); force is the output."""
+    T_sigma = 2.0 * T_sigma_i + (1.0 + delay) * T_v
     kp = m / (a * T_sigma)
     return kp, kp / (a * a * T_sigma), T_sigma
 
 
-def tune_position_loop(T_sigma_v: float, a: float, factor: float, ratio: float) -> tuple[float, float]:
-    """(K_v [1/s], ki [1/s^2]) on the speed loop's equivalent lag a^2 T_sigma_v."""
-    kv = 1.0 / (factor * a * a * T_sigma_v)
+def tune_position_loop(T_e: float, factor: float, ratio: float) -> tuple[float, float]:
+    """(K_v [1/s], ki [1/s^2]) on the equivalent lag T_e [s] of what the position loop commands."""
+    kv = 1.0 / (factor * T_e)
     return kv, (kv * kv / ratio if ratio > 0.0 else 0.0)
+
+
+def loop_periods(control: ControlParams) -> tuple[float, int, float, float]:
+    """Where the speed and position loops run (``control.drive_mode``): (T_v [s], the speed loop's delay in
+    periods, T_x [s], the lag [s] the bus adds between the position loop and the speed loop it commands)."""
+    T_s, T_b, d = 1.0 / control.servo_rate, 1.0 / control.exchange_rate, control.command_delay
+    if control.drive_mode == "cst":
+        return T_b, d, T_b, 0.0
+    if control.drive_mode == "csv":
+        return T_s, 0, T_b, (0.5 + d) * T_b  # the speed command held over a bus cycle, d cycles late
+    return T_s, 0, T_s, 0.0
 
 
 def tune_cascade(motor: MotorParams, control: ControlParams, tuning_mass: float) -> CascadeGains:
     T_c, T_s = 1.0 / control.current_rate, 1.0 / control.servo_rate
+    T_v, delay, T_x, bus_lag = loop_periods(control)
+    a = control.speed_so_a
     kp_i, ki_i, T_sigma_i = tune_current_loop(motor, T_c)
-    kp_v, ki_v, T_sigma_v = tune_speed_loop(tuning_mass, T_sigma_i, T_s, control.speed_so_a, control.command_delay)
-    kp_x, ki_x = tune_position_loop(T_sigma_v, control.speed_so_a, control.position_bandwidth_factor,
+    kp_v, ki_v, T_sigma_v = tune_speed_loop(tuning_mass, T_sigma_i, T_v, a, delay)
+    T_ev = a ** 2 * T_sigma_v
+    kp_x, ki_x = tune_position_loop(T_ev + bus_lag, control.position_bandwidth_factor,
                                     control.position_integral_ratio)
-    T_ev = control.speed_so_a ** 2 * T_sigma_v
-    return CascadeGains(T_c, T_s, kp_i, ki_i, kp_v, ki_v, kp_x, ki_x, T_sigma_i, T_sigma_v, T_ev, tuning_mass)
+    return CascadeGains(T_c, T_s, T_v, T_x, kp_i, ki_i, kp_v, ki_v, kp_x, ki_x, T_sigma_i, T_sigma_v, T_ev,
+                        tuning_mass)
 
 
 def servo_feedforward(mode: str, x_ref, x_ref_prev, F_model, F_model_prev, T_s: float, lead: float):
@@ -162,34 +184,50 @@ def braking_speed(d, a_stop, T_lag):
 
 
 @njit
-def servo_step(x_meas, x_prev, x_ref, v_ref, F_ff, I_x, I_v, servo):
-    """Position and speed PI of all six actuators for one servo period.
+def position_loop(x_meas, x_ref, v_ff, I_x, dt, s):
+    """The position PI of one actuator for a period of dt [s] (SERVO record fields ``s``): the target is clamped to
+    the soft limits (held there, it takes no velocity feed-forward beyond them). Returns (speed command
+    [m/s] within +-v_max, new integral)."""
+    target = min(max(x_ref, s.soft_lo), s.soft_hi)
+    ff = v_ff
+    if target >= s.soft_hi:
+        ff = min(ff, 0.0)
+    elif target <= s.soft_lo:
+        ff = max(ff, 0.0)
+    return pi_step(target - x_meas, I_x, s.kp_x, s.ki_x * dt, ff, -s.v_max, s.v_max)
 
-    x_meas, x_prev: encoder positions now and one period ago [m]; x_ref, v_ref: reference and its velocity
-    feed-forward; F_ff: force feed-forward [N]; I_x, I_v: integrals (updated in place); servo: the SERVO record.
-    The stroke is enforced again: the target is clamped to the soft limits (held there, it takes no velocity
-    feed-forward beyond them), and the speed command toward an end is held to the braking curve of the distance
-    left (``braking_speed``: a_stop after the speed loop's lag T_ev).
-    While the force is saturated or the braking curve holds the command the position integral stands still (no
-    wind-up through a clamped loop). Returns (i_q reference [A], speed command [m/s]).
+
+@njit
+def speed_loop(v, x_meas, v_meas, F_ff, I_v, dt, s):
+    """The speed PI of one actuator for a period of dt [s]: the command ``v`` toward a stroke end held to the
+    braking curve of the distance left (``braking_speed``: a_stop after the speed loop's lag T_ev). Returns
+    (speed command [m/s], force [N] within +-F_max, new integral)."""
+    v_cmd = max(min(v, braking_speed(s.soft_hi - x_meas, s.a_stop, s.T_ev)),
+                -braking_speed(x_meas - s.soft_lo, s.a_stop, s.T_ev))
+    F, I_v = pi_step(v_cmd - v_meas, I_v, s.kp_v, s.ki_v * dt, F_ff, -s.F_max, s.F_max)
+    return v_cmd, F, I_v
+
+
+@njit
+def servo_step(x_meas, x_prev, dt, x_ref, v_ref, F_ff, I_x, I_v, servo):
+    """Position and speed PI of all six actuators for one period of the loops, dt [s] since x_prev was read.
+
+    x_meas, x_prev: encoder positions now and dt ago [m]; the speed is their backward difference over the
+    measured dt (a late cycle reads as the speed it is), the integrals grow by ki dt. x_ref, v_ref: reference and
+    its velocity feed-forward; F_ff: force feed-forward [N]; I_x, I_v: integrals (updated in place); servo: the
+    SERVO record. ``position_loop`` then ``speed_loop``; while the force is saturated or the braking curve holds
+    the command the position integral stands still (no wind-up through a clamped loop). Returns (i_q reference
+    [A], speed command [m/s]).
     """
     s = servo[0]
     n = x_meas.shape[0]
     iq_ref = np.empty(n)
     v_cmd = np.empty(n)
-    v_meas = (x_meas - x_prev) / s.T_s
+    v_meas = (x_meas - x_prev) / dt
     for j in range(n):
-        target = min(max(x_ref[j], s.soft_lo), s.soft_hi)
-        ff = v_ref[j]
-        if target >= s.soft_hi:
-            ff = min(ff, 0.0)
-        elif target <= s.soft_lo:
-            ff = max(ff, 0.0)
         I_x_before = I_x[j]
-        v, I_x[j] = pi_step(target - x_meas[j], I_x[j], s.kp_x, s.ki_x_dt, ff, -s.v_max, s.v_max)
-        v_cmd[j] = max(min(v, braking_speed(s.soft_hi - x_meas[j], s.a_stop, s.T_ev)),
-                       -braking_speed(x_meas[j] - s.soft_lo, s.a_stop, s.T_ev))
-        F, I_v[j] = pi_step(v_cmd[j] - v_meas[j], I_v[j], s.kp_v, s.ki_v_dt, F_ff[j], -s.F_max, s.F_max)
+        v, I_x[j] = position_loop(x_meas[j], x_ref[j], v_ref[j], I_x[j], dt, s)
+        v_cmd[j], F, I_v[j] = speed_loop(v, x_meas[j], v_meas[j], F_ff[j], I_v[j], dt, s)
         if abs(F) >= s.F_max or v_cmd[j] != v:
             I_x[j] = I_x_before
         iq_ref[j] = F / s.K_F

@@ -24,6 +24,7 @@ import numpy as np
 
 from .aero import linearised_wrench
 from .analysis import gain_and_lag
+from .control import loop_periods
 from .reference import DOF_NAMES, sine_reference, single_dof
 
 BODE_FREQUENCIES = np.logspace(-1, np.log10(500.0), 300)  # [Hz] the grid `stewart-lm bode` and the README use
@@ -32,17 +33,23 @@ BODE_FREQUENCIES = np.logspace(-1, np.log10(500.0), 300)  # [Hz] the grid `stewa
 def linear_response(plat, freqs: np.ndarray, feedforward: str = "none") -> np.ndarray:
     """(len(freqs), 6) complex closed-loop response pose / pose_ref per DOF from the linearised model.
 
-    Per actuator, with D = (1 - 1/z)/T the backward difference, lag = z^-d ZOH / (1 + 2 T_sigma_i s):
-    force = lag [C_v (C_x (r - x) + f_v D r - D x) + f_F M_a s^2 E r] and M_a s^2 x = force + air, with
-    E = 1 + lead (1 - 1/z) the linear extrapolation of the sampled model force (not the ideal e^(s lead T)), so
-    (M_a s^2 + K I - A_air) x = B r with K = lag C_v (C_x + D), B = lag C_v (C_x + f_v D) I + f_F lag M_a s^2 E,
-    and with a wind-tunnel model the air's stiffness and damping in actuator space,
-    A_air = J^-T (K_air + s C_air) J^-1 (``aero.linearised_wrench``; the feed-forward does not know the air).
+    Per actuator, with D = (1 - 1/z)/T the backward difference, lag = z^-d ZOH / (1 + 2 T_sigma_i s) the speed
+    loop's force path (its period T_v and delay d: ``control.loop_periods``), H the bus between the position
+    loop and the speed loop (csv: its speed command held an exchange period T_b and d periods late; else 1):
+    force = lag [C_v (H C_x (E_p r - x) + f_v E_v r - D x) + f_F E_F M_a s^2 r] and M_a s^2 x = force + air,
+    so (M_a s^2 + K I - A_air) x = B r with K = lag C_v (H C_x + D), B = lag C_v (H C_x E_p + f_v E_v) I +
+    f_F lag M_a s^2 E_F. The reference path: cst E_p = 1, E_v = D, E_F = 1 + lead (1 - 1/z) the linear
+    extrapolation of the sampled model force (not the ideal e^(s lead T), over-amplifying above ~100 Hz); csv,
+    csp: the drive's extrapolation between bus cycles (``extrapolation_response``), E_p its position in csp, 1 in
+    csv (the controller's position loop takes the reference as sampled).
+    With a wind-tunnel model the air's stiffness and damping in actuator space, A_air = J^-T (K_air + s C_air)
+    J^-1 (``aero.linearised_wrench``; the feed-forward does not know the air).
     """
     if feedforward not in ("none", "velocity", "full"):
         raise ValueError(f"feedforward {feedforward!r}; allowed none, velocity, full")
-    g = plat.gains
-    T, d = g.T_s, plat.params.control.command_delay
+    g, ctrl = plat.gains, plat.params.control
+    T_v, d_v, T_x, _ = loop_periods(ctrl)
+    T_b, d = 1.0 / ctrl.exchange_rate, ctrl.command_delay
     f_v = 0.0 if feedforward == "none" else 1.0
     Ma = plat.reduced_mass(plat.home)
     J = plat.jacobian(plat.home)
@@ -52,16 +59,43 @@ def linear_response(plat, freqs: np.ndarray, feedforward: str = "none") -> np.nd
     H = np.empty((len(freqs), 6), complex)
     for i, f in enumerate(np.asarray(freqs, float)):
         s = 2j * np.pi * f
-        z = np.exp(s * T)
-        integ = T / (1 - 1 / z)
-        Cx, Cv, D = g.kp_x + g.ki_x * integ, g.kp_v + g.ki_v * integ, (1 - 1 / z) / T
-        lag = z ** (-d) * (1 - np.exp(-s * T)) / (s * T) / (1 + 2 * g.T_sigma_i * s)
-        A = Ma * s ** 2 + lag * Cv * (Cx + D) * I6 - Jinv.T @ (K_air + s * C_air) @ Jinv
-        B = lag * Cv * (Cx + f_v * D) * I6
+        z_v, z_x, z_b = np.exp(s * T_v), np.exp(s * T_x), np.exp(s * T_b)
+        Cx = g.kp_x + g.ki_x * T_x / (1 - 1 / z_x)
+        Cv, D = g.kp_v + g.ki_v * T_v / (1 - 1 / z_v), (1 - 1 / z_v) / T_v
+        lag = z_v ** (-d_v) * (1 - np.exp(-s * T_v)) / (s * T_v) / (1 + 2 * g.T_sigma_i * s)
+        if ctrl.drive_mode == "cst":
+            bus, E_p, E_v, E_F = 1.0, 1.0, D, 1 + plat.feedforward_lead * (1 - 1 / z_b)
+        else:
+            E_x, E_v, E_F = extrapolation_response(plat, f)
+            bus, E_p = (z_b ** (-d) * (1 - np.exp(-s * T_b)) / (s * T_b), 1.0) if ctrl.drive_mode == "csv" else \
+                (1.0, E_x)
+        A = Ma * s ** 2 + lag * Cv * (bus * Cx + D) * I6 - Jinv.T @ (K_air + s * C_air) @ Jinv
+        B = lag * Cv * (bus * Cx * E_p + f_v * E_v) * I6
         if feedforward == "full":
-            B = B + lag * Ma * s ** 2 * (1 + plat.feedforward_lead * (1 - 1 / z))
+            B = B + lag * Ma * s ** 2 * E_F
         H[i] = np.diag(Jinv @ np.linalg.solve(A, B) @ J)
     return H
+
+
+def extrapolation_response(plat, f: float) -> tuple[complex, complex, complex]:
+    """What a csv / csp drive's extrapolation between bus cycles (``drive_modes.extrapolate``) makes of a sine at
+    f [Hz]: (E_x, E_v, E_F), its position, velocity offset [1/s] and force at the drive's servo instants over the
+    reference there, the mean over the m servo cycles of a bus cycle (the component at f; the rest goes to f +-
+    multiples of the exchange rate). With q = e^(-j w T_b), tau_i = (d m + i) T_s, s_i = tau_i / T_b and
+    b = e^(-j w tau): E_x = mean b [1 + (1 - q) s + (1 - q)^2 s (s + 1) / 2], E_v = mean b (1 - q) / T_b
+    [1 + (1 - q) (s + (1 - T_s / T_b) / 2)] (the offsets are backward differences), E_F = mean b [1 + (1 - q)
+    (tau + lead) / T_b], the force led by ``Platform.drive_lead`` (the lag of the force path then takes it
+    back)."""
+    ctrl = plat.params.control
+    m, T_s = ctrl.servo_steps_per_exchange, 1.0 / ctrl.servo_rate
+    T_b, w, lead = m * T_s, 2 * np.pi * f, plat.drive_lead
+    s = (ctrl.command_delay * m + np.arange(m)) / m
+    q = np.exp(-1j * w * T_b)
+    back = np.exp(-1j * w * s * T_b)
+    E_x = back * (1 + (1 - q) * s + 0.5 * (1 - q) ** 2 * s * (s + 1))
+    E_v = back * (1 - q) / T_b * (1 + (1 - q) * (s + 0.5 * (1 - T_s / T_b)))
+    E_F = back * (1 + (1 - q) * (s + lead / T_b))
+    return complex(E_x.mean()), complex(E_v.mean()), complex(E_F.mean())
 
 
 def _crossing(freqs: np.ndarray, db: np.ndarray, i: int, edge: float) -> float:

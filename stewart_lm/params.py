@@ -17,6 +17,10 @@ from typing import Any
 import yaml
 
 FEEDFORWARD_MODES = ("none", "velocity", "static", "full")
+# Where the loops of the cascade run (the CiA 402 cyclic synchronous modes; docs/model.md, "Drive modes"): cst the
+# controller closes position and speed at the exchange rate and sends a force; csv it closes position and sends a
+# speed with offsets; csp it sends the position with velocity and force offsets, and the drive closes all three.
+DRIVE_MODES = ("cst", "csv", "csp")
 # The aerodynamic coefficients of a wind-tunnel model (``AeroParams``; per radian, rate terms with c/2V, b/2V).
 AERO_COEFFICIENTS = ("CX_0", "CZ_0", "Cm_0", "CZ_alpha", "Cm_alpha", "Cm_q", "Cm_alpha_dot", "CY_beta", "Cl_beta",
                      "Cn_beta", "Cl_p", "Cl_r", "Cn_p", "Cn_r")
@@ -24,6 +28,11 @@ AERO_COEFFICIENTS = ("CX_0", "CZ_0", "Cm_0", "CZ_alpha", "Cm_alpha", "Cm_q", "Cm
 
 class ParameterError(ValueError):
     """A parameter is missing, of the wrong type, or out of its allowed range."""
+
+
+def _choice(name: str, value: object, allowed: tuple) -> None:
+    if value not in allowed:
+        raise ParameterError(f"parameter '{name}' = {value!r}; allowed {', '.join(map(str, allowed))}")
 
 
 def _check(name: str, value: float, low: float, high: float, *, low_open: bool = False) -> None:
@@ -144,6 +153,8 @@ class ControlParams:
 
     current_rate: float = 16000.0
     servo_rate: float = 4000.0
+    drive_mode: str = "cst"
+    exchange_rate: float = 4000.0  # [Hz] the bus cycle between controller and drives; servo_rate / it is whole
     encoder_resolution: float = 1e-7
     speed_so_a: float = 2.0
     position_bandwidth_factor: float = 2.0
@@ -160,14 +171,17 @@ class ControlParams:
     def current_steps_per_servo(self) -> int:
         return int(round(self.current_rate / self.servo_rate))
 
+    @property
+    def servo_steps_per_exchange(self) -> int:
+        return int(round(self.servo_rate / self.exchange_rate))
+
     def validate(self) -> None:
         _check("control.current_rate", self.current_rate, 100.0, 1e6)
-        _check("control.servo_rate", self.servo_rate, 10.0, self.current_rate)
-        ratio = self.current_rate / self.servo_rate
-        if abs(ratio - round(ratio)) > 1e-9:
-            raise ParameterError(
-                f"parameter 'control.current_rate' / 'control.servo_rate' = {ratio} must be a whole number"
-            )
+        for fast, slow in (("current_rate", "servo_rate"), ("servo_rate", "exchange_rate")):
+            _check(f"control.{slow}", getattr(self, slow), 10.0, getattr(self, fast))
+            ratio = getattr(self, fast) / getattr(self, slow)
+            if abs(ratio - round(ratio)) > 1e-9:
+                raise ParameterError(f"parameter 'control.{fast}' / 'control.{slow}' = {ratio} must be a whole number")
         _check("control.encoder_resolution", self.encoder_resolution, 0.0, 1e-3)
         _check("control.speed_so_a", self.speed_so_a, 1.0, 10.0, low_open=True)
         _check("control.position_bandwidth_factor", self.position_bandwidth_factor, 1.0, 100.0)
@@ -176,14 +190,14 @@ class ControlParams:
         _check("control.following_error_limit", self.following_error_limit, 0.0, 1.0, low_open=True)
         _check("control.following_error_time", self.following_error_time, 0.0, 10.0)
         _check("control.stop_deceleration", self.stop_deceleration, 0.0, 1e3, low_open=True)
-        if self.current_loop not in ("drive", "controller"):
-            raise ParameterError(f"parameter 'control.current_loop' = {self.current_loop!r}; allowed drive, controller")
-        if self.command_delay not in (0, 1):
-            raise ParameterError(f"parameter 'control.command_delay' = {self.command_delay!r}; allowed 0 or 1 (cycles)")
-        if self.feedforward not in FEEDFORWARD_MODES:
-            raise ParameterError(
-                f"parameter 'control.feedforward' = {self.feedforward!r}; allowed {', '.join(FEEDFORWARD_MODES)}"
-            )
+        _choice("control.current_loop", self.current_loop, ("drive", "controller"))
+        _choice("control.command_delay", self.command_delay, (0, 1))
+        _choice("control.feedforward", self.feedforward, FEEDFORWARD_MODES)
+        _choice("control.drive_mode", self.drive_mode, DRIVE_MODES)
+        if self.current_loop == "controller" and (self.drive_mode != "cst" or self.servo_steps_per_exchange != 1):
+            raise ParameterError("parameter 'control.current_loop' = 'controller' needs drive_mode 'cst' at an "
+                                 f"exchange_rate equal to the servo_rate; got {self.drive_mode!r} at "
+                                 f"{self.exchange_rate} Hz")
 
 
 @dataclass(frozen=True)

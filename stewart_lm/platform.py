@@ -109,15 +109,32 @@ class Platform:
 
     @cached_property
     def feedforward_lead(self) -> float:
-        """Servo cycles from a servo sample to the middle of the force it causes: command delay, half a cycle
-        of hold, and the closed current loop's lag 2 T_sigma_i."""
-        g = self.gains
-        return self.params.control.command_delay + 0.5 + 2.0 * g.T_sigma_i / g.T_s
+        """How far ahead [exchange periods] the reference stream's force feed-forward is extrapolated. cst: from a
+        bus sample to the middle of the force it causes: command delay, half a period of hold, and the closed
+        current loop's lag 2 T_sigma_i. csv, csp: 0, the drives extrapolate it (``drive_lead``)."""
+        ctrl, g = self.params.control, self.gains
+        if ctrl.drive_mode != "cst":
+            return 0.0
+        T_b = 1.0 / ctrl.exchange_rate
+        return ctrl.command_delay + 0.5 + 2.0 * g.T_sigma_i / T_b
+
+    @cached_property
+    def drive_lead(self) -> float:
+        """[s] from a drive's servo sample to the middle of the force it causes: half a servo period of hold and
+        the closed current loop's lag 2 T_sigma_i (``drive_modes.extrapolate``'s lead)."""
+        return 0.5 * self.gains.T_s + 2.0 * self.gains.T_sigma_i
 
     @cached_property
     def servo(self):
-        """The servo loops' record for the kernels (``control.SERVO``)."""
+        """The drives' own loops' record for the kernels (``control.SERVO``, period T_s)."""
         return self.gains.servo(self.params.motor, self.stroke, self.params.control.encoder_resolution)
+
+    @cached_property
+    def bus_servo(self):
+        """The controller's loops' record (period: the exchange period): position and speed in cst, position in
+        csv; in csp its soft limits only (the supervision's)."""
+        return self.gains.servo(self.params.motor, self.stroke, self.params.control.encoder_resolution,
+                                period=1.0 / self.params.control.exchange_rate)
 
     @cached_property
     def current_loop(self):

@@ -1,11 +1,13 @@
 """Closed-loop and open-loop simulation: continuous plant, discrete controller, fixed steps.
 
-One servo cycle T_s (the scheme the ROS graph runs in lockstep too):
+One servo cycle T_s (the scheme the ROS graph runs in lockstep too), in bus cycle n = k // m (T_b = m T_s):
 1. sample: encoder positions of the six carriages (quantised) at t_k;
-2. servo: position and speed PI with feed-forward -> six i_q references, applied now or, with
-   ``control.command_delay`` = 1, one cycle later (the transport delay of a fieldbus master);
-3. drives: n_c = T_s / T_c current periods each (exact electrical solution, voltage delayed one period),
-   motor speed held at its t_k value -> mean force over the cycle;
+2. at a bus instant (k = n m): the controller's part (``drive_modes.bus_command``: supervision and the loops it
+   closes) on the bus-rate reference stream -> six commands, taking effect now or, with
+   ``control.command_delay`` = 1, one bus cycle later (the transport delay of a fieldbus);
+3. drives: their own loops on the newest command (``drive_modes.drive_loops``), then n_c = T_s / T_c current
+   periods each (exact electrical solution, voltage delayed one period), motor speed held at its t_k value ->
+   mean force over the cycle;
 4. mechanism: closed-chain dynamics over T_s with that force (RK4, ``mechanism_substeps`` steps).
 """
 
@@ -18,14 +20,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from .aero import air_record, air_step
-from .control import quantize, servo_feedforward, servo_step
+from .control import quantize, servo_feedforward
 from .drive import I_D, I_Q, I_Q_PEAK, STATE_SIZE, U_D, U_PEAK, U_Q, drive_cycle, initial_drive_state
+from .drive_modes import CST, bus_command, drive_loops, mode_index, start_commands
 from .geometry import angular_velocity_map
 from .jit import njit
 from .kinematics import OK, UnreachablePoseError, leg_geometry, twist_jacobian_kernel
 from .mechanism import inverse_dynamics_batch, mechanism_step
 from .params import FEEDFORWARD_MODES
-from .supervision import FOLLOWING, bumpless_speed_integral, new_stop, supervise, trip_guard
+from .supervision import FOLLOWING, bumpless_speed_integral, new_stop, trip_guard
 
 
 class SimulationError(RuntimeError):
@@ -65,12 +68,15 @@ class SimulationResult:
 
 
 @njit
-def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, iq_pending, stop, n_mech, n_c, delay, servo,
-                 current_loop, guard, air, P1, P0, U, L, m, com, inertia, g, m_c, B):
-    """The servo cycles of ``run_cascade`` (module docstring); returns (cycles done, pose, dV, dV', force,
-    i_q reference, the drives' states after each cycle, speed command, trip (cycle, actuator, error); -1s without)."""
-    T_s, resolution = servo[0].T_s, servo[0].resolution
-    N = x_ref.shape[0] - 1
+def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, D_x, D_v, history, pending, stop,
+                 n_mech, n_c, m, delay, mode, bus_servo, drive_servo, lead, current_loop, guard, air, P1, P0, U, L,
+                 mass, com, inertia, g, m_c, B):
+    """The servo cycles of ``run_cascade`` (module docstring) on the bus-rate reference stream x_ref, v_ref, F_ff
+    (N_b + 1, 6): the controller's integrals I_x, I_v, the drives' D_x, D_v; the drives' newest commands (3, 3, 6)
+    and the one under way (3, 6). Returns (cycles done, pose, dV, dV', force, i_q reference, the drives' states
+    after each cycle, speed command, trip (cycle, actuator, error); -1s without)."""
+    T_s, T_b, resolution = drive_servo[0].T_s, bus_servo[0].T_s, drive_servo[0].resolution
+    N = (x_ref.shape[0] - 1) * m
     out_pose = np.empty((N + 1, 6))
     out_dV = np.empty((N + 1, 6))
     out_dVd = np.empty((N + 1, 6))
@@ -78,9 +84,13 @@ def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, iq_pending, 
     out_iq_ref = np.empty((N, 6))
     out_drives = np.empty((N, 6, STATE_SIZE))
     out_vcmd = np.empty((N, 6))
+    v_bus = np.zeros(6)
+    limited = np.zeros(6, np.bool_)  # the drives' limit flags of their last cycle, as their states report them
     F = np.empty(6)
     dV, r, d, du, st = leg_geometry(pose, P1, P0, U, L)
-    x_prev = quantize(dV - T_s * (twist_jacobian_kernel(r, d, du) @ twist), resolution)  # as if moving before t_0
+    dVd = twist_jacobian_kernel(r, d, du) @ twist
+    x_prev = quantize(dV - T_s * dVd, resolution)  # as if moving before t_0
+    x_bus = quantize(dV - T_b * dVd, resolution)
     alpha = math.nan
     since = FOLLOWING
     trip = (-1, -1, 0.0)  # cycle, actuator (0-based), error [m] of a following-error trip
@@ -95,25 +105,32 @@ def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, iq_pending, 
         if k == N:
             break
         x_meas = quantize(dV, resolution)
-        since, xr, vr, Fr, tripped = supervise(k, since, x_meas, x_prev, x_ref[k], v_ref[k], F_ff[k], False, stop,
-                                               guard, servo)
-        if tripped >= 0:
-            trip = (k, tripped, x_meas[tripped] - x_ref[k, tripped])
-        iq_new, v_cmd = servo_step(x_meas, x_prev, xr, vr, Fr, I_x, I_v, servo)
+        i = k % m
+        if i == 0:
+            n = k // m
+            since, command, v_bus, tripped = bus_command(mode, n, since, x_meas, x_bus, T_b, limited, x_ref[n],
+                                                         v_ref[n], F_ff[n], False, stop, guard, bus_servo, I_x, I_v)
+            if tripped >= 0:
+                trip = (k, tripped, x_meas[tripped] - x_ref[n, tripped])
+            x_bus = x_meas
+            history[2] = history[1]
+            history[1] = history[0]
+            if delay == 0:
+                history[0] = command
+            else:  # the command sampled at t_n reaches the drives at t_n+1 (fieldbus transport delay)
+                history[0] = pending
+                pending[:] = command
+        iq_ref, v_cmd, limited = drive_loops(mode, x_meas, x_prev, T_s, (delay * m + i) * T_s, history, D_x, D_v,
+                                             drive_servo, T_b, lead)
         x_prev = x_meas
-        if delay == 0:
-            iq_ref = iq_new
-        else:  # the command sampled at t_k reaches the drives at t_k+1 (fieldbus transport delay)
-            iq_ref = iq_pending.copy()
-            iq_pending[:] = iq_new
         for j in range(6):
             F[j] = drive_cycle(drives[j], iq_ref[j], dVd[j], n_c, current_loop)
         out_F[k] = F
         out_iq_ref[k] = iq_ref
         out_drives[k] = drives
-        out_vcmd[k] = v_cmd
+        out_vcmd[k] = v_bus if mode == CST else v_cmd
         wext, _, alpha = air_step(pose, twist, alpha, T_s, air)
-        pose, twist = mechanism_step(pose, twist, F, wext, T_s, n_mech, P1, P0, U, L, m, com, inertia, g, m_c, B)
+        pose, twist = mechanism_step(pose, twist, F, wext, T_s, n_mech, P1, P0, U, L, mass, com, inertia, g, m_c, B)
     return N + 1, out_pose, out_dV, out_dVd, out_F, out_iq_ref, out_drives, out_vcmd, trip
 
 
@@ -163,10 +180,10 @@ def simulate_closed_loop(plat, reference, t_end: float, *, feedforward: str | No
     mode = ctrl.feedforward if feedforward is None else feedforward
     if mode not in FEEDFORWARD_MODES:
         raise ValueError(f"feedforward {mode!r}; allowed {', '.join(FEEDFORWARD_MODES)}")
-    T_s = 1.0 / ctrl.servo_rate
-    N = int(round(t_end / T_s))
+    T_s, m = 1.0 / ctrl.servo_rate, ctrl.servo_steps_per_exchange
+    N = int(round(t_end * ctrl.exchange_rate)) * m  # whole bus cycles
     if N < 1:
-        raise ValueError(f"t_end = {t_end} s is shorter than one servo period {T_s} s")
+        raise ValueError(f"t_end = {t_end} s is shorter than one exchange period {m * T_s} s")
     t = np.arange(N + 1) * T_s
     pose_ref = evaluate_reference(reference, t)
     try:
@@ -183,49 +200,62 @@ def simulate_closed_loop(plat, reference, t_end: float, *, feedforward: str | No
         F_model = inverse_dynamics_batch(pose_ref, zeros, zeros, zeros, *margs)
     else:
         F_model = np.zeros_like(twist_ref)
-    # the samples before t_0 that the backward differences need: extrapolated linearly
-    dV_prev = np.vstack([2.0 * dV_ref[0] - dV_ref[1], dV_ref[:-1]])
-    F_prev = np.vstack([2.0 * F_model[0] - F_model[1], F_model[:-1]])
-    v_ref, F_ff = servo_feedforward(mode, dV_ref, dV_prev, F_model, F_prev, T_s, plat.feedforward_lead)
+    v_ref, F_ff = reference_stream(plat, mode, dV_ref[::m], F_model[::m])
     pose0 = pose_ref[0].copy()
     twist0 = twist_ref[0].copy() if start_on_reference else np.zeros(6)
     F0 = plat.mechanism.inverse_dynamics(pose0, twist0, twist_dot_ref[0] if start_on_reference else None)
     try:
-        result = run_cascade(plat, dV_ref, v_ref, F_ff, pose0, twist0, F0, mechanism_substeps,
+        result = run_cascade(plat, dV_ref[::m], v_ref, F_ff, pose0, twist0, F0, mechanism_substeps,
                              I_v0=bumpless_speed_integral(F0, F_model[0]))
     except SimulationError as exc:
         raise SimulationError(f"the platform left the reachable workspace at t = {exc.args[1]:.4f} s") from exc
-    result.pose_ref = pose_ref
+    result.pose_ref, result.dV_ref = pose_ref, dV_ref
     return result
+
+
+def reference_stream(plat, feedforward: str, dV_ref: np.ndarray, F_model: np.ndarray):
+    """The feed-forward of the bus-rate reference stream (what the inverse kinematics sends every exchange
+    period): (velocity, force) from the positions and model forces there (``control.servo_feedforward``, with
+    ``Platform.feedforward_lead``), the samples before t_0 extrapolated linearly."""
+    dV_prev = np.vstack([2.0 * dV_ref[0] - dV_ref[1], dV_ref[:-1]])
+    F_prev = np.vstack([2.0 * F_model[0] - F_model[1], F_model[:-1]])
+    return servo_feedforward(feedforward, dV_ref, dV_prev, F_model, F_prev, 1.0 / plat.params.control.exchange_rate,
+                             plat.feedforward_lead)
 
 
 def run_cascade(plat, dV_ref: np.ndarray, v_ref: np.ndarray, F_ff: np.ndarray, pose0: np.ndarray,
                 twist0: np.ndarray, F0: np.ndarray, mechanism_substeps: int = 1,
                 I_v0: np.ndarray | None = None) -> SimulationResult:
-    """The closed loop on given actuator references sampled at the servo instants (N+1, 6) each: position
-    [m], velocity feed-forward [m/s], force feed-forward [N]; the drives start in steady state at force F0,
-    the speed integrals at I_v0 (default: the bumpless start on F_ff[0], as the controller node starts)."""
+    """The closed loop on given actuator references sampled at the exchange instants (N_b + 1, 6) each: position
+    [m], velocity feed-forward [m/s], force feed-forward [N]; the drives start in steady state at force F0, the
+    speed integrals (the controller's in cst, the drives' else) at I_v0 (default: the bumpless start on F_ff[0],
+    as the controller node starts). The result is on the servo instants; its v_ref and F_ff held between bus
+    cycles."""
     ctrl = plat.params.control
-    T_s = 1.0 / ctrl.servo_rate
-    N = dV_ref.shape[0] - 1
+    T_s, m = 1.0 / ctrl.servo_rate, ctrl.servo_steps_per_exchange
+    mode = mode_index(ctrl.drive_mode)
+    N = (dV_ref.shape[0] - 1) * m
     current_loop = plat.current_loop
     v0 = carriage_velocities(plat, pose0, twist0)
     drives = np.array([initial_drive_state(F0[j] / plat.params.motor.K_F, v0[j], current_loop) for j in range(6)])
-    I_x = np.zeros(6)
     I_v = bumpless_speed_integral(F0, F_ff[0]) if I_v0 is None else np.array(I_v0, float)
+    I_c, I_d = (I_v, np.zeros(6)) if mode == CST else (np.zeros(6), I_v)
+    dV_ref, v_ref, F_ff = (np.ascontiguousarray(a, float) for a in (dV_ref, v_ref, F_ff))
+    F_start = np.asarray(F0, float) if mode == CST else F_ff[0]  # cst: the holding force until the first command
+    commands = start_commands(mode, ctrl.command_delay, dV_ref[0], v0, v_ref[0], F_start, m * T_s)
     done, pose, dV, dVd, F, iq_ref, el, v_cmd, trip = _closed_loop(
-        np.ascontiguousarray(dV_ref, float), np.ascontiguousarray(v_ref, float), np.ascontiguousarray(F_ff, float),
-        np.asarray(pose0, float).copy(), np.asarray(twist0, float).copy(), drives, I_x, I_v,
-        np.asarray(F0, float) / plat.params.motor.K_F, new_stop(), int(mechanism_substeps),
-        ctrl.current_steps_per_servo, ctrl.command_delay, plat.servo, current_loop, trip_guard(ctrl),
-        air_record(plat.params.aero), *plat.mechanism.args)
+        dV_ref, v_ref, F_ff, np.asarray(pose0, float).copy(), np.asarray(twist0, float).copy(), drives,
+        np.zeros(6), I_c, np.zeros(6), I_d, *commands, new_stop(), int(mechanism_substeps),
+        ctrl.current_steps_per_servo, m, ctrl.command_delay, mode, plat.bus_servo, plat.servo, plat.drive_lead,
+        current_loop, trip_guard(ctrl), air_record(plat.params.aero), *plat.mechanism.args)
     t = np.arange(N + 1) * T_s
     if done <= N:
         raise SimulationError("the platform left the reachable workspace", float(t[done]))
     trip_cycle, trip_actuator, trip_error = trip
     tripped = None if trip_cycle < 0 else {"t": float(trip_cycle * T_s), "actuator": int(trip_actuator) + 1,
                                            "error_m": float(trip_error), "limit_m": ctrl.following_error_limit}
-    return SimulationResult(t, pose, None, dV, dVd, dV_ref, v_ref, F_ff, F, iq_ref, el[:, :, I_D], el[:, :, I_Q],
+    held = [np.repeat(a, m, axis=0)[:N + 1] for a in (dV_ref, v_ref, F_ff)]
+    return SimulationResult(t, pose, None, dV, dVd, *held, F, iq_ref, el[:, :, I_D], el[:, :, I_Q],
                             el[:, :, U_D], el[:, :, U_Q], el[:, :, I_Q_PEAK], el[:, :, U_PEAK], v_cmd, tripped)
 
 

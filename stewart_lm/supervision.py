@@ -18,21 +18,22 @@ from .params import ControlParams
 FOLLOWING = -1  # ``since`` while the reference is followed
 
 TRIP_GUARD = KernelRecord("TripGuard", "limit", ("cycles", np.int64, 0), "deceleration")
-# The controlled stop under way: cycles over the limit per actuator, and where the stop began (measured position
-# and speed) with the force feed-forward it holds.
+# The controlled stop under way: cycles over the limit per actuator, where the stop began (measured position
+# and speed) with the force feed-forward it holds, and the time since it began [s] (the measured periods added).
 STOP = KernelRecord("Stop", ("over", np.int64, 6), ("x0", np.float64, 6), ("v0", np.float64, 6),
-                    ("F_hold", np.float64, 6))
+                    ("F_hold", np.float64, 6), ("elapsed", np.float64, 1))
 
 
 def trip_guard(ctrl: ControlParams):
-    """The TRIP_GUARD record: the limit [m], the servo cycles it must last, the stop's deceleration [m/s^2]."""
-    cycles = max(1, int(round(ctrl.following_error_time * ctrl.servo_rate)))
+    """The TRIP_GUARD record: the limit [m], the cycles it must last (of the controller's: the exchange rate), the
+    stop's deceleration [m/s^2]."""
+    cycles = max(1, int(round(ctrl.following_error_time * ctrl.exchange_rate)))
     return TRIP_GUARD(limit=ctrl.following_error_limit, cycles=cycles, deceleration=ctrl.stop_deceleration)
 
 
 def new_stop():
     """A STOP record with nothing under way."""
-    return STOP(over=0, x0=0.0, v0=0.0, F_hold=0.0)
+    return STOP(over=0, x0=0.0, v0=0.0, F_hold=0.0, elapsed=0.0)
 
 
 @njit
@@ -68,12 +69,13 @@ def stop_reference(x0, v0, decel, tau, lo, hi):
 
 
 @njit
-def supervise(n, since, x, x_prev, x_ref, v_ref, F_ref, hold, stop, guard, servo):
-    """The reference the servo follows at servo cycle n: (x_ref, v_ref, F_ref) while it is followed; from the
-    cycle a trip or ``hold`` begins a stop (``since``: that cycle, FOLLOWING before), the controlled stop from the
-    measured x and its speed (x - x_prev) / T_s there, with the force feed-forward of that cycle held, then rest.
-    ``stop``: the STOP record (updated in place); ``guard``: TRIP_GUARD; ``servo``: SERVO.
-    Returns (since, x, v, F, the actuator that tripped now (0-based) or -1)."""
+def supervise(n, since, x, x_prev, dt, x_ref, v_ref, F_ref, hold, stop, guard, servo):
+    """The reference the servo follows at its cycle n, dt [s] after the one before: (x_ref, v_ref, F_ref) while it
+    is followed; from the cycle a trip or ``hold`` begins a stop (``since``: that cycle, FOLLOWING before), the
+    controlled stop from the measured x and its speed (x - x_prev) / dt there, with the force feed-forward of that
+    cycle held, then rest; the stop's time is the measured periods added. ``stop``: the STOP record (updated in
+    place); ``guard``: TRIP_GUARD; ``servo``: SERVO (the soft limits). Returns (since, x, v, F, the actuator that
+    tripped now (0-based) or -1)."""
     st, g, s = stop[0], guard[0], servo[0]
     tripped = -1
     if since == FOLLOWING:
@@ -82,11 +84,14 @@ def supervise(n, since, x, x_prev, x_ref, v_ref, F_ref, hold, stop, guard, servo
         if hold or tripped >= 0:
             since = n
             st.x0[:] = x
-            st.v0[:] = (x - x_prev) / s.T_s
+            st.v0[:] = (x - x_prev) / dt
             st.F_hold[:] = F_ref
+            st.elapsed[0] = 0.0
+    else:
+        st.elapsed[0] += dt
     if since == FOLLOWING:
         return since, x_ref, v_ref, F_ref, tripped
-    xr, vr = stop_reference(st.x0, st.v0, g.deceleration, (n - since) * s.T_s, s.soft_lo, s.soft_hi)
+    xr, vr = stop_reference(st.x0, st.v0, g.deceleration, st.elapsed[0], s.soft_lo, s.soft_hi)
     return since, xr, vr, st.F_hold.copy(), tripped
 
 

@@ -25,6 +25,22 @@ def test_demo_writes_plots_and_metrics(tmp_path, capsys):
     assert "peak force" in capsys.readouterr().out
 
 
+def test_the_in_process_demo_and_sizing_take_parameter_files(tmp_path, capsys):
+    """`--params-file` after the shipped files: the drives closing every loop (csp) at a 1 kHz bus in the demo's
+    Fig. 6 run, tracking as the shipped cst does (the demo test's bounds); a 3 A motor in sizing, refused."""
+    csp = tmp_path / "csp.yaml"
+    csp.write_text("/**:\n  ros__parameters:\n    control:\n      drive_mode: csp\n      exchange_rate: 1000.0\n")
+    assert main(["demo", "--in-process", "--duration", "1.0", "--frequency", "2.0", "--out", str(tmp_path),
+                 "--params-file", str(csp)]) == 0
+    assert "drives in csp at a 1000 Hz bus cycle" in capsys.readouterr().out
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert all(metrics[name]["max_error"] < 5e-6 and abs(metrics[name]["gain"] - 1.0) < 1e-3 for name in "xyz")
+    weak = tmp_path / "weak.yaml"
+    weak.write_text("/**:\n  ros__parameters:\n    motor:\n      i_peak: 3.0\n      i_continuous: 2.5\n")
+    assert main(["sizing", "pitch_oscillation", "--params-file", str(weak)]) == 1  # needs 3.1 A
+    assert "current" in capsys.readouterr().out
+
+
 def test_bad_config_is_a_clear_error(tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
     bad.write_text("/**:\n  ros__parameters:\n    motor:\n      K_F: -1.0\n")

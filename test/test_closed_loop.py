@@ -511,7 +511,7 @@ def test_bad_options():
     plat = default_platform()
     with pytest.raises(ValueError, match="feedforward"):
         plat.simulate(plat.home, 0.01, feedforward="model")
-    with pytest.raises(ValueError, match="shorter than one servo period"):
+    with pytest.raises(ValueError, match="shorter than one exchange period"):
         plat.simulate(plat.home, 1e-5)
 
 

@@ -145,7 +145,7 @@ def test_command_delay():
     whole = params_from_dict({"control.command_delay": 1.0}).control.command_delay
     assert whole == 1 and isinstance(whole, int)
     for value in (2, -1):
-        with pytest.raises(ParameterError, match=f"'control.command_delay' = {value}; allowed 0 or 1"):
+        with pytest.raises(ParameterError, match=f"'control.command_delay' = {value}; allowed 0, 1"):
             params_from_dict({"control": {"command_delay": value}})
     with pytest.raises(ParameterError, match="'control.command_delay' = 0.5 is not a int"):
         params_from_dict({"control": {"command_delay": 0.5}})
@@ -191,7 +191,8 @@ def test_as_ros_parameters_round_trip():
         geometry=GeometryParams(r0=0.62, r1=0.41, f0=0.07, f1=0.09, arm_length=0.85, home_z=0.5),
         mass=MassParams(platform_mass=80.0, platform_inertia=(4.0, 5.0, 7.5), com_offset=(0.01, -0.02, 0.1)),
         motor=MotorParams(K_F=99.0, pole_pitch=0.03, i_peak=20.0, i_continuous=7.0),
-        control=ControlParams(current_rate=20000.0, servo_rate=5000.0, feedforward="velocity", command_delay=1),
+        control=ControlParams(current_rate=20000.0, servo_rate=5000.0, drive_mode="csp", exchange_rate=1000.0,
+                              feedforward="velocity", command_delay=1),
     )
     for params in (PlatformParams(), custom):
         flat = params.as_ros_parameters()

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..analysis import tracking_summary
 from ..reference import DOF_NAMES, FIG6_AMPLITUDES, sine_reference
-from .common import add_config_argument, platform_of
+from .common import add_config_argument, params_files_of, platform_of
 from .fly import fly
 
 
@@ -38,7 +38,7 @@ def register(sub) -> None:
 def cmd_demo(args: argparse.Namespace) -> int:
     if args.in_process:
         return in_process(args)
-    code, bag = fly(args.manoeuvre, args.out, processes=args.processes)
+    code, bag = fly(args.manoeuvre, args.out, processes=args.processes, params_files=params_files_of(args))
     if code:
         return code
     from .. import plots
@@ -56,8 +56,10 @@ def in_process(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     reference = sine_reference(plat.home, FIG6_AMPLITUDES * args.scale, args.frequency)
+    ctrl = plat.params.control
     print(f"stewart-lm demo: Fig. 6 sine, all six DOF at {args.frequency} Hz for {args.duration} s "
-          f"(current loop {plat.params.control.current_rate:.0f} Hz, servo {plat.params.control.servo_rate:.0f} Hz)")
+          f"(current loop {ctrl.current_rate:.0f} Hz, servo {ctrl.servo_rate:.0f} Hz, drives in {ctrl.drive_mode} "
+          f"at a {ctrl.exchange_rate:.0f} Hz bus cycle)")
     print("  [1/3] compiling and simulating ...", flush=True)
     t0 = time.perf_counter()
     result = plat.simulate(reference, args.duration)

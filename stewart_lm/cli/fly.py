@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .common import add_aero_arguments
+from .common import add_aero_arguments, add_params_file_argument
 
 
 def register(sub) -> None:
@@ -27,9 +27,7 @@ def register(sub) -> None:
                           "at the observation rate, /clock, diagnostics, markers) or all (every lockstep topic of "
                           "every cycle too, for debugging the graph)")
     run.add_argument("--namespace", default="", help="the platform's ROS namespace, e.g. rig_a (default: the root)")
-    run.add_argument("--params-file", action="append", default=[], metavar="FILE", dest="params_files",
-                     help="a further ROS 2 parameter file for the nodes, read after config/ (a later file wins; "
-                          "repeatable), e.g. a gain or a watchdog changed for this run")
+    add_params_file_argument(run)
     run.add_argument("--processes", action="store_true",
                      help="every node in its own process (default: all composed in one process, faster here)")
     run.add_argument("--progress", type=float, metavar="SECONDS",

@@ -34,7 +34,7 @@ from . import interface as ifc
 from .diagnostics import Diagnostics
 from .executor import destroy_entities, main_for
 from .parameters import declare, declare_initial_pose, declare_mode, declare_observation_decimation, declare_platform
-from .timing import AwakeClock, cycle_of, exchange_period_ns, wall_timer
+from .timing import AwakeClock, cycle_of, exchange_period_ns, sample_period, wall_timer
 from .warmup import warm_platform
 
 
@@ -75,12 +75,13 @@ class Controller(LifecycleNode):
 
     def _reset_cycle_state(self) -> None:
         self.I_x, self.I_v = np.zeros(6), None
-        self.x_prev = None
+        self.x_prev, self.ns_prev = None, None  # the positions the servo took last, and their stamp
         self.x_speed = None
         self.iq_ref = self.F0 / self.K_F
         self.I_dq = np.zeros((6, 2))
         self.refs: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self.states: dict[int, list] = {}  # cycle -> six (encoder position, speed, force), None until heard
+        self.stamps: dict[int, int] = {}  # cycle -> the newest stamp of its states [ns]
         self.currents: dict[int, np.ndarray] = {}
         self.ref_latest = None
         self.done_cycle = -1
@@ -153,7 +154,7 @@ class Controller(LifecycleNode):
             self.stopped = False
             self.last_feedback[:] = self.awake.now()
             self.states.clear()  # what came while stopped: the next full cycle is the first again
-            self.x_prev = None  # no speed across the gap
+            self.x_prev, self.ns_prev = None, None  # no speed across the gap
             self.hold_reason, self.since = None, FOLLOWING
             self._hold(f"resumed by {by} after a feedback stop: holding where the actuators are; "
                        f"reset to follow the reference")
@@ -200,6 +201,7 @@ class Controller(LifecycleNode):
         if state is None:
             state = self.states[k] = [None] * 6
         state[j - 1] = got[1]
+        self.stamps[k] = max(got[0], self.stamps.get(k, got[0]))
         self.last_feedback[j - 1] = self.awake.now()
         self.try_step(k)
 
@@ -228,6 +230,7 @@ class Controller(LifecycleNode):
         self.diag.cycle()
         self.done_cycle = k
         self.states.pop(k, None)
+        sampled = self.stamps.pop(k, k * self.period_ns)
         state = np.array(heard).T.copy()  # (3, 6): positions, speeds, forces (rows contiguous for the kernels)
         x = state[0]
         n = k if self.mode == "lockstep" else self.steps
@@ -242,10 +245,11 @@ class Controller(LifecycleNode):
             if self.I_v is None:
                 self.I_v = bumpless_speed_integral(self.F0, ref[2])
             x_prev = x if self.x_prev is None else self.x_prev
-            xr, vr, Fr = self.guarded(n // self.servo_every, x, x_prev, ref)
-            iq, _ = servo_step(x, x_prev, xr, vr, Fr, self.I_x, self.I_v, self.servo)
+            dt = sample_period(sampled, self.ns_prev, self.T_s, self.mode)  # measured on the wall clock
+            xr, vr, Fr = self.guarded(n // self.servo_every, x, x_prev, dt, ref)
+            iq, _ = servo_step(x, x_prev, dt, xr, vr, Fr, self.I_x, self.I_v, self.servo)
             self.iq_ref = iq
-            self.x_prev = x
+            self.x_prev, self.ns_prev = x, sampled
         ns = (k + self.delay) * self.period_ns if self.mode == "lockstep" else self.get_clock().now().nanoseconds
         if self.voltage_mode:
             i = self.currents.pop(k, None)
@@ -262,11 +266,11 @@ class Controller(LifecycleNode):
             for j in range(6):
                 self.pubs[j].publish(self.command_cdr[j].encode(ns, (F[j],)))
 
-    def guarded(self, n: int, x: np.ndarray, x_prev: np.ndarray, ref) -> tuple:
+    def guarded(self, n: int, x: np.ndarray, x_prev: np.ndarray, dt: float, ref) -> tuple:
         """The reference the servo follows (``supervision.supervise``, as the core's loop): the inverse
         kinematics', until the following error trips or the controller is told to hold; then the controlled stop
         from where the actuators are, and hold."""
-        self.since, xr, vr, Fr, j = supervise(n, self.since, x, x_prev, ref[0], ref[1], ref[2],
+        self.since, xr, vr, Fr, j = supervise(n, self.since, x, x_prev, dt, ref[0], ref[1], ref[2],
                                               self.hold_reason is not None, self.stop, self.guard, self.servo)
         if j >= 0:
             message = (f"following error of actuator {j + 1}: {x[j] - ref[0][j]:+.6f} m beyond "

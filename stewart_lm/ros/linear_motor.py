@@ -39,7 +39,7 @@ from .parameters import (
     declare_platform,
     drive_index,
 )
-from .timing import AwakeClock, cycle_of, exchange_period_ns, wall_timer
+from .timing import AwakeClock, cycle_of, exchange_period_ns, sample_period, wall_timer
 from .warmup import warm_platform
 
 ENABLED, HOLD, INACTIVE, UNCONFIGURED = "ENABLED", "HOLD", "INACTIVE", "UNCONFIGURED"
@@ -91,9 +91,10 @@ class LinearMotor(LifecycleNode):
     def _reset_cycle_state(self) -> None:
         self.el = None  # electrical state, set at the first cycle
         self.commands: dict[int, tuple[float, ...]] = {}
-        self.pending: tuple[int, float, float] | None = None  # (cycle, encoder position, true speed)
+        self.pending: tuple[int, float, float, float] | None = None  # (cycle, encoder position, true speed, [s]
+        #                                                                 since the reading before)
         self.last_run = -1
-        self.x_prev = None
+        self.x_prev, self.ns_prev = None, None  # the encoder's last reading and its stamp
         self.force = 0.0
         self.x_last = None  # encoder position of the last cycle run
         self.hold = (0.0, np.zeros(1), np.zeros(1), 0.0)  # hold target, integrals, force feed-forward
@@ -173,10 +174,11 @@ class LinearMotor(LifecycleNode):
         if self.faults:
             x = self.drill(ns * 1e-9 if self.mode == "lockstep" else
                            self.awake.now() - (self.first_cycle_wall or self.awake.now()), x)
-        v_meas = 0.0 if self.x_prev is None else (x - self.x_prev) / self.dt
-        self.x_prev = x
+        dt = sample_period(ns, self.ns_prev, self.dt, self.mode)
+        v_meas = 0.0 if self.x_prev is None else (x - self.x_prev) / dt
+        self.x_prev, self.ns_prev = x, ns
         self.pub_state.publish(self.state_cdr.encode(ns, (x, v_meas, self.force)))
-        self.pending = (k, x, values[self.j + 5])
+        self.pending = (k, x, values[self.j + 5], dt)
         if self.first_cycle_wall is None:  # the watchdog starts with the first cycle, not at the first command
             self.first_cycle_wall = self.awake.now()
         self.try_run()
@@ -216,7 +218,7 @@ class LinearMotor(LifecycleNode):
 
     def run(self, k: int) -> None:
         self.diag.cycle()
-        _, x, v = self.pending
+        _, x, v, dt = self.pending
         self.pending = None
         self.last_run = k
         command = self.commands.pop(k if self.mode == "lockstep" else 0, None)
@@ -240,7 +242,7 @@ class LinearMotor(LifecycleNode):
             if self.x_last is None:  # the first cycle: hold where the carriage is
                 self._hold_here()
             target, I_x, I_v, F_ff = self.hold
-            iq, _ = servo_step(np.array([x]), np.array([self.x_last]), np.array([target]), np.zeros(1),
+            iq, _ = servo_step(np.array([x]), np.array([self.x_last]), dt, np.array([target]), np.zeros(1),
                                np.array([F_ff]), I_x, I_v, self.servo)
             self.x_last = x
             self.force = drive_cycle(self.el, float(iq[0]), v, self.n_c, self.current_loop)

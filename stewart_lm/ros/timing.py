@@ -61,3 +61,15 @@ def exchange_period_ns(params: PlatformParams) -> int:
     """Lockstep period: the servo cycle, or the current period when the controller runs the current loop."""
     rate = params.control.servo_rate if params.control.current_loop == "drive" else params.control.current_rate
     return int(round(1e9 / rate))
+
+
+def sample_period(ns: int, ns_before: int | None, nominal: float, mode: str) -> float:
+    """[s] between two samples stamped ``ns_before`` and ``ns``: what the speed estimates and the integrators take.
+    Lockstep: ``nominal`` per cycle of the grid between them (the core's period, exactly); wall clock: the
+    stamps' difference, the period as it came (``nominal`` for the first sample or a stamp not after the one
+    before)."""
+    if ns_before is None or ns <= ns_before:
+        return nominal
+    if mode == "lockstep":
+        return nominal * max(1, round((ns - ns_before) * 1e-9 / nominal))
+    return (ns - ns_before) * 1e-9

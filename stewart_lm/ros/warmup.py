@@ -26,8 +26,8 @@ def warm_platform(params: PlatformParams) -> Platform:
     resolution = params.control.encoder_resolution
     quantize(zeros, resolution)
     quantize(0.0, resolution)
-    servo_step(zeros + 0.0, zeros + 0.0, zeros, zeros, zeros, zeros.copy(), zeros.copy(), plat.servo)
-    supervise(0, FOLLOWING, zeros, zeros, zeros, zeros, zeros, False, new_stop(), trip_guard(params.control),
+    servo_step(zeros + 0.0, zeros + 0.0, 1e-3, zeros, zeros, zeros, zeros.copy(), zeros.copy(), plat.servo)
+    supervise(0, FOLLOWING, zeros, zeros, 1e-3, zeros, zeros, zeros, False, new_stop(), trip_guard(params.control),
               plat.servo)
     state = initial_drive_state(0.0, 0.0, plat.current_loop)
     drive_cycle(state, 0.0, 0.0, 1, plat.current_loop)
