@@ -52,6 +52,12 @@ def lost_drive_said(diagnostics) -> bool:
             and all(said(diagnostics, f"/actuator_{j}/linear_motor", LIVE_HOLD, ERROR) for j in LIVE))
 
 
+def slow_cycles(ticks) -> int:
+    """The cycles that came a drive_timeout (less 15 %) or more after the one before: the ones platform_sim
+    waited for drive 3."""
+    return int(np.sum(np.diff([w for _, w in ticks]) >= 0.85 * LOST_DRIVE_TIMEOUT))
+
+
 def test_drives_hold_when_the_controller_dies(tmp_path):
     """Ten processes; the platform steps up 5 mm; the controller is killed at 80 ms, when it has arrived. The six
     drives go to HOLD (command_timeout 0.5 s wall), the simulation carries on, and the platform stays put."""
@@ -128,8 +134,9 @@ def test_drive_does_not_hold_on_a_late_first_command():
 def lost_drive_run(tmp_path_factory):
     """The platform's processes; linear_motor_3 is killed at 20 ms. platform_sim's drive_timeout is 1 s, the
     drives' command_timeout 1.2 s, the controller's feedback_timeout 1.5 s. 5 s of wall time after the kill, or
-    later once all it must say has come (``lost_drive_said``: on a cold clone with a core busy, nothing had come
-    in 5 s once, the watchdogs' awake time leaving out their own processes' stalls), 60 s at most, the
+    later once all it must say has come and three cycles have waited for drive 3 (``lost_drive_said``,
+    ``slow_cycles``: on a cold clone with a core busy nothing had come in 5 s once, and a cycle took 5.6 s of
+    wall time once, the watchdogs counting awake time, without their own processes' stalls), 60 s at most, the
     diagnostics seen so far are kept and platform_sim is stopped (SIGINT): it would otherwise crawl one cycle per
     second.
 
@@ -155,7 +162,7 @@ def lost_drive_run(tmp_path_factory):
         watched = now - seen.get("kill_wall", now)
         if "kill" in seen and "stop" not in seen and watched > LOST_WATCH and now - seen.get("checked", 0.0) > 0.5:
             seen["checked"] = now
-            if lost_drive_said(rec.diagnostics) or watched > LOST_WATCH_MAX:
+            if (lost_drive_said(rec.diagnostics) and slow_cycles(seen["ticks"]) >= 3) or watched > LOST_WATCH_MAX:
                 seen["stop"], seen["stop_wall"], seen["diagnostics"] = rec.carriages_ns, now, list(rec.diagnostics)
                 procs.procs["platform_sim"].send_signal(signal.SIGINT)
 
@@ -178,12 +185,13 @@ def test_lost_drive_is_unpowered_and_the_controller_stops(lost_drive_run):
     # counted from drive 3's last state as the recorder has it: a SIGKILL can lose the last states in flight
     # to the recorder but not to platform_sim, and a count from there came out 51 once, on a loaded machine.)
     last_state = max(rec.joint[ifc.actuator_topic(3, "state")])  # drive 3's last cycle the recorder has
-    gaps = np.diff([w for _, w in seen["ticks"] if w <= seen["stop_wall"]])
-    slow = int(np.sum(gaps >= 0.85 * LOST_DRIVE_TIMEOUT))
-    watch = seen["stop_wall"] - seen["kill_wall"]
+    ticks = [(ns, w) for ns, w in seen["ticks"] if w <= seen["stop_wall"]]
+    slow, watch = slow_cycles(ticks), seen["stop_wall"] - seen["kill_wall"]
     print(f"{slow} cycles {0.85 * LOST_DRIVE_TIMEOUT} s or more apart in the {watch:.1f} s without drive 3; "
-          f"longest wait {gaps.max():.3f} s")
-    assert 3 <= slow <= watch / LOST_DRIVE_TIMEOUT + 1 and gaps.max() <= 2 * LOST_DRIVE_TIMEOUT
+          f"longest wait {np.diff([w for _, w in ticks]).max():.3f} s")
+    # at least three cycles waited for drive 3, none came sooner than its timeout allows (an upper bound on the
+    # wait would be one on the machine's stalls: the watchdog's awake time leaves them out)
+    assert 3 <= slow <= watch / LOST_DRIVE_TIMEOUT + 1
     # the controller stops commanding: no command after the one computed from drive 3's last state
     last = max(max(rec.joint[ifc.actuator_topic(j, "command")]) for j in range(1, 7))
     print(f"last state of drive 3 for cycle {last_state // PERIOD_NS}, last command for cycle "
