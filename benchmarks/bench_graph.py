@@ -1,6 +1,7 @@
 """ROS graph benchmark: the lockstep graph's real-time factor (composed and as ten processes) beside its floor
 (benchmarks/graph_floor.py: the same deliveries with no computation) and a bare rclpy round trip measured in
-the same run, and the rate and period deviation the wall-clock mode holds.
+the same run; the same with the drives closing their loops (csp at a 1 kHz bus: 15.25 deliveries a servo cycle
+instead of 25); the rate and period deviation the wall-clock mode holds.
 
     python benchmarks/bench_graph.py [--seconds S] [--wall-seconds S] [--results]
 
@@ -122,11 +123,19 @@ def probe_sim(env, sim_args: list[str], mode: str, seconds: float) -> list:
             sim.kill()
 
 
-def lockstep(env, composed: bool, seconds: float) -> float:
+CSP_1KHZ = "/**:\n  ros__parameters:\n    control:\n      drive_mode: csp\n      exchange_rate: 1000.0\n"
+
+
+def lockstep(env, composed: bool, seconds: float, params: str = "") -> float:
     """Real-time factor: simulated time over wall time of the /platform/pose stamps an outside probe takes,
-    after the first fifth (start-up)."""
+    after the first fifth (start-up); ``params``: a parameter file's text (e.g. another drive mode)."""
     args = ["--real-time-factor", "0", "--duration", "0"] + (["--composed"] if composed else [])
-    stamps = np.array(probe_sim(env, args, "lockstep", seconds))
+    with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as f:
+        f.write(params or "/**:\n  ros__parameters: {}\n")
+    try:
+        stamps = np.array(probe_sim(env, args + ["--params-file", f.name], "lockstep", seconds))
+    finally:
+        os.unlink(f.name)
     steady = stamps[len(stamps) // 5:]
     return float((steady[-1, 1] - steady[0, 1]) * 1e-9 / (steady[-1, 0] - steady[0, 0]))
 
@@ -136,7 +145,7 @@ def wall_clock(env, seconds: float, rate: float, composed: bool):
     the wall-clock stamps of /sim/carriages (taken when platform_sim publishes)."""
     with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as f:
         f.write("/**:\n  ros__parameters:\n    use_sim_time: false\n    mode: wall_clock\n"
-                f"    control:\n      servo_rate: {rate}\n")
+                f"    control:\n      servo_rate: {rate}\n      exchange_rate: {rate}\n")
     try:
         args = (["--composed"] if composed else []) + ["--params-file", f.name]
         stamps = np.array([s[1] for s in probe_sim(env, args, "wall", seconds)], float) * 1e-9
@@ -162,6 +171,10 @@ def main() -> int:
     f["floor_processes_cycle_us"] = floor(env, "processes", args.seconds) * 1e6
     f["composed_real_time_factor"] = lockstep(env, True, args.seconds)
     f["processes_real_time_factor"] = lockstep(env, False, args.seconds)
+    f["csp_1kHz_composed_real_time_factor"] = lockstep(env, True, args.seconds, CSP_1KHZ)
+    f["csp_1kHz_processes_real_time_factor"] = lockstep(env, False, args.seconds, CSP_1KHZ)
+    for how in ("composed", "processes"):
+        f[f"csp_1kHz_{how}_over_cst"] = f[f"csp_1kHz_{how}_real_time_factor"] / f[f"{how}_real_time_factor"]
     for rate, seconds, composed in ((1000.0, args.wall_seconds, True), (2000.0, args.seconds, True),
                                     (4000.0, args.seconds, True), (500.0, args.seconds, False),
                                     (1000.0, args.seconds, False)):
@@ -199,6 +212,9 @@ def markdown(f: dict) -> list[str]:
         f"{f['round_trip_raw_us']:.0f} µs serialized |",
         lockstep_row("composed", "all nodes composed in one process (EventsExecutor)"),
         lockstep_row("processes", "ten processes on two cores"),
+        f"| lockstep, csp at a 1 kHz bus (the drives close their loops), composed / ten processes | **RTF "
+        f"{f['csp_1kHz_composed_real_time_factor']:.2g} / {f['csp_1kHz_processes_real_time_factor']:.2g}**: "
+        f"{f['csp_1kHz_composed_over_cst']:.2f}× / {f['csp_1kHz_processes_over_cst']:.2f}× cst in this run |",
         wall_row("composed", "composed", (1000, 2000, 4000), "1 / 2 / 4 kHz"),
         wall_row("ten processes", "processes", (500, 1000), "500 Hz / 1 kHz"),
     ]

@@ -1,6 +1,9 @@
 """The README's closed-loop table ("Closed-loop figures"), computed and printed as the README shows it.
 
-    python benchmarks/closed_loop_table.py        # ~1 min
+    python benchmarks/closed_loop_table.py        # ~2 min
+
+The second table is the price of a slower bus: the same manoeuvres with the loops where each drive mode puts them
+(``control.drive_mode`` at ``control.exchange_rate``), beside the shipped cst at 4 kHz.
 
 Reference platform (config/platform.yaml, the following-error trip off: these figures measure the loop at and
 beyond its limits), sinusoids about home, figures after the first period. `test/test_readme_figures.py` holds
@@ -19,6 +22,7 @@ import numpy as np
 from stewart_lm import simulation
 from stewart_lm.analysis import gain_and_lag
 from stewart_lm.control import servo_feedforward
+from stewart_lm.frequency import BUSES, bus_bandwidths
 from stewart_lm.platform import Platform
 from stewart_lm.reference import DOF_NAMES, FIG6_AMPLITUDES, sine_reference, single_dof
 from stewart_lm.simulation import reference_motion
@@ -74,12 +78,15 @@ def tracking_summary(result, frequency: float, excited: np.ndarray) -> dict:
 
 
 @functools.cache
-def tracking(case: str, feedforward: str, encoder_resolution: float | None = None):
-    """(result, summary) of a tracking case."""
+def tracking(case: str, feedforward: str, encoder_resolution: float | None = None,
+             bus: tuple[str, float] | None = None):
+    """(result, summary) of a tracking case; ``bus``: (drive_mode, exchange_rate) other than the shipped."""
     amp, f, t_end = CASES[case]
     plat = default_platform()
     if encoder_resolution is not None:
         plat = variant(plat, control={"encoder_resolution": encoder_resolution})
+    if bus is not None:
+        plat = variant(plat, control={"drive_mode": bus[0], "exchange_rate": bus[1]})
     result = plat.simulate(sine_reference(plat.home, amp, f), t_end, feedforward=feedforward)
     return result, tracking_summary(result, f, amp)
 
@@ -292,8 +299,34 @@ def table() -> list[str]:
     return [HEADER, "| --- | --- | --- | --- | --- | --- |", *(row(case) for case in CASES)]
 
 
+BUS_CASES = ("heave 5 Hz", "heave 20 Hz", "pitch 5 Hz")
+BUS_HEADER = ("| loops (drive mode, bus cycle) | heave 5 Hz (20 mm), full FF | heave 20 Hz (2 mm) | pitch 5 Hz (3°) | "
+              "-3 dB bandwidth, feedback only: heave / pitch |")
+
+
+def bus_row(mode: str, rate: float) -> str:
+    """Max tracking errors with full feed-forward and the linear model's feedback bandwidths of a drive mode."""
+    cells = []
+    for case in BUS_CASES:
+        name = "theta" if case.startswith("pitch") else "z"
+        err = tracking(case, "full", bus=None if (mode, rate) == BUSES[0] else (mode, rate))[1][name]["max"]
+        cells.append(f"{sig(err * 1e6)} {'µrad' if name == 'theta' else 'µm'}")
+    bw = [bus_bandwidths(default_platform(), [(mode, rate)])[f"{mode} {rate:.0f} Hz"][DOF_NAMES.index(n)]
+          for n in ("z", "theta")]
+    where = {"cst": "controller: position, speed", "csv": "controller: position; drives: speed",
+             "csp": "drives: position, speed"}[mode]
+    label = f"{mode} at {rate / 1000:g} kHz ({where})" + (" (shipped)" if (mode, rate) == BUSES[0] else "")
+    return "| " + " | ".join([label, *cells, f"{bw[0]:.0f} Hz / {bw[1]:.0f} Hz"]) + " |"
+
+
+def bus_table() -> list[str]:
+    return [BUS_HEADER, "| --- | --- | --- | --- | --- |", *(bus_row(*bus) for bus in BUSES)]
+
+
 if __name__ == "__main__":
     print("\n".join(table()))
     print()
     print(paragraph())
+    print()
+    print("\n".join(bus_table()))
     sys.exit(0)

@@ -40,7 +40,8 @@ MUTATIONS = {
     "current-loop gain halved": (
         "stewart_lm/control.py", "kp = motor.L_s / (2.0 * T_sigma)", "kp = motor.L_s / (4.0 * T_sigma)", NON_ROS),
     "command delay ignored by the simulation": (
-        "stewart_lm/simulation.py", "if delay == 0:", "if delay <= 1:", NON_ROS),
+        "stewart_lm/simulation.py", "newest = command if delay == 0 else", "newest = command if delay <= 1 else",
+        NON_ROS),
     "stroke clearance left out at the upper end": (
         "stewart_lm/params.py", "dv_max = (p.f0 - c - clr) / 2.0", "dv_max = (p.f0 - c) / 2.0", NON_ROS),
     "the recorder's last file never finished": (

@@ -200,6 +200,24 @@ class Bode:
     summary: dict
 
 
+BUSES = (("cst", 4000.0), ("cst", 1000.0), ("csv", 1000.0), ("csp", 1000.0), ("csp", 500.0))  # (mode, bus [Hz])
+
+
+def bus_bandwidths(plat, buses=BUSES) -> dict[str, list[float]]:
+    """The price of a slower bus: the -3 dB feedback bandwidth [Hz] per DOF of the platform with its loops where
+    each (``control.drive_mode``, ``control.exchange_rate``) puts them (linear model), keyed "csp 1000 Hz"; the
+    buses its servo rate allows."""
+    out = {}
+    for mode, rate in buses:
+        if plat.params.control.servo_rate % rate:
+            continue
+        ctrl = dataclasses.replace(plat.params.control, drive_mode=mode, exchange_rate=rate)
+        other = type(plat)(dataclasses.replace(plat.params, control=ctrl))
+        gain = linear_response(other, BODE_FREQUENCIES, "none")
+        out[f"{mode} {rate:.0f} Hz"] = [bandwidth(BODE_FREQUENCIES, gain[:, k]) for k in range(6)]
+    return out
+
+
 def bode(plat) -> Bode:
     """The closed-loop frequency characteristics of a platform (the paper's Fig. 5)."""
     f = BODE_FREQUENCIES
@@ -207,7 +225,7 @@ def bode(plat) -> Bode:
     small = sweep_response(plat, SWEEP_FREQUENCIES, SMALL_AMPLITUDES, "none")
     large = sweep_response(plat, SWEEP_FREQUENCIES[:4], LARGE_AMPLITUDES, "none")
     refs = reference_actuators()
-    summary = {"dof": characteristics(plat, f, curves["none"], curves["full"]),
+    summary = {"dof": characteristics(plat, f, curves["none"], curves["full"]), "buses": bus_bandwidths(plat),
                "reference_actuators": {r.name: {"f_n_Hz": r.f_n, "zeta": r.zeta, "source": r.source,
                                                 "bandwidth_Hz": bandwidth(f, r.response(f))} for r in refs}}
     return Bode(curves, small, large, refs, summary)

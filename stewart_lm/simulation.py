@@ -22,7 +22,7 @@ import numpy as np
 from .aero import air_record, air_step
 from .control import quantize, servo_feedforward
 from .drive import I_D, I_Q, I_Q_PEAK, STATE_SIZE, U_D, U_PEAK, U_Q, drive_cycle, initial_drive_state
-from .drive_modes import CST, bus_command, drive_loops, mode_index, start_commands
+from .drive_modes import CST, bus_command, drive_loops, hold_after, mode_index, start_command, start_history
 from .geometry import angular_velocity_map
 from .jit import njit
 from .kinematics import OK, UnreachablePoseError, leg_geometry, twist_jacobian_kernel
@@ -72,8 +72,9 @@ def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, D_x, D_v, hi
                  n_mech, n_c, m, delay, mode, bus_servo, drive_servo, lead, current_loop, guard, air, P1, P0, U, L,
                  mass, com, inertia, g, m_c, B):
     """The servo cycles of ``run_cascade`` (module docstring) on the bus-rate reference stream x_ref, v_ref, F_ff
-    (N_b + 1, 6): the controller's integrals I_x, I_v, the drives' D_x, D_v; the drives' newest commands (3, 3, 6)
-    and the one under way (3, 6). Returns (cycles done, pose, dV, dV', force, i_q reference, the drives' states
+    (N_b + 1, 6): the controller's integrals I_x, I_v, the drives' D_x, D_v; the drives' history (3, 3, 6, set at
+    the first bus cycle from their first command: ``start_history``) and the command under way (3, 6: with a
+    command delay, ``start_command``). Returns (cycles done, pose, dV, dV', force, i_q reference, the drives' states
     after each cycle, speed command, trip (cycle, actuator, error); -1s without)."""
     T_s, T_b, resolution = drive_servo[0].T_s, bus_servo[0].T_s, drive_servo[0].resolution
     N = (x_ref.shape[0] - 1) * m
@@ -85,6 +86,7 @@ def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, D_x, D_v, hi
     out_drives = np.empty((N, 6, STATE_SIZE))
     out_vcmd = np.empty((N, 6))
     v_bus = np.zeros(6)
+    tau_hold = hold_after(delay, T_b)
     limited = np.zeros(6, np.bool_)  # the drives' limit flags of their last cycle, as their states report them
     F = np.empty(6)
     dV, r, d, du, st = leg_geometry(pose, P1, P0, U, L)
@@ -113,15 +115,16 @@ def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, D_x, D_v, hi
             if tripped >= 0:
                 trip = (k, tripped, x_meas[tripped] - x_ref[n, tripped])
             x_bus = x_meas
-            history[2] = history[1]
-            history[1] = history[0]
-            if delay == 0:
-                history[0] = command
-            else:  # the command sampled at t_n reaches the drives at t_n+1 (fieldbus transport delay)
-                history[0] = pending
-                pending[:] = command
-        iq_ref, v_cmd, limited = drive_loops(mode, x_meas, x_prev, T_s, (delay * m + i) * T_s, history, D_x, D_v,
-                                             drive_servo, T_b, lead)
+            newest = command if delay == 0 else pending.copy()  # the command sampled at t_n reaches the drives
+            if n == 0:                                           # at t_n+1 (fieldbus transport delay)
+                history[:] = start_history(mode, newest, T_b)
+            else:
+                history[2] = history[1]
+                history[1] = history[0]
+                history[0] = newest
+            pending[:] = command
+        iq_ref, v_cmd, limited = drive_loops(mode, x_meas, x_prev, T_s, (delay * m + i) * T_s, history, T_b, T_b,
+                                             D_x, D_v, drive_servo, lead, tau_hold)
         x_prev = x_meas
         for j in range(6):
             F[j] = drive_cycle(drives[j], iq_ref[j], dVd[j], n_c, current_loop)
@@ -228,8 +231,9 @@ def run_cascade(plat, dV_ref: np.ndarray, v_ref: np.ndarray, F_ff: np.ndarray, p
                 I_v0: np.ndarray | None = None) -> SimulationResult:
     """The closed loop on given actuator references sampled at the exchange instants (N_b + 1, 6) each: position
     [m], velocity feed-forward [m/s], force feed-forward [N]; the drives start in steady state at force F0, the
-    speed integrals (the controller's in cst, the drives' else) at I_v0 (default: the bumpless start on F_ff[0],
-    as the controller node starts). The result is on the servo instants; its v_ref and F_ff held between bus
+    controller's speed integrals (in csv and csp its force offset: ``drive_modes.controller_loops``) at I_v0
+    (default: the bumpless start on F_ff[0], as the controller node starts); the drives' own integrals at zero,
+    their start command carrying F0. The result is on the servo instants; its v_ref and F_ff held between bus
     cycles."""
     ctrl = plat.params.control
     T_s, m = 1.0 / ctrl.servo_rate, ctrl.servo_steps_per_exchange
@@ -239,13 +243,13 @@ def run_cascade(plat, dV_ref: np.ndarray, v_ref: np.ndarray, F_ff: np.ndarray, p
     v0 = carriage_velocities(plat, pose0, twist0)
     drives = np.array([initial_drive_state(F0[j] / plat.params.motor.K_F, v0[j], current_loop) for j in range(6)])
     I_v = bumpless_speed_integral(F0, F_ff[0]) if I_v0 is None else np.array(I_v0, float)
-    I_c, I_d = (I_v, np.zeros(6)) if mode == CST else (np.zeros(6), I_v)
     dV_ref, v_ref, F_ff = (np.ascontiguousarray(a, float) for a in (dV_ref, v_ref, F_ff))
-    F_start = np.asarray(F0, float) if mode == CST else F_ff[0]  # cst: the holding force until the first command
-    commands = start_commands(mode, ctrl.command_delay, dV_ref[0], v0, v_ref[0], F_start, m * T_s)
+    x0 = plat.inverse_kinematics(pose0, check_stroke=False)
+    pending = start_command(mode, x0, v0, np.asarray(F0, float), m * T_s)
     done, pose, dV, dVd, F, iq_ref, el, v_cmd, trip = _closed_loop(
         dV_ref, v_ref, F_ff, np.asarray(pose0, float).copy(), np.asarray(twist0, float).copy(), drives,
-        np.zeros(6), I_c, np.zeros(6), I_d, *commands, new_stop(), int(mechanism_substeps),
+        np.zeros(6), I_v, np.zeros(6), np.zeros(6), np.zeros((3, 3, 6)), pending, new_stop(),
+        int(mechanism_substeps),
         ctrl.current_steps_per_servo, m, ctrl.command_delay, mode, plat.bus_servo, plat.servo, plat.drive_lead,
         current_loop, trip_guard(ctrl), air_record(plat.params.aero), *plat.mechanism.args)
     t = np.arange(N + 1) * T_s

@@ -249,6 +249,12 @@ def node_params(path, sections: dict[str, dict]) -> str:
     return str(path)
 
 
+def platform_params(path, sections: dict[str, dict]) -> str:
+    """A parameter file of platform parameters for every node (``/**``), e.g. {"control": {"drive_mode": "csp"}}."""
+    Path(path).write_text(yaml.safe_dump({"/**": {"ros__parameters": sections}}))
+    return str(path)
+
+
 def pose_error(poses: np.ndarray, pose: np.ndarray) -> tuple[float, float]:
     """Largest position [m] and angle [rad] deviation of a pose series from one pose."""
     d = np.abs(poses - pose)

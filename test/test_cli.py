@@ -173,7 +173,8 @@ def test_sizing_of_a_shipped_manoeuvre_and_of_one_beyond_the_limits(tmp_path, ca
 
 
 def test_bode_writes_its_summary_and_the_hydraulic_ratio(tmp_path, capsys):
-    """`stewart-lm bode`: bode.png and bode.json; the heave bandwidth equals the core's on the same curve."""
+    """`stewart-lm bode`: bode.png and bode.json; the heave bandwidth equals the core's on the same curve; the
+    bandwidths of the other drive modes and bus cycles beside it."""
     from stewart_lm.frequency import bandwidth, linear_response
     from stewart_lm.platform import Platform
 
@@ -186,8 +187,14 @@ def test_bode_writes_its_summary_and_the_hydraulic_ratio(tmp_path, capsys):
     first = next(iter(hydraulic.values()))["bandwidth_Hz"]
     assert summary["dof"]["z"]["ratio_to_hydraulic"] == pytest.approx(heave / first, rel=1e-12)
     assert summary["dof"]["z"]["ratio_to_hydraulic"] > 1.0  # faster than the hydraulic reference
+    # the price of the bus: the shipped split is the curve above; at a 1 kHz bus, the drives closing their loops
+    # (csp) keep more than three times the heave bandwidth of the controller closing them across the bus (cst)
+    buses = summary["buses"]
+    assert buses["cst 4000 Hz"][2] == pytest.approx(heave, rel=1e-12)
+    assert buses["csp 1000 Hz"][2] > 3.0 * buses["cst 1000 Hz"][2]
     assert (tmp_path / "bode.png").stat().st_size > 10_000
-    assert "x hydraulic" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "x hydraulic" in out and "the price of the bus" in out
 
 
 def test_analyze_a_recording(tmp_path, capsys):

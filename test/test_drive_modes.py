@@ -12,8 +12,9 @@ import pytest
 from stewart_lm import Platform
 from stewart_lm.analysis import gain_and_lag
 from stewart_lm.control import servo_step
-from stewart_lm.drive_modes import extrapolate
+from stewart_lm.drive_modes import drive_loops, extrapolate, hold_after, mode_index
 from stewart_lm.frequency import SMALL_AMPLITUDES, linear_response, sweep_response
+from stewart_lm.jit import fields
 from stewart_lm.params import ParameterError, params_from_dict
 
 PLAT = Platform.default()
@@ -24,24 +25,26 @@ def configured(mode: str, rate: float, **control) -> Platform:
     return Platform(dataclasses.replace(PLAT.params, control=ctrl))
 
 
-@pytest.mark.parametrize("m, delay", [(4, 1), (4, 0), (8, 1), (1, 1)])
-def test_the_extrapolation_between_bus_cycles_is_exact_for_a_quadratic_path(m, delay):
-    """A path x = c0 + c1 t + c2 t^2 sampled every T_b, its velocity offsets the backward differences, a force
-    linear in time: at every servo instant of the bus cycle the drive's position is the path's, its velocity
-    feed-forward the path's backward difference over T_s, its force the force due ``lead`` later."""
+@pytest.mark.parametrize("m, delay, late", [(4, 1, 1.0), (4, 0, 1.0), (8, 1, 1.0), (1, 1, 1.0), (4, 1, 1.7)])
+def test_the_extrapolation_between_bus_cycles_is_exact_for_a_quadratic_path(m, delay, late):
+    """A path x = c0 + c1 t + c2 t^2 sampled every T_b (the newest sample ``late`` times that after the one before,
+    as on the wall clock), its velocity offsets the backward differences, a force linear in time: at every servo
+    instant of the bus cycle the drive's position is the path's, its velocity feed-forward the path's backward
+    difference over T_s, its force the force due ``lead`` later."""
     T_s = 2.5e-4
     T_b = m * T_s
+    h1, h2 = late * T_b, T_b
     c0, c1, c2, p0, p1, lead = 0.012, -0.31, 4.7, 180.0, -950.0, 3.1e-4
 
     def x(t):
         return c0 + c1 * t + c2 * t * t
 
     t_n = 0.137
-    v, v_1 = ((x(t) - x(t - T_b)) / T_b for t in (t_n, t_n - T_b))
-    F, F_1 = p0 + p1 * t_n, p0 + p1 * (t_n - T_b)
+    v, v_1 = (x(t_n) - x(t_n - h1)) / h1, (x(t_n - h1) - x(t_n - h1 - h2)) / h2
+    F, F_1 = p0 + p1 * t_n, p0 + p1 * (t_n - h1)
     for i in range(m):
         tau = (delay * m + i) * T_s
-        x_t, v_t, F_t = extrapolate(x(t_n), x(t_n - T_b), x(t_n - 2 * T_b), v, v_1, F, F_1, tau, T_b, T_s, lead)
+        x_t, v_t, F_t = extrapolate(x(t_n), x(t_n - h1), x(t_n - h1 - h2), v, v_1, F, F_1, tau, h1, h2, T_s, lead)
         t = t_n + tau
         assert x_t == pytest.approx(x(t), rel=0, abs=1e-15)
         assert v_t == pytest.approx((x(t) - x(t - T_s)) / T_s, rel=1e-12)
@@ -151,3 +154,43 @@ def test_drive_mode_and_exchange_rate_are_checked(control, names):
         params_from_dict({"control": control})
     for name in names:
         assert name in str(info.value)
+
+
+@pytest.mark.parametrize("mode", ["csp", "csv", "cst"])
+def test_late_or_lost_commands_are_extrapolated_for_one_bus_cycle_then_held(mode):
+    """A drive whose newest command (a path at 0.1 m/s, a 1 kHz bus) is late: up to ``hold_after`` (the command
+    delay and EXTRAPOLATION_LIMIT = 2 bus cycles after its sample: one lost cycle bridged) its setpoint moves on
+    along the extrapolation; from there it is held (csp: the position reached with no velocity offset; csv: speed
+    command zero), the same however late; cst holds its force throughout."""
+    plat = configured(mode, 1000.0)
+    s = fields(plat.servo)
+    T_b, T_s = 1e-3, s.T_s
+    tau_hold = hold_after(1, T_b)
+    assert tau_hold == pytest.approx(3 * T_b)
+    t0, speed = 0.02, 0.1
+    x0 = plat.inverse_kinematics(plat.home)[0]  # carriage 1 at home
+    x = [x0 + speed * (t0 - age * T_b) for age in range(3)]
+    row0 = {"csp": x, "csv": [0.05] * 3, "cst": [210.0, 205.0, 200.0]}[mode]
+    history = np.zeros((3, 3, 1))
+    for age in range(3):
+        history[age, :, 0] = (row0[age], speed, 200.0 - age)
+    x_meas = np.array([x[0] + speed * tau_hold])  # where the path has gone by then
+    x_prev = x_meas - speed * T_s
+
+    def iq(tau):
+        I_x, I_v = np.zeros(1), np.zeros(1)  # the same integrals for every probe
+        return drive_loops(mode_index(mode), x_meas, x_prev, T_s, tau, history, T_b, T_b, I_x, I_v, plat.servo,
+                           plat.drive_lead, tau_hold)[0][0]
+
+    moving, held, later = iq(tau_hold - T_s), iq(tau_hold + T_s), iq(tau_hold + 20 * T_b)
+    assert held == later
+    if mode == "cst":
+        assert moving == held == pytest.approx(210.0 / s.K_F, rel=1e-15)
+        return
+    assert abs(moving - held) > 1e-3  # still extrapolating before, held after
+    if mode == "csp":  # held: the position and force offset at tau_hold, no velocity offset
+        x_t, _, F_t = extrapolate(x[0], x[1], x[2], speed, speed, 200.0, 199.0, tau_hold, T_b, T_b, T_s,
+                                  plat.drive_lead)
+        want, _ = servo_step(x_meas, x_prev, T_s, np.array([x_t]), np.zeros(1), np.array([F_t]), np.zeros(1),
+                             np.zeros(1), plat.servo)
+        assert held == pytest.approx(want[0], rel=1e-12)

@@ -24,6 +24,10 @@ def test_the_closed_loop_table_is_what_the_code_computes(closed_loop):
         assert got == want, f"README:\n{got}\nbenchmarks/closed_loop_table.py:\n{want}"
 
 
+def test_the_bus_table_is_what_the_code_computes(closed_loop):
+    assert readme_table(closed_loop.BUS_HEADER) == closed_loop.bus_table()
+
+
 def test_the_closed_loop_paragraph_is_what_the_code_computes(closed_loop):
     text = (ROOT / "README.md").read_text()
     start = text.index("The current limit (")

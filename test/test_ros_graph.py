@@ -3,6 +3,7 @@ multi-process, and setpoints are tracked end to end (nodes as real processes).""
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -11,7 +12,7 @@ import pytest
 pytestmark = pytest.mark.slow  # runs the node graph
 rclpy = pytest.importorskip("rclpy")
 
-from ros_support import PERIOD_NS, run_composed, run_processes, setpoint  # noqa: E402
+from ros_support import PATIENT_GRAPH, PERIOD_NS, platform_params, run_composed, run_processes, setpoint  # noqa: E402
 
 from stewart_lm import Platform  # noqa: E402
 from stewart_lm.ros import interface as ifc  # noqa: E402
@@ -40,9 +41,11 @@ def check_complete(t, n):
 @pytest.fixture(scope="module")
 def multiprocess_run(tmp_path_factory):
     """Ten processes and the test recorder, which is slowed to ~1000 messages/s of wall time (the graph makes
-    ~3500): without the recording gate it would fall more than 200 messages behind and lose cycles."""
+    ~3500): without the recording gate it would fall more than 200 messages behind and lose cycles. The watchdogs
+    out of the way (PATIENT_GRAPH): on a loaded machine a drive waited longer than its 3 s for a command, went to
+    HOLD, and the run left the in-process one at cycle 252 (a watchdog's test is test_ros_watchdogs.py)."""
     rec, codes = run_processes(DURATION, initial_setpoint=setpoint(STEP), log_dir=tmp_path_factory.mktemp("logs"),
-                               lockstep_topics=LOCKSTEP,
+                               lockstep_topics=LOCKSTEP, node_overrides=PATIENT_GRAPH,
                                during=lambda rec, procs: time.sleep(0.001))
     assert codes["platform_sim"] == 0, codes
     return rec
@@ -77,6 +80,54 @@ def test_composed_equals_multiprocess(multiprocess_run):
     np.testing.assert_array_equal(t1, t2)
     np.testing.assert_array_equal(x1[:len(x2)], x2[:len(x1)])
     np.testing.assert_array_equal(dV1, dV2)
+
+
+def drive_mode(mode: str, rate: float, path) -> tuple[Platform, str]:
+    """The default platform with ``control.drive_mode`` and ``control.exchange_rate``, and its parameter file."""
+    ctrl = dataclasses.replace(PLAT.params.control, drive_mode=mode, exchange_rate=rate)
+    return (Platform(dataclasses.replace(PLAT.params, control=ctrl)),
+            platform_params(path, {"control": {"drive_mode": mode, "exchange_rate": rate}}))
+
+
+def check_mode_run(rec, plat):
+    """The lockstep run of a drive mode against ``run_cascade`` of the same platform on the graph's references
+    (the bus-rate stream): carriages and the drives' forces, cycle by cycle."""
+    m = plat.params.control.servo_steps_per_exchange
+    n = int(round(DURATION * 1e9 / PERIOD_NS)) + 1
+    t_car, dV, t_ref, x_ref, v_ref, F_ff = lockstep_record(rec)
+    check_complete(t_car, n)
+    np.testing.assert_array_equal(t_ref, np.arange(len(t_ref)) * PERIOD_NS * m)  # the reference every bus cycle
+    n_b = (n - 1) // m  # the references that reach the last carriage state
+    assert len(t_ref) >= n_b
+    result = run_cascade(plat, x_ref[:n_b], v_ref[:n_b], F_ff[:n_b], PLAT.home, np.zeros(6),
+                         PLAT.static_forces(PLAT.home))
+    assert np.abs(x_ref[n_b - 1] - x_ref[0]).max() > 1e-3  # the platform really moved
+    np.testing.assert_allclose(dV[:len(result.dV)], result.dV, rtol=0, atol=1e-12)
+    for j in range(1, 7):
+        t_f, F = rec.series(ifc.force_topic(j), "effort")
+        np.testing.assert_allclose(F[:len(result.F), 0], result.F[:, j - 1], rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("mode, rate", [("csp", 1000.0), ("csv", 1000.0), ("cst", 1000.0), ("csp", 500.0),
+                                        ("csv", 2000.0)])
+def test_composed_lockstep_equals_in_process_in_every_drive_mode(tmp_path, mode, rate):
+    """The drives closing their own loops (csv, csp) or the controller closing them at a slower bus (cst): the
+    composed graph, commands and states every bus cycle, the simulation coupling every servo cycle, equals the
+    core's closed loop of the same parameters to 1e-12 m."""
+    plat, params = drive_mode(mode, rate, tmp_path / "mode.yaml")
+    rec, platform = run_composed(DURATION, initial_setpoint=setpoint(STEP), lockstep_topics=LOCKSTEP,
+                                 extra_params=[params])
+    assert platform.sim.finished
+    check_mode_run(rec, plat)
+
+
+def test_processes_lockstep_equal_in_process_with_csp_at_a_1khz_bus(tmp_path):
+    """The same as ten processes, in the mode a rig runs (csp at a 1 kHz bus)."""
+    plat, params = drive_mode("csp", 1000.0, tmp_path / "mode.yaml")
+    rec, codes = run_processes(DURATION, initial_setpoint=setpoint(STEP), lockstep_topics=LOCKSTEP,
+                               log_dir=tmp_path / "logs", extra_params=[params], node_overrides=PATIENT_GRAPH)
+    assert codes["platform_sim"] == 0, codes
+    check_mode_run(rec, plat)
 
 
 def test_end_to_end_sine_setpoints_tracked(tmp_path):

@@ -53,10 +53,10 @@ def test_process_overrides_reach_per_node_parameters():
     ("platform_sim", ["-p", "clock_decimation:=20"], ["recorder_window = 50", "at least 4 x clock_decimation = 80"],
      False),
     ("recorder", ["-p", "profile:=everything"], ["'profile'", "allowed: analysis, all"], False),
-    ("controller", ["-p", "control.drive_mode:=csp", "-p", "control.exchange_rate:=1000.0"],
-     ["'control.drive_mode' = 'csp'", "the node graph runs 'cst' at the servo_rate"], False),
+    ("controller", ["-p", "control.drive_mode:=csp", "-p", "control.exchange_rate:=3000.0"],
+     ["'control.servo_rate' / 'control.exchange_rate'", "must be a whole number"], False),
 ], ids=["actuator", "K_F", "mode", "mode-over-config", "recorder-window", "window-vs-clock", "recorder-profile",
-        "drive-mode"])
+        "exchange-rate"])
 def test_parameter_out_of_range_stops_the_node(tmp_path, capfd, module, args, names, with_config):
     """The node's console-script body (``main``, as ``ros2 run`` starts it, here in this process): exit code 2 and
     one message naming the parameter and what is allowed, no traceback."""

@@ -62,6 +62,8 @@ def cmd_bode(args: argparse.Namespace) -> int:
               f"{c['ratio_to_hydraulic']:>12.1f}")
     print("  references: " + ", ".join(f"{n} {r['bandwidth_Hz']:.1f} Hz"
                                        for n, r in b.summary["reference_actuators"].items()))
+    print("  the price of the bus (-3 dB feedback bandwidth, heave / pitch): " + ", ".join(
+        f"{bus} {bw[2]:.0f} / {bw[4]:.0f} Hz" for bus, bw in b.summary["buses"].items()))
     figure = plots.bode(f, b.curves, SWEEP_FREQUENCIES, b.sweep_small, b.sweep_large, b.references,
                         out / "bode.png")
     (out / "bode.json").write_text(json.dumps(b.summary, indent=2))

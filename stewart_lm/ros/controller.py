@@ -1,12 +1,14 @@
 """``controller``: the cascaded PI controller of Fig. 4 for the six actuators, a managed (lifecycle) node.
 
-Default (``control.current_loop: drive``): position and speed loops here, one force command [N] per drive
-per servo cycle, as a motion controller commands servo drives over a fieldbus; each drive runs its own
-current loop. With ``control.current_loop: controller`` all three loops run here and the drives get
-[u_d, u_q] [V] every current period. Lockstep: the command computed from the states of cycle k is stamped
-for cycle k + ``control.command_delay``. Every ``observation_decimation`` cycles it publishes the six
-synchronized actuator states on actuators/state (what forward_kinematics and a recorder read, as
-ros2_control's joint_state_broadcaster does).
+Every bus cycle (``control.exchange_rate``) it takes the six drives' states and the reference, supervises, closes
+the loops its ``control.drive_mode`` leaves it (``drive_modes.controller_loops``: cst position and speed, csv
+position, csp none) and sends each drive its command (cst a force [N]; csv a speed with velocity and force
+offsets; csp the position with them), as a motion controller commands servo drives over a fieldbus; the drives
+close the rest. With ``control.current_loop: controller`` (cst at the servo rate) all three loops run here and
+the drives get [u_d, u_q] [V] every current period. Lockstep: the command computed from the states of cycle k is
+stamped for cycle k + ``control.command_delay``. On the observation grid it publishes the six synchronized
+actuator states on actuators/state (what forward_kinematics and a recorder read, as ros2_control's
+joint_state_broadcaster does).
 
 Lifecycle: configure (topics up) -> inactive (no reference is followed; once states flow it holds the actuators
 where they are) -> activate (follows the reference; refused while it holds further than the following-error
@@ -26,7 +28,8 @@ from rclpy.lifecycle import LifecycleNode, State, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from ..control import current_step, servo_step
+from ..control import current_step
+from ..drive_modes import CST, controller_loops, mode_index, start_command
 from ..jit import fields
 from ..params import ParameterError
 from ..supervision import FOLLOWING, bumpless_speed_integral, new_stop, supervise, trip_guard
@@ -34,7 +37,7 @@ from . import interface as ifc
 from .diagnostics import Diagnostics
 from .executor import destroy_entities, main_for
 from .parameters import declare, declare_initial_pose, declare_mode, declare_observation_decimation, declare_platform
-from .timing import AwakeClock, cycle_of, exchange_period_ns, sample_period, wall_timer
+from .timing import AwakeClock, bus_period_ns, cycle_of, sample_period, servo_period_ns, wall_timer
 from .warmup import warm_platform
 
 
@@ -50,22 +53,27 @@ class Controller(LifecycleNode):
         self.voltage_mode = ctrl.current_loop == "controller"
         if self.voltage_mode and self.mode != "lockstep":
             raise ParameterError("parameter 'control.current_loop' = 'controller' needs mode 'lockstep'")
-        self.period_ns = exchange_period_ns(self.plat.params)
+        # its cycle: the bus cycle (every lockstep cycle when it runs the current loop, the servo every few)
+        self.period_ns = servo_period_ns(self.plat.params) if self.voltage_mode else bus_period_ns(self.plat.params)
+        self.observe_step = self.period_ns // servo_period_ns(self.plat.params)  # lockstep cycles per cycle
         self.servo_every = ctrl.current_steps_per_servo if self.voltage_mode else 1
         self.delay = 1 if self.voltage_mode else ctrl.command_delay
-        self.servo, self.current_loop = self.plat.servo, self.plat.current_loop
+        self.drive_mode = mode_index(ctrl.drive_mode)
+        self.servo, self.current_loop = self.plat.bus_servo, self.plat.current_loop  # its loops at the bus cycle
         motor = self.plat.params.motor
         self.K_F, self.i_peak, self.R_s = motor.K_F, motor.i_peak, motor.R_s
-        self.T_s = 1.0 / ctrl.servo_rate
+        self.T_b = 1.0 / ctrl.exchange_rate
         self.F0 = self.plat.static_forces(initial_pose)  # holding forces before the first cycle
+        self.start = start_command(self.drive_mode, self.plat.inverse_kinematics(initial_pose, False), np.zeros(6),
+                                   self.F0, self.T_b)  # the command of the cycles before the first feedback
         self.guard = trip_guard(ctrl)
-        self.limit, self.trip_time = ctrl.following_error_limit, fields(self.guard).cycles * self.T_s
+        self.limit, self.trip_time = ctrl.following_error_limit, fields(self.guard).cycles * self.T_b
         self.supervision = 0.02 if self.mode == "lockstep" else self.period_ns * 1e-9  # [s] the watchdog's period
         self.awake = AwakeClock(self.supervision)  # the watchdog's time (timing.AwakeClock)
         self.observe_every = declare_observation_decimation(self)
         self.diag = Diagnostics(self)
-        self.state_cdr = [ifc.state_cdr(j) for j in range(1, 7)]
-        self.command_cdr = [ifc.effort_cdr(j, 2 if self.voltage_mode else 1) for j in range(1, 7)]
+        self.state_cdr = [ifc.state_cdr(j, ctrl.drive_mode) for j in range(1, 7)]
+        self.command_cdr = [ifc.command_cdr(j, ctrl.drive_mode, self.voltage_mode) for j in range(1, 7)]
         self.interfaces: list = []
         self.pubs: list = []
         self.lifecycle = "unconfigured"
@@ -77,6 +85,7 @@ class Controller(LifecycleNode):
         self.I_x, self.I_v = np.zeros(6), None
         self.x_prev, self.ns_prev = None, None  # the positions the servo took last, and their stamp
         self.x_speed = None
+        self.command = self.start.copy()  # the newest command (3, 6): rows of drive_modes' command
         self.iq_ref = self.F0 / self.K_F
         self.I_dq = np.zeros((6, 2))
         self.refs: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
@@ -231,13 +240,13 @@ class Controller(LifecycleNode):
         self.done_cycle = k
         self.states.pop(k, None)
         sampled = self.stamps.pop(k, k * self.period_ns)
-        state = np.array(heard).T.copy()  # (3, 6): positions, speeds, forces (rows contiguous for the kernels)
-        x = state[0]
+        state = np.array(heard).T.copy()  # (3, 6): positions, speeds, forces (csv, csp: + limit flags)
+        x, limited = state[0], state[3:].ravel() > 0.5 if len(state) > 3 else np.zeros(6, bool)
         n = k if self.mode == "lockstep" else self.steps
         self.steps += 1
-        if n % self.observe_every == 0:
+        if n * self.observe_step % self.observe_every == 0:
             ns_k = k * self.period_ns if self.mode == "lockstep" else self.get_clock().now().nanoseconds
-            self.pub_states.publish(ifc.ACTUATORS_STATE_CDR.encode(ns_k, state.ravel().tolist()))
+            self.pub_states.publish(ifc.ACTUATORS_STATE_CDR.encode(ns_k, state[:3].ravel().tolist()))
         ref = self.refs.pop(k, None) if self.mode == "lockstep" else self.ref_latest
         for old in [c for c in self.refs if c < k]:
             del self.refs[old]
@@ -245,12 +254,15 @@ class Controller(LifecycleNode):
             if self.I_v is None:
                 self.I_v = bumpless_speed_integral(self.F0, ref[2])
             x_prev = x if self.x_prev is None else self.x_prev
-            dt = sample_period(sampled, self.ns_prev, self.T_s, self.mode)  # measured on the wall clock
+            dt = sample_period(sampled, self.ns_prev, self.T_b, self.mode)  # measured on the wall clock
             xr, vr, Fr = self.guarded(n // self.servo_every, x, x_prev, dt, ref)
-            iq, _ = servo_step(x, x_prev, dt, xr, vr, Fr, self.I_x, self.I_v, self.servo)
-            self.iq_ref = iq
+            self.command, _ = controller_loops(self.drive_mode, x, x_prev, dt, limited, xr, vr, Fr, self.servo,
+                                               self.I_x, self.I_v)
+            self.iq_ref = self.command[0] / self.K_F
             self.x_prev, self.ns_prev = x, sampled
-        ns = (k + self.delay) * self.period_ns if self.mode == "lockstep" else self.get_clock().now().nanoseconds
+        # stamped for the cycle it takes effect in; on the wall clock with its states' sample time (the drives
+        # extrapolate from there)
+        ns = (k + self.delay) * self.period_ns if self.mode == "lockstep" else sampled
         if self.voltage_mode:
             i = self.currents.pop(k, None)
             if i is None:
@@ -262,9 +274,13 @@ class Controller(LifecycleNode):
                     self.I_dq[j, 0], self.I_dq[j, 1], self.current_loop)
                 self.pubs[j].publish(self.command_cdr[j].encode(ns, (u_d, u_q)))
         else:
-            F = (self.iq_ref * self.K_F).tolist()
-            for j in range(6):
-                self.pubs[j].publish(self.command_cdr[j].encode(ns, (F[j],)))
+            self.publish_command(ns, self.command)
+
+    def publish_command(self, ns: int, command: np.ndarray) -> None:
+        """The six drives' commands (3, 6) of the drive mode (cst: the force; interface.command_cdr)."""
+        values = command[:1] if self.drive_mode == CST else command
+        for j, column in enumerate(values.T.tolist()):
+            self.pubs[j].publish(self.command_cdr[j].encode(ns, column))
 
     def guarded(self, n: int, x: np.ndarray, x_prev: np.ndarray, dt: float, ref) -> tuple:
         """The reference the servo follows (``supervision.supervise``, as the core's loop): the inverse
@@ -316,9 +332,11 @@ class Controller(LifecycleNode):
                 self.last_feedback[:] = self.awake.now()
                 for c in range(self.delay):  # commands for the cycles before the first feedback: hold
                     ns = c * self.period_ns
+                    if not self.voltage_mode:
+                        self.publish_command(ns, self.start)
+                        continue
                     for j in range(6):
-                        effort = [0.0, self.R_s * self.F0[j] / self.K_F] if self.voltage_mode else [self.F0[j]]
-                        self.pubs[j].publish(self.command_cdr[j].encode(ns, effort))
+                        self.pubs[j].publish(self.command_cdr[j].encode(ns, [0.0, self.R_s * self.F0[j] / self.K_F]))
                 if self.lifecycle == "active":
                     self.diag.set(DiagnosticStatus.OK, "active: following the reference")
             return

@@ -92,14 +92,28 @@ MOTOR_CDR = cdr.JointStateLayout(MOTOR_FIELDS, 0, 0, 6)
 POSE_CDR = cdr.PoseStampedLayout(FIXED_FRAME)
 
 
-def state_cdr(j: int) -> cdr.JointStateLayout:
-    """/actuator_j/state: encoder position [m], speed [m/s], force [N] of rail_j."""
-    return cdr.JointStateLayout([RAILS[j - 1]], 1, 1, 1)
+def state_cdr(j: int, drive_mode: str = "cst") -> cdr.JointStateLayout:
+    """/actuator_j/state: encoder position [m], speed [m/s], force [N] of rail_j; a csv or csp drive adds its
+    limit flag to effort (1: a limit held its loops, statusword bit 11)."""
+    return cdr.JointStateLayout([RAILS[j - 1]], 1, 1, 1 if drive_mode == "cst" else 2)
 
 
 def effort_cdr(j: int, n: int = 1) -> cdr.JointStateLayout:
     """rail_j with n efforts: a force command or force (n = 1), a voltage command [u_d, u_q] (n = 2)."""
     return cdr.JointStateLayout([RAILS[j - 1]], 0, 0, n)
+
+
+COMMAND_FIELDS = {"cst": "effort [force]", "csv": "velocity [speed, velocity offset], effort [force offset]",
+                  "csp": "position [position], velocity [velocity offset], effort [force offset]"}
+
+
+def command_cdr(j: int, drive_mode: str, voltage: bool = False) -> cdr.JointStateLayout:
+    """/actuator_j/command of ``drive_mode`` (``COMMAND_FIELDS``; docs/ros_interface.md, "Drive contract"): its
+    values in the rows of ``drive_modes``' command; [u_d, u_q] [V] in effort when the controller runs the current
+    loop."""
+    if voltage or drive_mode == "cst":
+        return effort_cdr(j, 2 if voltage else 1)
+    return cdr.JointStateLayout([RAILS[j - 1]], 0, 2, 1) if drive_mode == "csv" else state_cdr(j)  # csp: 1, 1, 1
 
 
 def read(layout: cdr.JointStateLayout, data: bytes) -> tuple[int, tuple[float, ...]] | str:

@@ -43,7 +43,7 @@ from .parameters import (
     declare_observation_decimation,
     declare_platform,
 )
-from .timing import cycle_of, exchange_period_ns, wall_timer
+from .timing import bus_period_ns, cycle_of, servo_period_ns, wall_timer
 from .warmup import warm_platform
 
 
@@ -66,9 +66,10 @@ class InverseKinematics(Node):
                                                             "velocity is followed", 0.0, 10.0)
         self.clock_every = declare_clock_decimation(self)
         self.last_setpoint = None  # (pose, stamp ns) of the last accepted setpoint
-        self.ticks = 0
+        self.ticks = 0  # servo cycles (the observation grid) at the bus cycles it has ticked
         pose0 = np.array(declare_initial_pose(self, self.plat.home))
-        self.period_ns = int(round(1e9 / p.control.servo_rate))
+        self.period_ns = bus_period_ns(p)  # the reference stream's period: the bus cycle
+        self.servo_ns = servo_period_ns(p)
         limits = MotionLimits(p.motion.velocity, p.motion.acceleration, p.motion.jerk)
         self.smoother = SetpointSmoother(pose0, limits, self.period_ns * 1e-9)
         self.preview = SetpointPreview(self.smoother.delays)  # setpoints stamped ahead: a known future
@@ -231,18 +232,17 @@ class InverseKinematics(Node):
             self.diag.set(DiagnosticStatus.OK, "tracking setpoints")
 
     def on_clock(self, raw: bytes) -> None:
-        """/clock t: the references of the servo cycles in [t, t + clock_decimation exchange periods)."""
+        """/clock t: the references of the bus cycles in [t, t + clock_decimation lockstep cycles)."""
         try:
             ns = cdr.decode_clock(raw)
         except cdr.CdrError as exc:
             self.diag.reject("clock", f"/clock rejected: {exc}")
             return
-        exchange = exchange_period_ns(self.plat.params)
-        if cycle_of(ns, exchange * self.clock_every) is None:
+        if cycle_of(ns, self.servo_ns * self.clock_every) is None:
             self.diag.reject("clock", f"/clock {ns} ns is off the grid of every {self.clock_every} lockstep cycles")
             return
-        first = -(-ns // self.period_ns) * self.period_ns  # in voltage mode /clock may fall between servo cycles
-        for tick_ns in range(first, ns + exchange * self.clock_every, self.period_ns):
+        first = -(-ns // self.period_ns) * self.period_ns  # /clock may fall between bus cycles
+        for tick_ns in range(first, ns + self.servo_ns * self.clock_every, self.period_ns):
             self.tick(tick_ns)
 
     def tick(self, ns: int) -> None:
@@ -280,7 +280,7 @@ class InverseKinematics(Node):
         self.pub_ref.publish(ifc.REFERENCE_CDR.encode(ns, self.model[0].tolist() + v.tolist() + F.tolist()))
         if self.ticks % self.pose_every == 0:
             self.pub_pose.publish(ifc.pose_bytes(pose, ns))
-        self.ticks += 1
+        self.ticks += self.period_ns // self.servo_ns
 
 
 def main(argv=None) -> int:

@@ -1,9 +1,13 @@
-"""``linear_motor``: one simulated servo drive (current loop, inverter, linear PMSM, encoder) for actuator j.
+"""``linear_motor``: one simulated servo drive (its loops, current loop, inverter, linear PMSM, encoder) for
+actuator j.
 
 A managed (lifecycle) node offering what a hardware drive node would (docs/ros_interface.md, "Drive
-contract"), in its namespace ``<platform>/actuator_<j>``: ``state`` and ``motor`` out, ``command`` in (force [N]
-in effort, or [u_d, u_q] [V] when the controller runs the current loop), the ``reset`` service; the
-simulation coupling is ``<platform>/sim/carriages`` in and ``<platform>/sim/actuator_<j>/force`` out.
+contract"), in its namespace ``<platform>/actuator_<j>``: ``state`` out every bus cycle, ``motor`` out,
+``command`` in every bus cycle (the fields of ``control.drive_mode``: cst a force [N]; csv a speed with offsets;
+csp a position with offsets, all closed here every servo cycle on the newest commands, extrapolated:
+``drive_modes.drive_loops``; or [u_d, u_q] [V] when the controller runs the current loop), the ``reset``
+service; the simulation coupling is ``<platform>/sim/carriages`` in and ``<platform>/sim/actuator_<j>/force`` out,
+every servo cycle.
 
 Lifecycle: unconfigured (no topics) -> configure (interfaces up; refused when another drive already publishes
 this actuator's state) -> inactive (encoder read and published; the drive's own position and speed loops
@@ -11,8 +15,9 @@ hold the carriage where it is, commands are not followed) -> activate (power sta
 followed) -> deactivate (a controlled stop where the carriage is, then held: inactive). While active, HOLD is
 the safe state (the drive's own loops hold the carriage): entered when commands stop for ``command_timeout``
 s, a command is invalid or a second drive claims the same actuator; left only by ``reset``. A cycle runs when
-the drive has the carriage state and its command: in lockstep the command stamped for that cycle, on the
-wall clock the newest one, applied on arrival (as a fieldbus drive applies the command of each bus cycle).
+the drive has the carriage state and its commands: in lockstep at a bus instant the command stamped for that
+cycle, else and on the wall clock the newest ones, applied on arrival (as a fieldbus drive applies the command
+of each bus cycle).
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ from std_srvs.srv import Trigger
 
 from ..control import quantize, servo_step
 from ..drive import MOTOR_VALUES, drive_cycle, initial_drive_state, voltage_period
+from ..drive_modes import CST, drive_servo_cycle, hold_after, mode_index, start_history
 from ..faults import IN_PLATFORM
 from . import interface as ifc
 from .diagnostics import Diagnostics
@@ -39,7 +45,7 @@ from .parameters import (
     declare_platform,
     drive_index,
 )
-from .timing import AwakeClock, cycle_of, exchange_period_ns, sample_period, wall_timer
+from .timing import AwakeClock, bus_period_ns, cycle_of, sample_period, servo_period_ns, wall_timer
 from .warmup import warm_platform
 
 ENABLED, HOLD, INACTIVE, UNCONFIGURED = "ENABLED", "HOLD", "INACTIVE", "UNCONFIGURED"
@@ -62,9 +68,14 @@ class LinearMotor(LifecycleNode):
         ctrl = self.plat.params.control
         self.voltage_mode = ctrl.current_loop == "controller"
         self.n_c = 1 if self.voltage_mode else ctrl.current_steps_per_servo
-        self.period_ns = exchange_period_ns(self.plat.params)
+        self.period_ns = servo_period_ns(self.plat.params)  # its cycle; commands come every bus cycle
+        self.bus_every = 1 if self.voltage_mode else ctrl.servo_steps_per_exchange
+        self.drive_mode = mode_index(ctrl.drive_mode)
+        self.T_b, self.delay = bus_period_ns(self.plat.params) * 1e-9, ctrl.command_delay
+        self.tau_hold, self.lead = hold_after(self.delay, self.T_b), self.plat.drive_lead
+        self.T_s = 1.0 / ctrl.servo_rate
         self.current_loop = self.plat.current_loop
-        # the drive's own position and speed loops (inactive, HOLD) run at the exchange rate
+        # the drive's own position and speed loops (csv, csp; inactive, HOLD) run every cycle
         self.servo = self.plat.gains.servo(self.plat.params.motor, self.plat.stroke, ctrl.encoder_resolution,
                                            period=self.period_ns * 1e-9)
         self.K_F = self.plat.params.motor.K_F
@@ -78,8 +89,9 @@ class LinearMotor(LifecycleNode):
                           force=ifc.join(self.platform_ns, ifc.force_topic(j)))
         hardware = ifc.join(self.platform_ns, f"actuator_{j}").lstrip("/")
         self.diag = Diagnostics(self, hardware_id=hardware)
-        self.state_cdr, self.force_cdr = ifc.state_cdr(j), ifc.effort_cdr(j)
-        self.command_cdr = ifc.effort_cdr(j, 2 if self.voltage_mode else 1)
+        self.state_cdr, self.force_cdr = ifc.state_cdr(j, ctrl.drive_mode), ifc.effort_cdr(j)
+        self.command_cdr = ifc.command_cdr(j, ctrl.drive_mode, self.voltage_mode)
+        self.command_fields = "[u_d, u_q] in V in effort" if self.voltage_mode else ifc.COMMAND_FIELDS[ctrl.drive_mode]
         self.dt = self.period_ns * 1e-9
         self.resolution = ctrl.encoder_resolution
         self.interfaces: list = []
@@ -90,10 +102,15 @@ class LinearMotor(LifecycleNode):
 
     def _reset_cycle_state(self) -> None:
         self.el = None  # electrical state, set at the first cycle
-        self.commands: dict[int, tuple[float, ...]] = {}
-        self.pending: tuple[int, float, float, float] | None = None  # (cycle, encoder position, true speed, [s]
-        #                                                                 since the reading before)
+        self.commands: dict[int, tuple[float, ...]] = {}  # lockstep: by cycle; wall clock: the newest, at 0
+        self.history = None  # the newest three commands (3, 3, 1), newest first (drive_modes), and their stamps
+        self.history_ns = [0, 0, 0]
+        self.own = (np.zeros(1), np.zeros(1))  # the integrals of its own loops in csv, csp
+        self.limited = False  # a limit held its loops in its last cycle (its state says so)
+        self.pending: tuple[int, float, float, float, float] | None = None  # (cycle, encoder position, true speed,
+        #                                                [s] since the reading before, the reading before)
         self.last_run = -1
+        self.samples = 0  # encoder readings (the bus samples every bus_every-th)
         self.x_prev, self.ns_prev = None, None  # the encoder's last reading and its stamp
         self.force = 0.0
         self.x_last = None  # encoder position of the last cycle run
@@ -175,10 +192,14 @@ class LinearMotor(LifecycleNode):
             x = self.drill(ns * 1e-9 if self.mode == "lockstep" else
                            self.awake.now() - (self.first_cycle_wall or self.awake.now()), x)
         dt = sample_period(ns, self.ns_prev, self.dt, self.mode)
-        v_meas = 0.0 if self.x_prev is None else (x - self.x_prev) / dt
+        x_before = x if self.x_prev is None else self.x_prev
         self.x_prev, self.ns_prev = x, ns
-        self.pub_state.publish(self.state_cdr.encode(ns, (x, v_meas, self.force)))
-        self.pending = (k, x, values[self.j + 5], dt)
+        sampled = k if self.mode == "lockstep" else self.samples  # the bus samples every bus_every cycles
+        self.samples += 1
+        if sampled % self.bus_every == 0:
+            flag = () if self.drive_mode == CST else (float(self.limited),)
+            self.pub_state.publish(self.state_cdr.encode(ns, (x, (x - x_before) / dt, self.force, *flag)))
+        self.pending = (k, x, values[self.j + 5], dt, x_before, ns)
         if self.first_cycle_wall is None:  # the watchdog starts with the first cycle, not at the first command
             self.first_cycle_wall = self.awake.now()
         self.try_run()
@@ -186,57 +207,94 @@ class LinearMotor(LifecycleNode):
     def on_command(self, raw: bytes) -> None:
         got = ifc.read(self.command_cdr, raw)
         if isinstance(got, str) or not all(math.isfinite(v) for v in got[1]):
-            what = "[u_d, u_q] in V" if self.voltage_mode else "one force in N"
-            self.to_hold(f"command rejected: effort must be {what} for {ifc.RAILS[self.j - 1]}, got "
+            self.to_hold(f"command rejected: {ifc.RAILS[self.j - 1]} needs {self.command_fields} (finite), got "
                          f"{got if isinstance(got, str) else list(got[1])}")
             return
-        ns, effort = got
-        k = cycle_of(ns, self.period_ns) if self.mode == "lockstep" else ns
-        if k is None or (self.mode == "lockstep" and k <= self.last_run):
+        ns, values = got
+        if self.mode == "wall_clock":  # applied on arrival: the newest, stamped with its sample time
+            if self.history is not None and ns <= self.history_ns[0]:
+                self.diag.reject("command", f"command stamped {ns} ns rejected: not after the newest one "
+                                            f"({self.history_ns[0]} ns), a duplicate or out of order")
+                return
+            self.last_command_wall = self.awake.now()
+            self.take(ns, values)
+            self.try_run()
+            return
+        k = cycle_of(ns, self.period_ns * self.bus_every)
+        if k is None:
+            self.diag.reject("command", f"command stamped {ns} ns rejected: off the bus cycle grid "
+                                        f"({self.period_ns * self.bus_every} ns)")
+            return
+        k *= self.bus_every
+        if k <= self.last_run:
             self.diag.reject("command", f"command for cycle {k} rejected: cycle {self.last_run} already ran")
             return
         self.last_command_wall = self.awake.now()
-        if self.mode == "lockstep":
-            if k in self.commands:
-                self.diag.reject("command", f"second command for cycle {k} rejected: the first one stands")
-                return
-            self.commands[k] = effort
-        else:
-            self.commands = {0: effort}  # the newest command
+        if k in self.commands:
+            self.diag.reject("command", f"second command for cycle {k} rejected: the first one stands")
+            return
+        self.commands[k] = values
         self.try_run()
+
+    def take(self, ns: int, values: tuple[float, ...]) -> None:
+        """A command into the history (newest first; before the first, ``start_history``)."""
+        if self.voltage_mode:
+            self.history = np.array(values)
+            return
+        command = np.zeros((3, 1))
+        command[:len(values), 0] = values
+        if self.history is None:
+            self.history = start_history(self.drive_mode, command, self.T_b)
+            self.history_ns = [ns - age * int(round(self.T_b * 1e9)) for age in range(3)]
+            return
+        self.history[1:] = self.history[:2].copy()
+        self.history[0] = command
+        self.history_ns = [ns, *self.history_ns[:2]]
 
     # the cycle
     def try_run(self) -> None:
-        """Run the pending cycle once its command is there (lockstep: the command for that cycle; wall clock:
-        the newest one, as a drive applies a command on arrival); inactive and in HOLD at once."""
+        """Run the pending cycle once the drive has its command: in lockstep at a bus instant the command for that
+        cycle, between them and on the wall clock the newest ones (as a fieldbus drive applies each bus cycle's
+        command on arrival and extrapolates between them); inactive and in HOLD at once."""
         if self.pending is None:
             return
         k = self.pending[0]
-        if self.state == ENABLED and (k if self.mode == "lockstep" else 0) not in self.commands:
-            return
+        if self.state == ENABLED:
+            if self.mode == "lockstep" and k % self.bus_every == 0 and k not in self.commands:
+                return
+            if self.mode == "wall_clock" and self.history is None:
+                return
         self.run(k)
 
     def run(self, k: int) -> None:
         self.diag.cycle()
-        _, x, v, dt = self.pending
+        _, x, v, dt, x_before, sampled = self.pending
         self.pending = None
         self.last_run = k
-        command = self.commands.pop(k if self.mode == "lockstep" else 0, None)
-        for stale in [c for c in self.commands if c < k]:
-            del self.commands[stale]
+        if self.mode == "lockstep" and k % self.bus_every == 0:
+            command = self.commands.pop(k, None)
+            for stale in [c for c in self.commands if c < k]:
+                del self.commands[stale]
+            if command is not None:
+                self.take(k * self.period_ns, command)
         if self.el is None:  # the first cycle: the current of the first command followed, else none
-            if command is None or self.state != ENABLED:
+            if self.history is None or self.state != ENABLED:
                 i0 = 0.0
             elif self.voltage_mode:  # the holding voltage u_q = R_s i_q at standstill
-                i0 = command[1] / self.plat.params.motor.R_s
+                i0 = self.history[1] / self.plat.params.motor.R_s
             else:
-                i0 = command[0] / self.K_F
+                i0 = self.history[0, 0 if self.drive_mode == CST else 2, 0] / self.K_F
             self.el = initial_drive_state(i0, v, self.current_loop)
-        if self.state == ENABLED and command is not None:
+        if self.state == ENABLED and self.history is not None:
             if self.voltage_mode:
-                self.force = voltage_period(self.el, command[0], command[1], v, self.current_loop)
+                self.force = voltage_period(self.el, self.history[0], self.history[1], v, self.current_loop)
+            elif self.drive_mode == CST:  # drive_loops' cst: the force held over the bus cycle
+                self.force = drive_cycle(self.el, self.history[0, 0, 0] / self.K_F, v, self.n_c, self.current_loop)
             else:
-                self.force = drive_cycle(self.el, command[0] / self.K_F, v, self.n_c, self.current_loop)
+                self.force, limited = drive_servo_cycle(self.drive_mode, x, x_before, dt, *self.since(k, sampled),
+                                                        *self.own, self.servo, self.lead, self.tau_hold, self.el, v,
+                                                        self.n_c, self.current_loop)
+                self.limited = bool(limited)
             self.x_last = x
         else:  # INACTIVE and HOLD: the drive's own position and speed loops on its encoder
             if self.x_last is None:  # the first cycle: hold where the carriage is
@@ -254,6 +312,15 @@ class LinearMotor(LifecycleNode):
         self.runs += 1
         if self.voltage_mode or n % self.motor_every == 0:  # the controller's current loop needs every one
             self.pub_motor.publish(ifc.MOTOR_CDR.encode(ns, self.el[list(MOTOR_VALUES)].tolist()))
+
+    def since(self, k: int, sampled: int) -> tuple:
+        """(tau [s] since the newest command's sample, the history, its spacings h1, h2 [s]): lockstep on the cycle
+        grid as the core (``drive_modes``), on the wall clock from the stamps."""
+        if self.mode == "lockstep":
+            return (self.delay * self.bus_every + k % self.bus_every) * self.T_s, self.history, self.T_b, self.T_b
+        t0, t1, t2 = self.history_ns
+        return ((sampled - t0) * 1e-9, self.history, (t0 - t1) * 1e-9 if t0 > t1 else self.T_b,
+                (t1 - t2) * 1e-9 if t1 > t2 else self.T_b)
 
     def drill(self, t: float, x: float) -> float:
         """Apply this drive's fault drills due by ``t``: a lost power stage (no force from now on, ERROR), a
@@ -294,8 +361,9 @@ class LinearMotor(LifecycleNode):
         if self.state != ENABLED or self.el is None:
             return
         if self.mode == "wall_clock":  # supervision only: the cycles run on the carriage states and commands
-            if self.pending is not None and self.awake.now() - self.last_command_wall > self.timeout:
-                self.to_hold(f"no command for {self.timeout} s")  # runs the pending cycle in HOLD
+            waiting = self.pending is not None or self.history is not None
+            if waiting and self.awake.now() - self.last_command_wall > self.timeout:
+                self.to_hold(f"no command for {self.timeout} s")  # runs a pending cycle in HOLD
             return
         waiting = self.pending is not None
         silent = self.awake.now() - max(self.last_command_wall, self.first_cycle_wall) if waiting else 0.0

@@ -24,14 +24,7 @@ def declare_platform(node: Node) -> PlatformParams:
                                          description=f"platform parameter {name} (config/platform.yaml, SI units; "
                                                      "docs/model.md) (read at start-up)")
         values[name] = node.declare_parameter(name, default, descriptor).value
-    params = params_from_dict(values)
-    ctrl = params.control
-    if ctrl.drive_mode != "cst" or ctrl.exchange_rate != ctrl.servo_rate:
-        raise ParameterError(f"parameters 'control.drive_mode' = {ctrl.drive_mode!r}, 'control.exchange_rate' = "
-                             f"{ctrl.exchange_rate}: the node graph runs 'cst' at the servo_rate "
-                             f"({ctrl.servo_rate}) so far; the other modes and rates run in the core "
-                             "(Platform.simulate, stewart-lm demo --in-process)")
-    return params
+    return params_from_dict(values)
 
 
 def declare(node: Node, name: str, default, description: str, low=None, high=None, choices: Sequence | None = None,

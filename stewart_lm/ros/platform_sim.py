@@ -56,7 +56,7 @@ from .parameters import (
     declare_observation_decimation,
     declare_platform,
 )
-from .timing import AwakeClock, cycle_of, exchange_period_ns, wall_timer
+from .timing import AwakeClock, cycle_of, servo_period_ns, wall_timer
 from .warmup import warm_platform
 
 
@@ -91,7 +91,7 @@ class PlatformSim(Node):
         self.ready_since = None
         self.pose = np.array(declare_initial_pose(self, self.plat.home))
         self.twist = np.zeros(6)
-        self.period_ns = exchange_period_ns(self.plat.params)
+        self.period_ns = servo_period_ns(self.plat.params)
         self.k = 0
         self.F = np.zeros(6)
         self.faults = declare_faults(self, lambda f: f.kind in IN_PLATFORM)

@@ -57,10 +57,17 @@ def cycle_of(ns: int, period_ns: int) -> int | None:
     return k if rem == 0 else None
 
 
-def exchange_period_ns(params: PlatformParams) -> int:
-    """Lockstep period: the servo cycle, or the current period when the controller runs the current loop."""
+def servo_period_ns(params: PlatformParams) -> int:
+    """The lockstep cycle of the simulation and the drives: the servo cycle, or the current period when the
+    controller runs the current loop."""
     rate = params.control.servo_rate if params.control.current_loop == "drive" else params.control.current_rate
     return int(round(1e9 / rate))
+
+
+def bus_period_ns(params: PlatformParams) -> int:
+    """The bus cycle (``control.exchange_rate``): the reference's cycle and the controller's (unless it runs the
+    current loop, then every lockstep cycle), a whole number of lockstep cycles."""
+    return int(round(1e9 / params.control.exchange_rate))
 
 
 def sample_period(ns: int, ns_before: int | None, nominal: float, mode: str) -> float:
