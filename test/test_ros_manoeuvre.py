@@ -110,7 +110,9 @@ def test_recorded_setpoints_are_played_back_onto_the_graph(tmp_path):
 
 def test_the_manoeuvre_node_plays_on_the_wall_clock_too(tmp_path):
     """mode wall_clock (use_sim_time false, as on the rig): the setpoints go out on the system clock, stamped
-    with wall time, one per 1/rate s, each ``preview`` early: no /clock needed."""
+    with wall time, one per 1/rate s, each up to ``preview`` early (never earlier): no /clock needed. When the
+    process falls behind (a core busy: ticks late), it sends what is due at once; the listener in the same
+    process then hears them late too, so the send times are taken where they are sent."""
     import time
 
     from geometry_msgs.msg import PoseStamped
@@ -125,7 +127,14 @@ def test_the_manoeuvre_node_plays_on_the_wall_clock_too(tmp_path):
             Parameter("manoeuvre", value=str(path)), Parameter("mode", value="wall_clock"),
             Parameter("use_sim_time", value=False), Parameter("start_delay", value=0.0)])
         listener = rclpy.create_node("test_listener")
-        got = []
+        got, sent = [], []
+        publish = player.pub.publish
+
+        def publish_timed(msg):  # the real publish, with the wall time it was made at
+            sent.append(time.time_ns())
+            publish(msg)
+
+        player.pub.publish = publish_timed
         listener.create_subscription(PoseStamped, ifc.POSE_SETPOINT,
                                      lambda m: got.append((ifc.time_ns(m.header.stamp), time.time_ns())),
                                      QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))  # keeps all
@@ -141,8 +150,10 @@ def test_the_manoeuvre_node_plays_on_the_wall_clock_too(tmp_path):
     finally:
         rclpy.try_shutdown()
     stamps, received = np.array(got).T
-    print(f"{len(got)} setpoints in 1 s; stamp - receipt {np.median(stamps - received) * 1e-6:.1f} ms (median)")
+    early = stamps - np.array(sent[:len(stamps)])  # [ns] how long before it was due each was sent
+    print(f"{len(got)} setpoints in 1 s; sent {early.max() * 1e-6:.1f} ms before due at most, "
+          f"{np.median(early) * 1e-6:.1f} ms (median); stamp - receipt {np.median(stamps - received) * 1e-6:.1f} ms")
     steps = np.diff(stamps)
     assert len(got) >= 50 and np.all(steps == int(1e9 / 250.0)), steps[steps != int(1e9 / 250.0)]  # 250 Hz, one grid
     assert np.all(np.abs(stamps - received) < 0.5e9)  # wall time (not simulated time, which starts at 0)
-    assert 0.0 < np.median(stamps - received) <= 0.02e9  # sent up to ``preview`` (20 ms) before due
+    assert 0.0 < early.max() <= 0.02e9  # sent ahead, by up to ``preview`` (20 ms), never more

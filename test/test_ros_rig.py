@@ -3,6 +3,7 @@ the drives and the controller as lifecycle nodes, QoS per mode (docs/ros_interfa
 
 from __future__ import annotations
 
+import gc
 import math
 import os
 import time
@@ -14,12 +15,13 @@ import pytest
 pytest.importorskip("rclpy")
 
 import rclpy  # noqa: E402
+from rcl_interfaces.msg import Log  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.lifecycle import TransitionCallbackReturn  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy  # noqa: E402
-from ros_support import PATIENT_GRAPH, PERIOD_NS, Recorder, setpoint, sim_overrides  # noqa: E402
+from ros_support import PATIENT_GRAPH, PERIOD_NS, ROSOUT_QOS, Recorder, setpoint, sim_overrides  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
@@ -97,6 +99,33 @@ def test_a_drive_s_index_comes_from_its_namespace_or_is_required(ros):
         LinearMotor(namespace="/actuator_5", parameter_overrides=[Parameter("actuator", value=2)])
     for node in (drive, named):
         node.destroy_node()
+
+
+def test_a_destroyed_drive_takes_no_newer_drive_s_log_lines_with_it():
+    """A drive destroyed in one run and collected by the garbage collector during the next: the next run's drive of
+    the same name keeps its /rosout log lines. (rclpy's LifecycleNode kept the old rcl node alive until then, and
+    its finalization unregistered that name's /rosout publisher: the log lines the suite's lockstep tests lost
+    now and then, ``managed.ManagedNode``.)"""
+    args = ["test", *graph.ros_args(graph.param_files(), {})]
+    rclpy.init(args=args)
+    old = LinearMotor(namespace="/logs/actuator_1")
+    old.destroy_node()
+    rclpy.try_shutdown()
+    rclpy.init(args=args)
+    try:
+        listener, heard = Node("log_listener"), []
+        listener.create_subscription(Log, "/rosout", lambda m: heard.append(m.msg), ROSOUT_QOS)
+        new = LinearMotor(namespace="/logs/actuator_1")
+        del old
+        gc.collect()  # the old drive's Python object goes now, in the middle of the new one's run
+        new.get_logger().warning("the newer drive speaks")
+        executor = SingleThreadedExecutor()
+        assert spin_until(executor, [listener], lambda: "the newer drive speaks" in heard, 10.0), heard
+        executor.shutdown()
+        for node in (new, listener):
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
 
 
 def test_a_drive_through_its_lifecycle(ros):

@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
-from rclpy.lifecycle import LifecycleNode, State, TransitionCallbackReturn
+from rclpy.lifecycle import State, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -35,13 +35,14 @@ from ..params import ParameterError
 from ..supervision import FOLLOWING, bumpless_speed_integral, new_stop, supervise, trip_guard
 from . import interface as ifc
 from .diagnostics import Diagnostics
-from .executor import destroy_entities, main_for
+from .executor import main_for
+from .managed import ManagedNode
 from .parameters import declare, declare_initial_pose, declare_mode, declare_observation_decimation, declare_platform
 from .timing import AwakeClock, bus_period_ns, cycle_of, sample_period, servo_period_ns, wall_timer
 from .warmup import warm_platform
 
 
-class Controller(LifecycleNode):
+class Controller(ManagedNode):
     def __init__(self, **kwargs):
         super().__init__("controller", **kwargs)
         self.plat = warm_platform(declare_platform(self))
@@ -139,7 +140,7 @@ class Controller(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_cleanup(self, state: State) -> TransitionCallbackReturn:
-        destroy_entities(self, self.interfaces)
+        self.destroy_entities(self.interfaces)
         self.interfaces, self.pubs = [], []
         self._reset_cycle_state()
         self.lifecycle = "unconfigured"

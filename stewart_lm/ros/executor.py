@@ -85,9 +85,3 @@ def main_for(factory: Callable[[], Node], argv: list[str] | None = None) -> int:
     rclpy.try_shutdown()
     return 0
 
-
-def destroy_entities(node: Node, entities) -> None:
-    """Destroy a lifecycle node's publishers, subscriptions and services (its ``on_cleanup``)."""
-    for entity in entities:
-        {"Publisher": node.destroy_publisher, "Subscription": node.destroy_subscription,
-         "Service": node.destroy_service}[type(entity).__name__](entity)

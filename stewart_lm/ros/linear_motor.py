@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
-from rclpy.lifecycle import LifecycleNode, State, TransitionCallbackReturn
+from rclpy.lifecycle import State, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -36,7 +36,8 @@ from ..drive_modes import CST, drive_servo_cycle, hold_after, mode_index, start_
 from ..faults import IN_PLATFORM
 from . import interface as ifc
 from .diagnostics import Diagnostics
-from .executor import destroy_entities, main_for
+from .executor import main_for
+from .managed import ManagedNode
 from .parameters import (
     declare,
     declare_faults,
@@ -51,7 +52,7 @@ from .warmup import warm_platform
 ENABLED, HOLD, INACTIVE, UNCONFIGURED = "ENABLED", "HOLD", "INACTIVE", "UNCONFIGURED"
 
 
-class LinearMotor(LifecycleNode):
+class LinearMotor(ManagedNode):
     def __init__(self, **kwargs):
         super().__init__("linear_motor", **kwargs)
         self.plat = warm_platform(declare_platform(self))
@@ -156,7 +157,7 @@ class LinearMotor(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_cleanup(self, state: State) -> TransitionCallbackReturn:
-        destroy_entities(self, self.interfaces)
+        self.destroy_entities(self.interfaces)
         self.interfaces = []
         self._reset_cycle_state()
         self._enter(UNCONFIGURED, "interfaces down; configure to bring the drive up")
