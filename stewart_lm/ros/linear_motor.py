@@ -72,7 +72,8 @@ class LinearMotor(ManagedNode):
         self.period_ns = servo_period_ns(self.plat.params)  # its cycle; commands come every bus cycle
         self.bus_every = 1 if self.voltage_mode else ctrl.servo_steps_per_exchange
         self.drive_mode = mode_index(ctrl.drive_mode)
-        self.T_b, self.delay = bus_period_ns(self.plat.params) * 1e-9, ctrl.command_delay
+        self.bus_ns, self.delay = bus_period_ns(self.plat.params), ctrl.command_delay
+        self.T_b = self.bus_ns * 1e-9
         self.tau_hold, self.lead = hold_after(self.delay, self.T_b), self.plat.drive_lead
         self.T_s = 1.0 / ctrl.servo_rate
         self.current_loop = self.plat.current_loop
@@ -103,7 +104,7 @@ class LinearMotor(ManagedNode):
 
     def _reset_cycle_state(self) -> None:
         self.el = None  # electrical state, set at the first cycle
-        self.commands: dict[int, tuple[float, ...]] = {}  # lockstep: by cycle; wall clock: the newest, at 0
+        self.commands: dict[int, tuple[float, ...]] = {}  # lockstep: by cycle (the wall clock takes them on arrival)
         self.history = None  # the newest three commands (3, 3, 1), newest first (drive_modes), and their stamps
         self.history_ns = [0, 0, 0]
         self.own = (np.zeros(1), np.zeros(1))  # the integrals of its own loops in csv, csp
@@ -221,7 +222,7 @@ class LinearMotor(ManagedNode):
             self.take(ns, values)
             self.try_run()
             return
-        k = cycle_of(ns, self.period_ns * self.bus_every)
+        k = cycle_of(ns, self.period_ns * self.bus_every)  # the bus grid (voltage mode: every lockstep cycle)
         if k is None:
             self.diag.reject("command", f"command stamped {ns} ns rejected: off the bus cycle grid "
                                         f"({self.period_ns * self.bus_every} ns)")
@@ -246,7 +247,7 @@ class LinearMotor(ManagedNode):
         command[:len(values), 0] = values
         if self.history is None:
             self.history = start_history(self.drive_mode, command, self.T_b)
-            self.history_ns = [ns - age * int(round(self.T_b * 1e9)) for age in range(3)]
+            self.history_ns = [ns - age * self.bus_ns for age in range(3)]
             return
         self.history[1:] = self.history[:2].copy()
         self.history[0] = command
