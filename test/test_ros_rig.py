@@ -6,6 +6,7 @@ from __future__ import annotations
 import gc
 import math
 import os
+import re
 import time
 from pathlib import Path
 
@@ -250,7 +251,11 @@ def test_the_controller_through_its_lifecycle_and_back_from_a_feedback_stop(ros)
     run(range(42, 50), X0, X0)
 
     assert spin_until(ros, [], lambda: controller.stopped, 3.0)  # no states for 0.3 s: the feedback stop
-    assert controller.diag.message.startswith("no feedback from actuator(s) [1, 2, 3, 4, 5, 6] for 0.3 s")
+    stop = r"no feedback from actuator\(s\) \[([\d, ]+)\] for 0.3 s: commands stopped"
+    named = re.match(stop, controller.diag.message)
+    assert named, controller.diag.message  # the first ones past 0.3 s (all six fell silent together, but a
+    silent = [int(j) for j in named.group(1).split(", ")]  # starved executor takes their last states apart)
+    assert silent == sorted(set(silent)) and set(silent) <= set(range(1, 7)), silent
     peer.cycle(50, X0, X0)
     spin_until(ros, [], lambda: False, 0.2)
     assert 51 * PERIOD_NS not in peer.commands[1]  # stopped: no command
