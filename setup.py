@@ -16,14 +16,14 @@ setup(
         ("share/" + package_name + "/config", glob("config/*.yaml")),
         ("share/" + package_name + "/config/manoeuvres", glob("config/manoeuvres/*.yaml")),
         ("share/" + package_name + "/config/aero", glob("config/aero/*.yaml")),
-        ("share/" + package_name + "/config/drives", glob("config/drives/*.yaml")),
+        ("share/" + package_name + "/config/drives", glob("config/drives/*.yaml") + glob("config/drives/*.eds")),
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
     ],
     # Only what a ROS 2 install also provides as system packages: console scripts check these at start-up.
     install_requires=["setuptools", "numpy", "scipy", "PyYAML"],
     extras_require={
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
-        "all": ["numba", "rosbags", "mcap", "matplotlib"],
+        "all": ["numba", "rosbags", "mcap", "matplotlib", "canopen"],
         "test": ["pytest", "pytest-xdist", "ruff", "mcap-ros2-support", "hypothesis"],
     },
     python_requires=">=3.10",

@@ -18,7 +18,8 @@ ROOT = Path(__file__).resolve().parents[1]
 # module -> rosdep key (a ROS package's key is its own name)
 ROSDEP = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml",
           "matplotlib": "python3-matplotlib", "numba": "python3-numba", "rosbags": "python3-rosbags-pip",
-          "pytest": "python3-pytest", "hypothesis": "python3-hypothesis", "PIL": "python3-pil"}
+          "pytest": "python3-pytest", "hypothesis": "python3-hypothesis", "PIL": "python3-pil",
+          "canopen": "canopen-pip"}
 ROS_PACKAGES = {"rclpy", "builtin_interfaces", "geometry_msgs", "sensor_msgs", "std_msgs", "diagnostic_msgs",
                 "rosgraph_msgs", "visualization_msgs", "std_srvs", "rcl_interfaces", "ament_index_python", "launch",
                 "launch_ros", "lifecycle_msgs"}

@@ -32,6 +32,18 @@ def register(sub) -> None:
     add_aero_arguments(bode)
     bode.set_defaults(func=cmd_bode)
 
+    bus = sub.add_parser("bus", help="what a CANopen rig's bus carries per drive mode, and how fast it can cycle",
+                         description="The process data (PDO mapping) of each drive mode on a CAN bus: frames and "
+                                     "bits per bus cycle for six drives on one bus and three on each of two, the "
+                                     "bus load at the configured control.exchange_rate, and the fastest bus cycle "
+                                     "that keeps the load at 70 % (worst-case bit stuffing).")
+    bus.add_argument("--bitrate", type=float, default=1e6, help="[bit/s] the CAN bitrate (default 1000000)")
+    bus.add_argument("--eds", metavar="FILE", help="a drive's EDS file: can it carry each mode's process data? "
+                                                   "(e.g. config/drives/linear_drive.eds); exit code 1 if not for "
+                                                   "the configured mode")
+    add_config_argument(bus)
+    bus.set_defaults(func=cmd_bus)
+
 
 def cmd_sizing(args: argparse.Namespace) -> int:
     from ..manoeuvre import load_manoeuvre
@@ -69,3 +81,16 @@ def cmd_bode(args: argparse.Namespace) -> int:
     (out / "bode.json").write_text(json.dumps(b.summary, indent=2))
     print(f"  wrote {figure}, {out / 'bode.json'}")
     return 0
+
+
+def cmd_bus(args: argparse.Namespace) -> int:
+    from ..canbus import PDO_MAPPING, bus_report, eds_problems
+
+    control = platform_of(args).params.control
+    print(bus_report(control.drive_mode, control.exchange_rate, args.bitrate))
+    if args.eds is None:
+        return 0
+    problems = {mode: eds_problems(args.eds, mode) for mode in PDO_MAPPING}
+    for mode, found in problems.items():
+        print(f"{args.eds}, {mode}: " + ("; ".join(found) if found else "carries its process data"))
+    return 1 if problems[control.drive_mode] else 0

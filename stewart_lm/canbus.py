@@ -1,0 +1,111 @@
+"""The rig's CAN bus: the process data of each drive mode (the PDO mapping) and what it costs a bus cycle.
+
+Each bus cycle carries one SYNC and, per drive, its receive PDOs (master -> drive) and transmit PDOs (drive ->
+master), at most 8 data bytes each. A CAN 2.0A frame of s data bytes is, with the 3-bit interframe space,
+47 + 8 s bits without stuffing and 47 + 8 s + floor((34 + 8 s - 1) / 4) with the worst-case bit stuffing
+(Davis, Burns, Bril, Lukkien, "Controller Area Network (CAN) schedulability analysis: refuted, revisited and
+revised", Real-Time Systems 35, 2007, eq. 1: 34 of the 47 framing bits are stuffed). A cycle's load is its
+bits over the bit time; a bus is sized on the worst case.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import canopen
+
+from . import cia402 as c
+
+# (object, bits) in the order they are mapped; each PDO <= 64 bits. The modes carry what drive_modes gives them:
+# csp position, velocity and force offsets (0x607A, 0x60B1, 0x60B2), csv speed and both offsets, cst the force;
+# every mode returns the statusword (its limit bit 11 is the drive's "limited"), position and force.
+STATE_PDO = ((c.STATUSWORD, 16), (c.POSITION_ACTUAL, 32), (c.TORQUE_ACTUAL, 16))
+PDO_MAPPING = {
+    "csp": {"rpdo": (((c.CONTROLWORD, 16), (c.TARGET_POSITION, 32), (c.TORQUE_OFFSET, 16)),
+                     ((c.VELOCITY_OFFSET, 32),)),
+            "tpdo": (STATE_PDO,)},
+    "csv": {"rpdo": (((c.CONTROLWORD, 16), (c.TARGET_VELOCITY, 32), (c.TORQUE_OFFSET, 16)),
+                     ((c.VELOCITY_OFFSET, 32),)),
+            "tpdo": (STATE_PDO,)},
+    "cst": {"rpdo": (((c.CONTROLWORD, 16), (c.TARGET_TORQUE, 16)),),
+            "tpdo": (STATE_PDO,)},
+}
+LOAD_LIMIT = 0.7  # the bus load a rig is sized for: room for SDO, EMCY, heartbeats and retransmissions
+
+
+def frame_bits(data_bytes: int, worst_case: bool = True) -> int:
+    """Bits on the bus of one CAN 2.0A data frame with ``data_bytes`` (0-8), interframe space included."""
+    if not 0 <= data_bytes <= 8:
+        raise ValueError(f"a CAN frame carries 0 to 8 data bytes, not {data_bytes}")
+    bits = 47 + 8 * data_bytes
+    return bits + (34 + 8 * data_bytes - 1) // 4 if worst_case else bits
+
+
+@dataclass(frozen=True)
+class BusCycle:
+    """What one bus cycle of ``drives`` drives in ``mode`` puts on the bus."""
+
+    mode: str
+    drives: int
+    frames: int
+    bits: int  # worst-case stuffing
+    bits_unstuffed: int
+
+    def load(self, rate: float, bitrate: float) -> float:
+        """The bus load at ``rate`` bus cycles a second on a bus of ``bitrate`` bit/s (worst case)."""
+        return self.bits * rate / bitrate
+
+    def max_rate(self, bitrate: float, load_limit: float = LOAD_LIMIT) -> float:
+        """[Hz] the fastest bus cycle that keeps the worst-case load at ``load_limit``."""
+        return load_limit * bitrate / self.bits
+
+
+def bus_cycle(mode: str, drives: int) -> BusCycle:
+    """One SYNC (no data) and every drive's PDOs of ``mode`` (``PDO_MAPPING``)."""
+    if mode not in PDO_MAPPING:
+        raise ValueError(f"drive mode '{mode}' has no PDO mapping; allowed: {', '.join(PDO_MAPPING)}")
+    if not isinstance(drives, int) or drives < 1:
+        raise ValueError(f"drives on a bus = {drives!r}; allowed: a whole number >= 1")
+    sizes = [sum(bits for _, bits in pdo) // 8 for kind in ("rpdo", "tpdo") for pdo in PDO_MAPPING[mode][kind]]
+    return BusCycle(mode, drives, 1 + drives * len(sizes),
+                    frame_bits(0) + drives * sum(frame_bits(s) for s in sizes),
+                    frame_bits(0, False) + drives * sum(frame_bits(s, False) for s in sizes))
+
+
+def bus_report(drive_mode: str, exchange_rate: float, bitrate: float) -> str:
+    """What ``stewart-lm bus`` prints: for each drive mode, six drives on one bus and three on each of two, the
+    frames and bits a bus cycle, the load at ``exchange_rate`` and the fastest bus cycle under ``LOAD_LIMIT``."""
+    if not bitrate > 0:
+        raise ValueError(f"bitrate = {bitrate!r}; allowed: bit/s > 0, e.g. 1000000")
+    lines = [f"CAN 2.0A at {bitrate / 1e3:g} kbit/s; bus cycle {exchange_rate:g} Hz (control.exchange_rate); "
+             f"worst-case bit stuffing; sized for {LOAD_LIMIT:.0%} load",
+             f"{'mode':<5} {'drives/bus':>10} {'frames':>7} {'bits (no stuffing)':>20} "
+             f"{f'load at {exchange_rate:g} Hz':>18} {f'max rate at {LOAD_LIMIT:.0%}':>16}"]
+    for mode in PDO_MAPPING:
+        for drives in (6, 3):
+            cycle = bus_cycle(mode, drives)
+            mark = " <- configured" if mode == drive_mode and drives == 6 else ""
+            lines.append(f"{mode:<5} {drives:>10} {cycle.frames:>7} {f'{cycle.bits} ({cycle.bits_unstuffed})':>20} "
+                         f"{cycle.load(exchange_rate, bitrate):>18.0%} {cycle.max_rate(bitrate):>13.0f} Hz{mark}")
+    return "\n".join(lines)
+
+
+def eds_problems(eds: str | Path, mode: str) -> list[str]:
+    """What keeps the drive of an EDS file from carrying ``mode``'s process data (``PDO_MAPPING``): a missing
+    PDO (communication and mapping objects), an object it does not have, cannot map or has in another size; an
+    empty list when it can. Read with python-canopen, as the rig's master reads it."""
+    od = canopen.import_od(str(eds), node_id=1)
+    problems = []
+    for kind, com, mapping in (("rpdo", 0x1400, 0x1600), ("tpdo", 0x1800, 0x1A00)):
+        for n, pdo in enumerate(PDO_MAPPING[mode][kind]):
+            if com + n not in od or mapping + n not in od:
+                problems.append(f"no {kind.upper()} {n + 1} (0x{com + n:04X} / 0x{mapping + n:04X})")
+            for index, bits in pdo:
+                if index not in od:
+                    problems.append(f"no object 0x{index:04X}")
+                elif not od[index].pdo_mappable:
+                    problems.append(f"0x{index:04X} {od[index].name} is not PDO-mappable")
+                elif len(od[index]) != bits:
+                    problems.append(f"0x{index:04X} {od[index].name} has {len(od[index])} bits, not {bits}")
+    return problems

@@ -1,0 +1,120 @@
+"""The rig's CAN bus budget (stewart_lm/canbus.py): the frame length against a bit-level CAN 2.0A encoder written
+here (the real CRC-15 and bit stuffing), the bus cycle of each drive mode against its PDO mapping."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stewart_lm import canbus
+from stewart_lm import cia402 as c
+from stewart_lm.cli import main
+from stewart_lm.params import config_dir
+
+
+def crc15(bits: list[int]) -> list[int]:
+    """CAN's CRC-15 (polynomial 0x4599) of a bit sequence, MSB first."""
+    crc = 0
+    for bit in bits:
+        feedback = bit ^ (crc >> 14 & 1)
+        crc = (crc << 1) & 0x7FFF
+        if feedback:
+            crc ^= 0x4599
+    return [crc >> (14 - i) & 1 for i in range(15)]
+
+
+def wire_bits(identifier: int, data: bytes) -> int:
+    """Bits of a CAN 2.0A data frame on the wire, interframe space included: SOF to CRC stuffed (a bit of the
+    other level after five equal ones, stuff bits counted in the runs), then the CRC delimiter, ACK and EOF."""
+    fields = [0] + [identifier >> (10 - i) & 1 for i in range(11)] + [0, 0, 0]  # SOF, ID, RTR, IDE, r0
+    fields += [len(data) >> (3 - i) & 1 for i in range(4)]
+    fields += [byte >> (7 - i) & 1 for byte in data for i in range(8)]
+    fields += crc15(fields)
+    stuffed, run, last = 0, 0, None
+    for bit in fields:
+        run = run + 1 if bit == last else 1
+        last = bit
+        if run == 5:
+            stuffed += 1
+            last, run = 1 - bit, 1  # the stuff bit starts a run of its own
+    return len(fields) + stuffed + 1 + 2 + 7 + 3  # CRC delimiter, ACK slot and delimiter, EOF, interframe space
+
+
+@pytest.mark.parametrize("size", range(9))
+def test_no_frame_is_longer_than_the_worst_case_nor_shorter_than_unstuffed(size):
+    rng = np.random.default_rng(size)
+    frames = [(int(rng.integers(0, 2048)), bytes(rng.integers(0, 256, size, dtype=np.uint8))) for _ in range(2000)]
+    frames += [(0, bytes(size)), (0x7FF, bytes([0xFF] * size)), (0x0F0, bytes([0x0F] * size))]  # long runs
+    lengths = [wire_bits(ident, data) for ident, data in frames]
+    assert min(lengths) >= canbus.frame_bits(size, worst_case=False) == 47 + 8 * size
+    assert max(lengths) <= canbus.frame_bits(size)
+
+
+def test_the_worst_case_is_the_published_one():
+    """Davis et al. 2007: a standard frame of 8 data bytes takes at most 135 bits, interframe space included."""
+    assert [canbus.frame_bits(s) for s in (0, 1, 4, 8)] == [55, 65, 95, 135]
+
+
+def test_a_frame_carries_at_most_eight_bytes():
+    with pytest.raises(ValueError, match="0 to 8 data bytes, not 9"):
+        canbus.frame_bits(9)
+
+
+def test_each_mode_maps_what_its_drive_loops_take_in_pdos_of_at_most_eight_bytes():
+    needs = {"csp": {c.TARGET_POSITION, c.VELOCITY_OFFSET, c.TORQUE_OFFSET},
+             "csv": {c.TARGET_VELOCITY, c.VELOCITY_OFFSET, c.TORQUE_OFFSET}, "cst": {c.TARGET_TORQUE}}
+    for mode, mapping in canbus.PDO_MAPPING.items():
+        for pdo in (*mapping["rpdo"], *mapping["tpdo"]):
+            assert sum(bits for _, bits in pdo) <= 64 and all(bits % 8 == 0 for _, bits in pdo)
+        received = {obj for pdo in mapping["rpdo"] for obj, _ in pdo}
+        assert received == needs[mode] | {c.CONTROLWORD}, mode
+        assert {obj for pdo in mapping["tpdo"] for obj, _ in pdo} == {c.STATUSWORD, c.POSITION_ACTUAL,
+                                                                       c.TORQUE_ACTUAL}
+
+
+def test_a_bus_cycle_is_one_sync_and_every_drive_s_pdos():
+    cycle = canbus.bus_cycle("csp", 6)  # per drive: RPDO 8 + 4 bytes, TPDO 8 bytes
+    assert cycle.frames == 1 + 6 * 3
+    assert cycle.bits == canbus.frame_bits(0) + 6 * (2 * canbus.frame_bits(8) + canbus.frame_bits(4))
+    assert cycle.bits_unstuffed == 47 + 6 * (2 * 111 + 79)
+    assert cycle.load(cycle.max_rate(1e6), 1e6) == pytest.approx(canbus.LOAD_LIMIT)
+    two = canbus.bus_cycle("csp", 3)
+    assert two.max_rate(1e6) > 1.9 * cycle.max_rate(1e6)  # two buses of three: about twice the rate
+    with pytest.raises(ValueError, match="drive mode 'pp' has no PDO mapping; allowed: csp, csv, cst"):
+        canbus.bus_cycle("pp", 6)
+    with pytest.raises(ValueError, match="drives on a bus = 0"):
+        canbus.bus_cycle("cst", 0)
+
+
+def test_stewart_lm_bus_prints_the_budget_of_the_configured_mode(capsys, tmp_path):
+    params = tmp_path / "csp.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    control:\n      drive_mode: csp\n      exchange_rate: 500.0\n")
+    assert main(["bus", "--params-file", str(params)]) == 0
+    out = capsys.readouterr().out
+    cycle = canbus.bus_cycle("csp", 6)
+    row = next(line for line in out.splitlines() if line.endswith("<- configured"))
+    assert row.split()[:3] == ["csp", "6", "19"] and f"{cycle.load(500.0, 1e6):.0%}" in row
+    assert main(["bus", "--bitrate", "-1"]) == 2
+    assert "bitrate = -1.0; allowed: bit/s > 0" in capsys.readouterr().err
+
+
+def damaged(tmp_path, eds: str, drop: tuple[str, ...], unmappable: str) -> str:
+    """The shipped EDS without the sections ``drop`` and with object ``unmappable`` not PDO-mappable."""
+    sections = [section for section in eds.split("\n[") if not section.startswith(drop)]
+    sections = [section.replace("PDOMapping=1", "PDOMapping=0") if section.startswith(unmappable + "]") else section
+                for section in sections]
+    path = tmp_path / "damaged.eds"
+    path.write_text("\n[".join(sections))
+    return str(path)
+
+
+def test_the_shipped_drive_carries_every_mode_and_a_damaged_one_says_what_it_lacks(tmp_path, capsys):
+    shipped = config_dir() / "drives" / "linear_drive.eds"
+    assert all(canbus.eds_problems(shipped, mode) == [] for mode in canbus.PDO_MAPPING)
+    eds = damaged(tmp_path, shipped.read_text(), ("60B1]", "1401", "1601"), "6040")
+    assert canbus.eds_problems(eds, "csp") == ["0x6040 Controlword is not PDO-mappable", "no RPDO 2 (0x1401 / "
+                                               "0x1601)", "no object 0x60B1"]
+    assert canbus.eds_problems(eds, "cst") == ["0x6040 Controlword is not PDO-mappable"]
+    assert main(["bus", "--eds", str(shipped)]) == 0
+    assert main(["bus", "--eds", eds]) == 1  # the configured mode (cst) cannot be carried
+    assert f"{eds}, cst: 0x6040 Controlword is not PDO-mappable" in capsys.readouterr().out
