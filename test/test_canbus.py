@@ -3,6 +3,9 @@ here (the real CRC-15 and bit stuffing), the bus cycle of each drive mode agains
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -118,3 +121,15 @@ def test_the_shipped_drive_carries_every_mode_and_a_damaged_one_says_what_it_lac
     assert main(["bus", "--eds", str(shipped)]) == 0
     assert main(["bus", "--eds", eds]) == 1  # the configured mode (cst) cannot be carried
     assert f"{eds}, cst: 0x6040 Controlword is not PDO-mappable" in capsys.readouterr().out
+
+
+def test_the_bus_figures_of_the_interface_document_are_what_the_code_computes():
+    """docs/ros_interface.md, "On a CAN bus": frames, bits and the fastest cycle at 70 % load, as printed."""
+    text = " ".join((Path(__file__).resolve().parents[1] / "docs" / "ros_interface.md").read_text().split())
+    found = re.search(r"csp/csv (\d+) frames, (\d+) bits \((\d+) Hz at 70 % load\), cst (\d+) frames, (\d+) bits "
+                      r"\((\d+) Hz\); three drives on each of two buses: (\d+) Hz and (\d+) Hz", text)
+    assert found, "the sentence on the bus budget is not there as this test reads it"
+    csp, cst = canbus.bus_cycle("csp", 6), canbus.bus_cycle("cst", 6)
+    assert [int(g) for g in found.groups()] == [
+        csp.frames, csp.bits, round(csp.max_rate(1e6)), cst.frames, cst.bits, round(cst.max_rate(1e6)),
+        round(canbus.bus_cycle("csp", 3).max_rate(1e6)), round(canbus.bus_cycle("cst", 3).max_rate(1e6))]
