@@ -16,7 +16,6 @@ technologies (`reference_actuators`): parametric second-order closed loops (docs
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -140,8 +139,7 @@ def sweep_response(plat, freqs: np.ndarray, amplitudes: np.ndarray, feedforward:
     """(len(freqs), 6) complex pose/pose_ref from simulations of the full nonlinear model, one sine per
     frequency and DOF, gain and phase fitted over the last half of the run. The following-error trip is off
     (limit 1 m): a sweep where the limits bind measures the loop there, which the trip would stop."""
-    control = dataclasses.replace(plat.params.control, following_error_limit=1.0)
-    plat = type(plat)(dataclasses.replace(plat.params, control=control))
+    plat = plat.with_control(following_error_limit=1.0)
     H = np.empty((len(freqs), 6), complex)
     for i, f in enumerate(freqs):
         t_end = max(periods / f, 0.05)
@@ -211,9 +209,7 @@ def bus_bandwidths(plat, buses=BUSES) -> dict[str, list[float]]:
     for mode, rate in buses:
         if plat.params.control.servo_rate % rate:
             continue
-        ctrl = dataclasses.replace(plat.params.control, drive_mode=mode, exchange_rate=rate)
-        other = type(plat)(dataclasses.replace(plat.params, control=ctrl))
-        gain = linear_response(other, BODE_FREQUENCIES, "none")
+        gain = linear_response(plat.with_control(drive_mode=mode, exchange_rate=rate), BODE_FREQUENCIES, "none")
         out[f"{mode} {rate:.0f} Hz"] = [bandwidth(BODE_FREQUENCIES, gain[:, k]) for k in range(6)]
     return out
 

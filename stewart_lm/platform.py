@@ -48,6 +48,12 @@ class Platform:
             params = dataclasses.replace(params, aero=dataclasses.replace(params.aero, airspeed=0.0))
         return cls(params)
 
+    def with_control(self, **changes) -> Platform:
+        """This platform with ``control`` parameters changed (e.g. ``drive_mode="csp", exchange_rate=1000.0``),
+        validated as any."""
+        return type(self)(dataclasses.replace(self.params, control=dataclasses.replace(self.params.control,
+                                                                                       **changes)))
+
     @property
     def home(self) -> np.ndarray:
         return self.geometry.home.copy()

@@ -21,8 +21,7 @@ PLAT = Platform.default()
 
 
 def configured(mode: str, rate: float, **control) -> Platform:
-    ctrl = dataclasses.replace(PLAT.params.control, drive_mode=mode, exchange_rate=rate, **control)
-    return Platform(dataclasses.replace(PLAT.params, control=ctrl))
+    return PLAT.with_control(drive_mode=mode, exchange_rate=rate, **control)
 
 
 @pytest.mark.parametrize("m, delay, late", [(4, 1, 1.0), (4, 0, 1.0), (8, 1, 1.0), (1, 1, 1.0), (4, 1, 1.7)])

@@ -6,8 +6,6 @@ reference run on the true time; the loops are the nodes' kernels (``drive_modes.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -22,11 +20,9 @@ from stewart_lm.ros.timing import sample_period  # noqa: E402
 from stewart_lm.simulation import carriage_velocities  # noqa: E402
 from stewart_lm.supervision import FOLLOWING, bumpless_speed_integral, new_stop, trip_guard  # noqa: E402
 
-BASE = Platform.default()
 # What wall-clock mode runs here (the 4 kHz servo cannot be held by Python on a timer): cst at 1 kHz, the trip off
 # (this measures the loop itself).
-CTRL = dataclasses.replace(BASE.params.control, servo_rate=1000.0, exchange_rate=1000.0, following_error_limit=1.0)
-PLAT = Platform(dataclasses.replace(BASE.params, control=CTRL))
+PLAT = Platform.default().with_control(servo_rate=1000.0, exchange_rate=1000.0, following_error_limit=1.0)
 AMPLITUDE, FREQUENCY = 0.005, 1.0  # heave [m], [Hz]: the new user's trial of the drive-modes issue
 
 

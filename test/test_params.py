@@ -242,3 +242,11 @@ def test_ros_parameter_file(tmp_path):
     assert ros_parameters(path, node="stewart") == {"geometry": {"r0": 0.55}, "motor.K_F": 100.0}
     p = params_from_dict(ros_parameters(path, node="stewart"))
     assert p.geometry.r0 == 0.55 and p.motor.K_F == 100.0 and p.mass == MassParams()
+
+
+def test_a_platform_with_other_control_parameters_is_validated_as_any():
+    plat = Platform.default().with_control(drive_mode="csp", exchange_rate=1000.0)
+    assert (plat.params.control.drive_mode, plat.params.control.servo_steps_per_exchange) == ("csp", 4)
+    assert plat.params.motor == Platform.default().params.motor
+    with pytest.raises(ParameterError, match="exchange_rate"):
+        Platform.default().with_control(exchange_rate=3000.0)  # 4 kHz / 3 kHz is not whole

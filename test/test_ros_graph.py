@@ -3,7 +3,6 @@ multi-process, and setpoints are tracked end to end (nodes as real processes).""
 
 from __future__ import annotations
 
-import dataclasses
 import time
 
 import numpy as np
@@ -84,8 +83,7 @@ def test_composed_equals_multiprocess(multiprocess_run):
 
 def drive_mode(mode: str, rate: float, path) -> tuple[Platform, str]:
     """The default platform with ``control.drive_mode`` and ``control.exchange_rate``, and its parameter file."""
-    ctrl = dataclasses.replace(PLAT.params.control, drive_mode=mode, exchange_rate=rate)
-    return (Platform(dataclasses.replace(PLAT.params, control=ctrl)),
+    return (PLAT.with_control(drive_mode=mode, exchange_rate=rate),
             platform_params(path, {"control": {"drive_mode": mode, "exchange_rate": rate}}))
 
 
