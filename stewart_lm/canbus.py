@@ -101,6 +101,11 @@ def eds_problems(eds: str | Path, mode: str) -> list[str]:
         for n, pdo in enumerate(PDO_MAPPING[mode][kind]):
             if com + n not in od or mapping + n not in od:
                 problems.append(f"no {kind.upper()} {n + 1} (0x{com + n:04X} / 0x{mapping + n:04X})")
+            else:
+                entries = [od[mapping + n][sub] for sub in range(1, len(pdo) + 1) if sub in od[mapping + n]]
+                if len(entries) < len(pdo) or not all(entry.writable for entry in entries):
+                    problems.append(f"{kind.upper()} {n + 1} has fewer than {len(pdo)} writable mapping entries "
+                                    f"(0x{mapping + n:04X})")
             for index, bits in pdo:
                 if index not in od:
                     problems.append(f"no object 0x{index:04X}")

@@ -6,10 +6,15 @@ The object dictionary comes from the drive's EDS (``config/drives/linear_drive.e
 controlword, by SDO or RPDO; a mode of operation written to 0x6060 is confirmed in 0x6061 when 0x6502 supports it
 (else the SDO is aborted, 0x06090030). The process data are synchronous (transmission type 1): at each SYNC the
 newest RPDO data received since the SYNC before are applied, and the TPDOs go out with what the drive samples.
-A drive operational and enabled that misses ``rpdo_timeout`` SYNCs' RPDOs, or its master's heartbeat for the
-consumer time of 0x1016, quick-stops itself and says why by EMCY (0x8250 RPDO timeout, 0x8130 heartbeat). What
-the drive's loops do with the commands, and the physics behind the samples, are the rig's: ``sample`` gives
-(position [m], force [N], limited), ``commands`` holds the newest applied command in SI, per ``canbus.PDO_MAPPING``.
+
+Loss of connection (0x6007 abort connection option 3, quick stop): a drive operational and enabled that misses
+``rpdo_timeout`` SYNCs' RPDOs, or its master's heartbeat for the consumer time of 0x1016 (``watch``, called by
+the rig between SYNCs: when the master dies its SYNC stops too), or leaves operational (NMT), quick-stops and
+says why by EMCY (0x8250 RPDO timeout, 0x8130 heartbeat, 0x8140 bus-off / NMT); the rig says when the axis is at
+rest (``at_rest``: switch on disabled, quick stop option 2 of 0x605A). A fault (``fault``) sends its 0x603F code;
+the fault reset clears it and sends the error reset EMCY. An NMT reset boots the drive again. What the drive's
+loops do with the commands, and the physics behind the samples, are the rig's: ``sample`` gives (position [m],
+force [N], limited), ``commands`` holds the newest applied command in SI, per ``canbus.PDO_MAPPING``.
 """
 
 from __future__ import annotations
@@ -28,11 +33,14 @@ from .cia402 import Device, DriveUnits
 from .params import config_dir
 
 DRIVE_EDS = config_dir() / "drives" / "linear_drive.eds"
-SYNC_COB_ID, NMT_OPERATIONAL = 0x80, 5
-RPDO_TIMEOUT_CODE, HEARTBEAT_CODE = 0x8250, 0x8130
+SYNC_COB_ID = 0x80
+RPDO_TIMEOUT_CODE, HEARTBEAT_CODE, NMT_CODE = 0x8250, 0x8130, 0x8140
 VALUE_RANGE_EXCEEDED = 0x06090030
+RESET_NODE, RESET_COMMUNICATION, PRE_OPERATIONAL = 0x81, 0x82, 0x80
 SI = {c.TARGET_POSITION: "metres", c.TARGET_VELOCITY: "metres_per_second", c.VELOCITY_OFFSET: "metres_per_second",
       c.TARGET_TORQUE: "newtons", c.TORQUE_OFFSET: "newtons"}  # command object -> DriveUnits' conversion to SI
+ERROR_REGISTER = {0x2: 0x03, 0x3: 0x05, 0x4: 0x09, 0x8: 0x11}  # 0x1001 by the code's class: current, voltage,
+#                                                                temperature, communication (+ generic, bit 0)
 
 
 class SimulatedDrive:
@@ -46,6 +54,7 @@ class SimulatedDrive:
         self.received: dict[int, int] | None = None  # the newest RPDO data since the last SYNC: object -> raw
         self.commands: dict[int, float] = {}  # applied at the last SYNC: command object -> SI
         self.missed = 0  # SYNCs without RPDO data, operational and enabled
+        self.master: int | None = None  # the node whose heartbeat it watches (0x1016)
         self.master_heard: float | None = None  # time.monotonic() of the master's last heartbeat
         self.node.add_write_callback(self._on_write)
 
@@ -54,10 +63,7 @@ class SimulatedDrive:
         network.add_node(self.node)
         network.subscribe(0, self._on_nmt)  # after the NMT slave's own: its state is the new one here
         network.subscribe(SYNC_COB_ID, self._on_sync)
-        self.device.boot()
-        self._store(c.STATUSWORD, self.device.statusword())
-        self.node.nmt.send_command(0x81)  # reset node: boot-up
-        self.node.nmt.send_command(0x80)  # pre-operational
+        self._boot()
 
     @property
     def operational(self) -> bool:
@@ -68,37 +74,72 @@ class SimulatedDrive:
         with self.lock:
             self.device.fault(code)
             self.device.reaction_done()
-            self._store(c.ERROR_CODE, code)
+            register = ERROR_REGISTER.get(code >> 12, 0x01)
+            self._store(c.ERROR_CODE, self.device.error_code)
+            self._store(0x1001, register)
             self._store(c.STATUSWORD, self.device.statusword())
-        self.node.emcy.send(code, 1)
+        self.node.emcy.send(code, register)
 
     def watch(self, now: float) -> None:
-        """The drive's watchdog on the master's heartbeat (0x1016), called by the rig between SYNCs."""
-        value = struct.unpack("<I", self.node.get_data(0x1016, 1))[0]
-        timeout = (value & 0xFFFF) * 1e-3
-        if timeout and self.master_heard is not None and now - self.master_heard > timeout and self.device.enabled:
-            self._lose_connection(HEARTBEAT_CODE)
+        """The drive's watchdog on its master's heartbeat (0x1016), called by the rig between SYNCs."""
+        timeout = (struct.unpack("<I", self.node.get_data(0x1016, 1))[0] & 0xFFFF) * 1e-3
+        with self.lock:
+            lost = bool(timeout and self.master_heard is not None and now - self.master_heard > timeout
+                        and self._lose_connection())
+        if lost:
+            self.node.emcy.send(HEARTBEAT_CODE, 0x11)
+
+    def at_rest(self) -> None:
+        """The rig: a quick stop has brought the axis to rest (switch on disabled, 0x605A option 2)."""
+        with self.lock:
+            self.device.at_rest()
+            self._store(c.STATUSWORD, self.device.statusword())
 
     # the bus's thread
+    def _boot(self) -> None:
+        with self.lock:
+            self.device.boot()
+            self.received, self.missed, self.master_heard = None, 0, None
+            self._store(c.STATUSWORD, self.device.statusword())
+        self.node.nmt.send_command(RESET_NODE)  # the boot-up message
+        self.node.nmt.send_command(PRE_OPERATIONAL)
+
     def _on_write(self, index: int, subindex: int, od, data: bytes) -> None:
         if index == c.CONTROLWORD:
             with self.lock:
-                self.device.control(struct.unpack("<H", data)[0])
-                self._store(c.STATUSWORD, self.device.statusword())
+                self._control(struct.unpack("<H", data)[0])
         elif index == c.MODES_OF_OPERATION:
             mode = struct.unpack("<b", data)[0]
             supported = struct.unpack("<I", self.node.get_data(0x6502, 0))[0]
             if not 1 <= mode <= 32 or not supported >> (mode - 1) & 1:
                 raise SdoAbortedError(VALUE_RANGE_EXCEEDED)
             self.node.data_store.setdefault(c.MODES_OF_OPERATION_DISPLAY, {})[0] = bytes(data)
-        elif index == 0x1016:
+        elif index == 0x1016 and subindex == 1:
             master = struct.unpack("<I", data)[0] >> 16 & 0x7F
-            self.node.network.subscribe(0x700 + master, self._on_master_heartbeat)
+            if self.master is not None:
+                self.node.network.unsubscribe(0x700 + self.master, self._on_master_heartbeat)
+            self.master, self.master_heard = (master or None), None
+            if self.master:
+                self.node.network.subscribe(0x700 + master, self._on_master_heartbeat)
 
     def _on_master_heartbeat(self, can_id: int, data: bytes, timestamp: float) -> None:
         self.master_heard = time.monotonic()
 
     def _on_nmt(self, can_id: int, data: bytes, timestamp: float) -> None:
+        command, node = data[0], data[1]
+        if node not in (0, self.node.id):
+            return
+        if command in (RESET_NODE, RESET_COMMUNICATION):
+            keep = {} if command == RESET_NODE else {i: v for i, v in self.node.data_store.items() if i >= 0x2000}
+            self.node.data_store.clear()
+            self.node.data_store.update(keep)
+            self._boot()
+            return
+        with self.lock:
+            self.received, self.missed = None, 0
+            lost = not self.operational and self._lose_connection()
+        if lost:
+            self.node.emcy.send(NMT_CODE, 0x11)
         if self.operational:  # the master has mapped the PDOs by SDO: take them from the object dictionary
             self.node.rpdo.read(from_od=False)
             self.node.tpdo.read(from_od=False)
@@ -108,41 +149,54 @@ class SimulatedDrive:
                     pdo.add_callback(self._on_rpdo)
 
     def _on_rpdo(self, pdo) -> None:
-        with self.lock:
-            self.received = {**(self.received or {}), **{var.index: var.raw for var in pdo}}
+        if self.operational:
+            with self.lock:
+                self.received = {**(self.received or {}), **{var.index: var.raw for var in pdo}}
 
     def _on_sync(self, can_id: int, data: bytes, timestamp: float) -> None:
         if not self.operational:
             return
+        lost = False
         with self.lock:
             received, self.received = self.received, None
             if received is not None:
                 self.missed = 0
                 if c.CONTROLWORD in received:
-                    self.device.control(received[c.CONTROLWORD])
+                    self._control(received[c.CONTROLWORD])
                 self.commands = {index: getattr(self.units, SI[index])(raw) for index, raw in received.items()
                                  if index in SI}
             elif self.device.enabled:
                 self.missed += 1
-                if self.missed >= self.rpdo_timeout:
-                    self._lose_connection(RPDO_TIMEOUT_CODE)
+                lost = self.missed >= self.rpdo_timeout and self._lose_connection()
             position, force, limited = self.sample()
-            values = {c.STATUSWORD: self.device.statusword(c.INTERNAL_LIMIT if limited else 0),
-                      c.POSITION_ACTUAL: self.units.position(position), c.TORQUE_ACTUAL: self.units.force(force)}
-            for index, value in values.items():
-                self._store(index, value)
+            flags = (c.INTERNAL_LIMIT if limited else 0) | (c.FOLLOWING if self.device.enabled else 0)
+            self._store(c.STATUSWORD, self.device.statusword(flags))
+            self._store(c.POSITION_ACTUAL, self.units.position(position))
+            self._store(c.TORQUE_ACTUAL, self.units.force(force))
+            for pdo in self.node.tpdo.map.values():
+                if pdo.enabled:
+                    for var in pdo:
+                        var.data = self.node.get_data(var.index, var.subindex)
+        if lost:
+            self.node.emcy.send(RPDO_TIMEOUT_CODE, 0x11)
         for pdo in self.node.tpdo.map.values():
             if pdo.enabled:
-                for var in pdo:
-                    var.raw = values[var.index]
                 pdo.transmit()
 
-    def _lose_connection(self, code: int) -> None:
-        """The reaction to a lost master (0x6007 abort connection option 3): quick stop, and the EMCY (error
-        register 0x11: generic and communication)."""
-        if self.device.quick_stop():
-            self.node.emcy.send(code, 0x11)
+    # under the lock
+    def _control(self, controlword: int) -> None:
+        if self.device.control(controlword) == 15:  # fault reset: the error cleared, and said so
+            self._store(c.ERROR_CODE, 0)
+            self._store(0x1001, 0)
+            self.node.emcy.reset()
+        self._store(c.STATUSWORD, self.device.statusword())
+
+    def _lose_connection(self) -> bool:
+        """The reaction to a lost master (0x6007 option 3: quick stop); whether it made a transition."""
+        stopped = self.device.quick_stop()
+        if stopped:
             self._store(c.STATUSWORD, self.device.statusword())
+        return stopped
 
     def _store(self, index: int, value: int) -> None:
         od = self.node.object_dictionary[index]

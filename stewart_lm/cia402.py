@@ -163,10 +163,14 @@ class Device:
             self.state = State.FAULT
 
     def quick_stop(self) -> bool:
-        """The drive's own quick stop (a lost master: 0x6007 option 3), transition 11; whether it made it."""
-        if self.state != State.OPERATION_ENABLED:
+        """The drive's own quick stop (a lost master: 0x6007 option 3): operation enabled -> quick stop active (11),
+        switched on and ready to switch on -> switch on disabled (10, 7); whether it made a transition."""
+        if self.state == State.OPERATION_ENABLED:
+            self.state = State.QUICK_STOP_ACTIVE
+        elif self.state in (State.SWITCHED_ON, State.READY_TO_SWITCH_ON):
+            self.state = State.SWITCH_ON_DISABLED
+        else:
             return False
-        self.state = State.QUICK_STOP_ACTIVE
         return True
 
     def at_rest(self) -> None:
@@ -183,10 +187,12 @@ class Device:
         return self.state == State.OPERATION_ENABLED
 
     def statusword(self, flags: int = 0) -> int:
-        """The statusword of the state, with ``flags`` (the bits above) and remote (the master has control);
-        voltage enabled while the power stage is on, or ready for it."""
-        word = self.state.value[1] | REMOTE | flags
-        if self.state in (State.SWITCHED_ON, State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE):
+        """The statusword of the state, with ``flags`` (the bits above) and remote (the master has control, once
+        the drive is ready for it); voltage enabled in switched on and while the power stage is on."""
+        word = self.state.value[1] | flags
+        if self.state != State.NOT_READY_TO_SWITCH_ON:
+            word |= REMOTE
+        if self.powered or self.state == State.SWITCHED_ON:
             word |= VOLTAGE_ENABLED
         return word
 

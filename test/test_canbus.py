@@ -53,6 +53,30 @@ def test_no_frame_is_longer_than_the_worst_case_nor_shorter_than_unstuffed(size)
     assert max(lengths) <= canbus.frame_bits(size)
 
 
+def most_stuff_bits(n: int) -> int:
+    """The most stuff bits any n-bit sequence gets (all 2^n of them, by dynamic programming over the run state:
+    the level of the last bit on the wire and how many of it in a row)."""
+    best = {(0, 1): 0, (1, 1): 0}  # after the first bit
+    for _ in range(n - 1):
+        after: dict = {}
+        for (level, run), stuffed in best.items():
+            for bit in (0, 1):
+                state, extra = ((bit, run + 1), 0) if bit == level else ((bit, 1), 0)
+                if state[1] == 5:  # five equal: a stuff bit of the other level starts a run of its own
+                    state, extra = (1 - bit, 1), 1
+                after[state] = max(after.get(state, -1), stuffed + extra)
+        best = after
+    return max(best.values())
+
+
+def test_the_stuffing_bound_is_the_most_any_frame_can_get():
+    """floor((g + 8 s - 1) / 4) is the most stuff bits of the g + 8 s stuffed bits of a frame, over every bit
+    sequence (not only those a frame's CRC allows: an upper bound)."""
+    for size in range(9):
+        n = 34 + 8 * size
+        assert canbus.frame_bits(size) - canbus.frame_bits(size, worst_case=False) == most_stuff_bits(n) == (n - 1) // 4
+
+
 def test_the_worst_case_is_the_published_one():
     """Davis et al. 2007: a standard frame of 8 data bytes takes at most 135 bits, interframe space included."""
     assert [canbus.frame_bits(s) for s in (0, 1, 4, 8)] == [55, 65, 95, 135]
@@ -106,7 +130,7 @@ def damaged(tmp_path, eds: str, drop: tuple[str, ...], unmappable: str) -> str:
     sections = [section for section in eds.split("\n[") if not section.startswith(drop)]
     sections = [section.replace("PDOMapping=1", "PDOMapping=0") if section.startswith(unmappable + "]") else section
                 for section in sections]
-    path = tmp_path / "damaged.eds"
+    path = tmp_path / f"damaged_{len(list(tmp_path.iterdir()))}.eds"
     path.write_text("\n[".join(sections))
     return str(path)
 
@@ -118,6 +142,8 @@ def test_the_shipped_drive_carries_every_mode_and_a_damaged_one_says_what_it_lac
     assert canbus.eds_problems(eds, "csp") == ["0x6040 Controlword is not PDO-mappable", "no RPDO 2 (0x1401 / "
                                                "0x1601)", "no object 0x60B1"]
     assert canbus.eds_problems(eds, "cst") == ["0x6040 Controlword is not PDO-mappable"]
+    few = damaged(tmp_path, shipped.read_text(), ("1600sub2", "1600sub3", "1600sub4"), "6040")
+    assert "RPDO 1 has fewer than 3 writable mapping entries (0x1600)" in canbus.eds_problems(few, "csp")
     assert main(["bus", "--eds", str(shipped)]) == 0
     assert main(["bus", "--eds", eds]) == 1  # the configured mode (cst) cannot be carried
     assert f"{eds}, cst: 0x6040 Controlword is not PDO-mappable" in capsys.readouterr().out

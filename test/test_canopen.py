@@ -39,12 +39,17 @@ def rig():
     ``sampled`` (position [m], force [N], limited)."""
     channel = f"test_canopen_{next(channels)}"
     master, bus = canopen.Network(), canopen.Network()
-    master.connect(interface="virtual", channel=channel)
-    bus.connect(interface="virtual", channel=channel)
+    for network in (master, bus):
+        network.NOTIFIER_CYCLE = 0.05  # the bus thread's poll: its shutdown waits for one
+        network.connect(interface="virtual", channel=channel)
     sampled = [0.2834567, 123.5, False]
     drive = SimulatedDrive(NODE, UNITS, lambda: tuple(sampled))
     remote = canopen.RemoteNode(NODE, str(DRIVE_EDS))
+    remote.sdo.RESPONSE_TIMEOUT = WAIT  # each SDO answer comes from the drive's bus thread: it may be starved
     master.add_node(remote)
+    answers = []
+    remote.tpdo[1].add_callback(answers.append)
+    remote.answers = answers
     drive.connect(bus)
     yield master, remote, drive, sampled
     drive.node.nmt.stop_heartbeat()
@@ -55,8 +60,7 @@ def rig():
 def cycle(master, remote, controlword: int | None = None, targets: dict[int, int] | None = None) -> int:
     """One bus cycle as the master runs it: the RPDOs with ``controlword`` and ``targets`` (object -> raw; none
     when ``controlword`` is None: a lost cycle), SYNC; the statusword of the TPDO that answers it."""
-    tpdo = remote.tpdo[1]
-    before = tpdo.timestamp
+    tpdo, before = remote.tpdo[1], len(remote.answers)
     if controlword is not None:
         values = {c.CONTROLWORD: controlword, **(targets or {})}
         for pdo in remote.rpdo.map.values():
@@ -65,7 +69,7 @@ def cycle(master, remote, controlword: int | None = None, targets: dict[int, int
                     var.raw = values.get(var.index, 0)
                 pdo.transmit()
     master.sync.transmit()
-    assert until(lambda: tpdo.timestamp != before), "no TPDO answered the SYNC"
+    assert until(lambda: len(remote.answers) > before), "no TPDO answered the SYNC"
     return tpdo[c.STATUSWORD].raw
 
 
@@ -88,8 +92,10 @@ def test_the_master_sets_the_drive_up_and_walks_it_to_operation_enabled(rig):
         steps += 1
         assert steps < 5, c.state_of(word)
     assert steps == 3 and drive.device.enabled  # shutdown, switch on, enable operation
-    assert drive.commands == pytest.approx({c.TARGET_POSITION: 0.2834567, c.VELOCITY_OFFSET: 0.01,
-                                            c.TORQUE_OFFSET: -200.0}, abs=UNITS.rated_force / 2000)
+    assert drive.commands.keys() == {c.TARGET_POSITION, c.VELOCITY_OFFSET, c.TORQUE_OFFSET}
+    assert drive.commands[c.TARGET_POSITION] == pytest.approx(0.2834567, abs=0.5e-7)  # the 0.1 um grid
+    assert drive.commands[c.VELOCITY_OFFSET] == pytest.approx(0.01, abs=0.5e-7)
+    assert drive.commands[c.TORQUE_OFFSET] == pytest.approx(-200.0, abs=UNITS.rated_force / 2000)  # 0.73 N grid
     assert UNITS.metres(remote.tpdo[1][c.POSITION_ACTUAL].raw) == pytest.approx(0.2834567, abs=1e-7)
     assert UNITS.newtons(remote.tpdo[1][c.TORQUE_ACTUAL].raw) == pytest.approx(123.5, abs=0.37)
     sampled[2] = True  # a limited drive: statusword bit 11
@@ -134,14 +140,15 @@ def test_a_drive_that_loses_its_master_s_heartbeat_quick_stops(rig):
     drive.watch(time.monotonic())
     assert drive.device.enabled  # the master's heartbeat comes
     heartbeat.stop()
-    stopped = time.monotonic()
+    time.sleep(0.05)  # a beat under way is heard
+    last = drive.master_heard
 
     def stopping() -> bool:
         drive.watch(time.monotonic())
         return drive.device.state is State.QUICK_STOP_ACTIVE
 
     assert until(stopping)
-    assert time.monotonic() - stopped >= 0.9  # not before the consumer time (the last beat: up to 10 ms before)
+    assert time.monotonic() - last > 1.0  # not before the consumer time since the last beat it heard
     assert until(lambda: any(e.code == HEARTBEAT_CODE for e in remote.emcy.log))
 
 
@@ -160,3 +167,58 @@ def test_the_interpolation_period_is_the_coarsest_exact_one():
     assert interpolation_period(1.0) == (1, 0)
     with pytest.raises(ValueError, match="bus cycle 0.0003333 s is no whole 1-255"):
         interpolation_period(0.0003333)
+
+
+def test_a_fault_reset_clears_the_error_and_says_so(rig):
+    master, remote, drive, _ = rig
+    enabled(master, remote, drive)
+    drive.fault(0x4310)
+    assert until(lambda: remote.emcy.active and remote.emcy.active[-1].code == 0x4310)
+    assert remote.sdo[0x1001].raw == 0x09  # generic and temperature
+    cycle(master, remote, c.DISABLE_VOLTAGE)
+    assert c.state_of(cycle(master, remote, c.FAULT_RESET)) is State.SWITCH_ON_DISABLED
+    assert until(lambda: not remote.emcy.active)  # the error reset EMCY (code 0)
+    assert remote.sdo[c.ERROR_CODE].raw == 0 and remote.sdo[0x1001].raw == 0
+
+
+def test_leaving_operational_while_enabled_quick_stops_and_a_reset_boots_again(rig):
+    master, remote, drive, _ = rig
+    enabled(master, remote, drive)
+    remote.nmt.state = "PRE-OPERATIONAL"
+    assert until(lambda: drive.device.state is State.QUICK_STOP_ACTIVE)
+    assert until(lambda: any(e.code == 0x8140 for e in remote.emcy.log))
+    drive.at_rest()
+    assert drive.device.state is State.SWITCH_ON_DISABLED
+    remote.nmt.state = "RESET"
+    remote.nmt.wait_for_bootup(WAIT)
+    assert until(lambda: drive.node.nmt.state == "PRE-OPERATIONAL")
+    assert remote.sdo[0x1600][0].raw == 0 and remote.sdo[0x6061].raw == 0  # the EDS's again: set up anew
+
+
+def test_a_tpdo_carries_whatever_the_master_mapped_into_it(rig):
+    master, remote, drive, _ = rig
+    configure(remote, "cst", 0.002, 0.0, MASTER, 0.05)
+    extra = remote.tpdo[2]
+    extra.clear()
+    extra.add_variable(c.MODES_OF_OPERATION_DISPLAY)
+    extra.add_variable(c.ERROR_CODE)
+    extra.trans_type, extra.enabled = 1, True
+    extra.save()
+    heard = []
+    extra.add_callback(lambda pdo: heard.append((pdo[c.MODES_OF_OPERATION_DISPLAY].raw, pdo[c.ERROR_CODE].raw)))
+    remote.nmt.state = "OPERATIONAL"
+    assert until(lambda: drive.operational)
+    cycle(master, remote, c.DISABLE_VOLTAGE)
+    assert until(lambda: heard) and heard[-1] == (c.Mode.CST, 0)
+
+
+def test_a_set_up_the_ids_or_times_cannot_hold_is_refused_before_the_bus(rig):
+    _, remote, _, _ = rig
+    with pytest.raises(ValueError, match=r"drive heartbeat 100.0 s; allowed: 0 \(none\) or 0.001 .. 65.535 s"):
+        configure(remote, "cst", 0.002, 100.0, MASTER, 0.05)
+    with pytest.raises(ValueError, match="heartbeat watch 0.05 s of node 200"):
+        configure(remote, "cst", 0.002, 0.01, 200, 0.05)
+    with pytest.raises(ValueError, match="drive mode 'pv' has no PDO mapping"):
+        configure(remote, "pv", 0.002, 0.01, MASTER, 0.05)
+    with pytest.raises(ValueError, match="bus cycle inf s; allowed: a finite time > 0"):
+        configure(remote, "cst", float("inf"), 0.01, MASTER, 0.05)

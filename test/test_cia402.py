@@ -107,13 +107,23 @@ def test_a_quick_stop_ends_in_switch_on_disabled_once_at_rest():
     assert drive.state is State.SWITCH_ON_DISABLED and not drive.powered
 
 
+def test_the_drive_s_own_quick_stop_is_the_quick_stop_command_s_transition_from_each_state():
+    for state in State:
+        own, commanded = Device(state), Device(state)
+        made = own.quick_stop()
+        commanded.control(cia402.QUICK_STOP)
+        assert made == (state in (State.OPERATION_ENABLED, State.SWITCHED_ON, State.READY_TO_SWITCH_ON))
+        assert own.state is commanded.state, state
+
+
 def test_the_statusword_shows_the_state_and_its_flags():
     for state in State:
         word = Device(state).statusword(cia402.FOLLOWING | cia402.TARGET_REACHED)
         assert cia402.state_of(word) is state and canopen_state(word) == state.name.replace("_", " ")
-        assert word & cia402.REMOTE and word & cia402.FOLLOWING and word & cia402.TARGET_REACHED
+        assert word & cia402.FOLLOWING and word & cia402.TARGET_REACHED
+        assert bool(word & cia402.REMOTE) == (state is not State.NOT_READY_TO_SWITCH_ON)
         assert bool(word & cia402.VOLTAGE_ENABLED) == (state in (State.SWITCHED_ON, State.OPERATION_ENABLED,
-                                                                  State.QUICK_STOP_ACTIVE))
+                                                                  State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE))
 
 
 def test_the_modes_are_the_profile_s_and_the_drive_modes_map_to_them():
