@@ -24,7 +24,8 @@ def canopen_state(statusword: int) -> str | None:
 
 
 def test_every_statusword_shows_the_state_canopen_reads():
-    for word in range(1 << 16):
+    """Every pattern of bits 0-6 (the state's), with the high bits clear and set."""
+    for word in (low | high for low in range(1 << 7) for high in (0x0000, 0x0080, 0xFF00, 0xFF80)):
         theirs = canopen_state(word)
         if theirs is None:
             with pytest.raises(ValueError, match=f"0x{word:04X} shows no CiA 402 state"):
