@@ -26,7 +26,8 @@ ROS_PACKAGES = {"rclpy", "builtin_interfaces", "geometry_msgs", "sensor_msgs", "
 PIP_ONLY = {"mcap": "mcap", "mcap_ros2": "mcap-ros2-support"}  # module -> what pip installs
 LOCAL = {"stewart_lm", "ros_support", "stand_ins", "flights", "domains", "readme", "test_report",  # this repo,
          "closed_loop_table", "derivatives_table", "frequency_table",  # and the benchmarks/ scripts
-         "recording_table", "results"}  # the README tests import
+         "recording_table", "results",  # the README tests import
+         "test_rig_world"}  # the rig's references, shared with test_canopen_rig
 
 
 def imported(paths) -> set[str]:
