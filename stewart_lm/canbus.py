@@ -61,13 +61,19 @@ class BusCycle:
         return load_limit * bitrate / self.bits
 
 
-def bus_cycle(mode: str, drives: int) -> BusCycle:
-    """One SYNC (no data) and every drive's PDOs of ``mode`` (``PDO_MAPPING``)."""
+def mapping_of(mode: str) -> dict:
+    """``PDO_MAPPING`` of a drive mode; ValueError naming the modes that have one."""
     if mode not in PDO_MAPPING:
         raise ValueError(f"drive mode '{mode}' has no PDO mapping; allowed: {', '.join(PDO_MAPPING)}")
+    return PDO_MAPPING[mode]
+
+
+def bus_cycle(mode: str, drives: int) -> BusCycle:
+    """One SYNC (no data) and every drive's PDOs of ``mode`` (``PDO_MAPPING``)."""
+    mapping = mapping_of(mode)
     if not isinstance(drives, int) or drives < 1:
         raise ValueError(f"drives on a bus = {drives!r}; allowed: a whole number >= 1")
-    sizes = [sum(bits for _, bits in pdo) // 8 for kind in ("rpdo", "tpdo") for pdo in PDO_MAPPING[mode][kind]]
+    sizes = [sum(bits for _, bits in pdo) // 8 for kind in ("rpdo", "tpdo") for pdo in mapping[kind]]
     return BusCycle(mode, drives, 1 + drives * len(sizes),
                     frame_bits(0) + drives * sum(frame_bits(s) for s in sizes),
                     frame_bits(0, False) + drives * sum(frame_bits(s, False) for s in sizes))
@@ -95,10 +101,11 @@ def eds_problems(eds: str | Path, mode: str) -> list[str]:
     """What keeps the drive of an EDS file from carrying ``mode``'s process data (``PDO_MAPPING``): a missing
     PDO (communication and mapping objects), an object it does not have, cannot map or has in another size; an
     empty list when it can. Read with python-canopen, as the rig's master reads it."""
+    wanted = mapping_of(mode)
     od = canopen.import_od(str(eds), node_id=1)
     problems = []
     for kind, com, mapping in (("rpdo", 0x1400, 0x1600), ("tpdo", 0x1800, 0x1A00)):
-        for n, pdo in enumerate(PDO_MAPPING[mode][kind]):
+        for n, pdo in enumerate(wanted[kind]):
             if com + n not in od or mapping + n not in od:
                 problems.append(f"no {kind.upper()} {n + 1} (0x{com + n:04X} / 0x{mapping + n:04X})")
             else:

@@ -14,7 +14,7 @@ import canopen
 from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
 from . import cia402 as c
-from .canbus import PDO_MAPPING
+from .canbus import mapping_of
 
 
 def interpolation_period(bus_cycle: float) -> tuple[int, int]:
@@ -31,11 +31,10 @@ def interpolation_period(bus_cycle: float) -> tuple[int, int]:
 def map_pdos(node: canopen.RemoteNode, mode: str) -> None:
     """Write ``mode``'s PDO mapping into the drive by SDO; the drive's other PDOs disabled. ValueError when its
     EDS cannot take it (no such PDO or object, more objects than mapping entries, a read-only entry, > 64 bits)."""
-    if mode not in PDO_MAPPING:
-        raise ValueError(f"drive mode '{mode}' has no PDO mapping; allowed: {', '.join(PDO_MAPPING)}")
+    mapping = mapping_of(mode)
     for kind, maps in (("rpdo", node.rpdo), ("tpdo", node.tpdo)):
         maps.read(from_od=True)  # the COB-IDs of the EDS ($NODEID based)
-        wanted = PDO_MAPPING[mode][kind]
+        wanted = mapping[kind]
         if len(wanted) > len(maps.map):
             raise ValueError(f"drive {node.id}: {mode} needs {len(wanted)} {kind.upper()}s, its EDS has "
                              f"{len(maps.map)}")
