@@ -37,8 +37,7 @@ SYNC_COB_ID = 0x80
 RPDO_TIMEOUT_CODE, HEARTBEAT_CODE, NMT_CODE = 0x8250, 0x8130, 0x8140
 VALUE_RANGE_EXCEEDED = 0x06090030
 RESET_NODE, RESET_COMMUNICATION, PRE_OPERATIONAL = 0x81, 0x82, 0x80
-SI = {c.TARGET_POSITION: "metres", c.TARGET_VELOCITY: "metres_per_second", c.VELOCITY_OFFSET: "metres_per_second",
-      c.TARGET_TORQUE: "newtons", c.TORQUE_OFFSET: "newtons"}  # command object -> DriveUnits' conversion to SI
+COMMANDS = (c.TARGET_POSITION, c.TARGET_VELOCITY, c.VELOCITY_OFFSET, c.TARGET_TORQUE, c.TORQUE_OFFSET)
 ERROR_REGISTER = {0x2: 0x03, 0x3: 0x05, 0x4: 0x09, 0x8: 0x11}  # 0x1001 by the code's class: current, voltage,
 #                                                                temperature, communication (+ generic, bit 0)
 
@@ -163,8 +162,8 @@ class SimulatedDrive:
                 self.missed = 0
                 if c.CONTROLWORD in received:
                     self._control(received[c.CONTROLWORD])
-                self.commands = {index: getattr(self.units, SI[index])(raw) for index, raw in received.items()
-                                 if index in SI}
+                self.commands = {index: self.units.to_si(index, raw) for index, raw in received.items()
+                                 if index in COMMANDS}
             elif self.device.enabled:
                 self.missed += 1
                 lost = self.missed >= self.rpdo_timeout and self._lose_connection()

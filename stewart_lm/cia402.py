@@ -231,6 +231,9 @@ def error_meaning(code: int) -> str:
 
 
 INT32, INT16 = (-(2**31), 2**31 - 1), (-(2**15), 2**15 - 1)
+QUANTITY = {TARGET_POSITION: "position", POSITION_ACTUAL: "position", TARGET_VELOCITY: "velocity",
+            VELOCITY_OFFSET: "velocity", VELOCITY_ACTUAL: "velocity", TARGET_TORQUE: "force",
+            TORQUE_OFFSET: "force", TORQUE_ACTUAL: "force"}  # process-data object -> what it carries
 
 
 @dataclass(frozen=True)
@@ -273,3 +276,12 @@ class DriveUnits:
 
     def newtons(self, per_mille: int) -> float:
         return per_mille * self.rated_force / 1000.0
+
+    def to_drive(self, index: int, value: float) -> int:
+        """An SI value of process-data object ``index`` (``QUANTITY``) in the drive's units."""
+        return getattr(self, QUANTITY[index])(value)
+
+    def to_si(self, index: int, raw: int) -> float:
+        """Process-data object ``index``'s raw value in SI."""
+        return {"position": self.metres, "velocity": self.metres_per_second, "force": self.newtons}[
+            QUANTITY[index]](raw)

@@ -46,13 +46,8 @@ class Master:
         before = [len(h) for h in self.heard]
         for j, node in enumerate(self.nodes):
             values = {c.CONTROLWORD: controlword}
-            for row, index in enumerate(self.rows):
-                if index in (c.TARGET_POSITION,):
-                    values[index] = self.units.position(command[row, j])
-                elif index in (c.TARGET_VELOCITY, c.VELOCITY_OFFSET):
-                    values[index] = self.units.velocity(command[row, j])
-                elif index is not None:
-                    values[index] = self.units.force(command[row, j])
+            values.update({index: self.units.to_drive(index, command[row, j])
+                           for row, index in enumerate(self.rows) if index is not None})
             for pdo in node.rpdo.map.values():
                 if pdo.enabled:
                     for var in pdo:

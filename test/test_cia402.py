@@ -146,6 +146,9 @@ def test_units_round_to_the_drive_s_grid_and_refuse_what_does_not_fit():
         units.position(300.0)
     with pytest.raises(ValueError, match=r"velocity \[m/s\] nan"):
         units.velocity(float("nan"))
+    assert units.to_drive(cia402.TARGET_POSITION, 0.2834567891) == units.position(0.2834567891)
+    assert units.to_si(cia402.TORQUE_OFFSET, 309) == units.newtons(309)
+    assert units.to_si(cia402.VELOCITY_ACTUAL, -2500000) == -0.25
     with pytest.raises(ValueError, match="rated_force = 0; allowed: a finite number > 0"):
         DriveUnits(1e7, 0)
 
