@@ -23,7 +23,7 @@ setup(
     install_requires=["setuptools", "numpy", "scipy", "PyYAML"],
     extras_require={
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
-        "all": ["numba", "rosbags", "mcap", "matplotlib", "canopen"],
+        "all": ["numba", "rosbags", "mcap", "matplotlib", "canopen", "msgpack"],  # msgpack: python-can's udp_multicast
         "test": ["pytest", "pytest-xdist", "ruff", "mcap-ros2-support", "hypothesis"],
     },
     python_requires=">=3.10",
@@ -44,6 +44,8 @@ setup(
             "manoeuvre = stewart_lm.ros.manoeuvre:main",
             "recorder = stewart_lm.ros.recorder:main",
             "player = stewart_lm.ros.player:main",
+            "canopen_bus = stewart_lm.ros.canopen_bus:main",
+            "can_rig = stewart_lm.ros.can_rig:main",
         ],
     },
 )

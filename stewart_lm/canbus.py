@@ -10,6 +10,7 @@ bits over the bit time; a bus is sized on the worst case.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -121,3 +122,40 @@ def eds_problems(eds: str | Path, mode: str) -> list[str]:
                 elif len(od[index]) != bits:
                     problems.append(f"0x{index:04X} {od[index].name} has {len(od[index])} bits, not {bits}")
     return problems
+
+
+BUS_DRILLS = ("silent", "fault", "cut")  # silent:J@T, fault:J@T (the rig's drive J), cut@T (the master's bus)
+DRILL_FAULT_CODE = 0x2310  # the 0x603F / EMCY code of a fault drill: continuous over-current
+_DRILL = re.compile(r"^(silent|fault):(\d+)@([0-9.eE+-]+)$|^(cut)@([0-9.eE+-]+)$")
+
+
+@dataclass(frozen=True)
+class BusDrill:
+    """A fault drill of the CAN rig: ``kind`` (``BUS_DRILLS``) of drive ``drive`` (1-6; 0 for cut) at ``t`` wall
+    seconds after the rig's first bus cycle with all six drives enabled."""
+
+    kind: str
+    drive: int
+    t: float
+
+    def __str__(self) -> str:
+        what = {"silent": f"drive {self.drive} goes silent (no heartbeat, no PDOs)",
+                "fault": f"drive {self.drive} faults (0x{DRILL_FAULT_CODE:04X})", "cut": "the master's bus drops"}
+        return f"{what[self.kind]} at {self.t:g} s"
+
+
+def parse_bus_drills(text: str) -> list[BusDrill]:
+    """``"silent:3@1.0,cut@2"`` -> drills; "" -> none. ValueError names the bad one and what is allowed."""
+    drills = []
+    for item in (part.strip() for part in text.split(",") if part.strip()):
+        m = _DRILL.match(item)
+        try:
+            t = float(m.group(3) or m.group(5)) if m else -1.0
+        except ValueError:
+            t = -1.0
+        drive = int(m.group(2)) if m and m.group(2) else 0
+        if m is None or not t >= 0.0 or (m.group(1) and not 1 <= drive <= 6):
+            raise ValueError(f"bus drill {item!r}: expected silent:J@T, fault:J@T (J 1-6) or cut@T, T >= 0 [s] "
+                             "after all six drives are enabled")
+        drills.append(BusDrill(m.group(1) or m.group(4), drive, t))
+    return drills

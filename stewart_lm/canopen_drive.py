@@ -12,9 +12,10 @@ Loss of connection (0x6007 abort connection option 3, quick stop): a drive opera
 the rig between SYNCs: when the master dies its SYNC stops too), or leaves operational (NMT), quick-stops and
 says why by EMCY (0x8250 RPDO timeout, 0x8130 heartbeat, 0x8140 bus-off / NMT); the rig says when the axis is at
 rest (``at_rest``: switch on disabled, quick stop option 2 of 0x605A). A fault (``fault``) sends its 0x603F code;
-the fault reset clears it and sends the error reset EMCY. An NMT reset boots the drive again. What the drive's
-loops do with the commands, and the physics behind the samples, are the rig's: ``sample`` gives (position [m],
-force [N], limited), ``commands`` holds the newest applied command in SI, per ``canbus.PDO_MAPPING``.
+the fault reset clears it and sends the error reset EMCY. An NMT reset boots the drive again. A silent drive
+(``go_silent``, a drill) has a dead transceiver. What the drive's loops do with the commands, and the physics
+behind the samples, are the rig's: ``sample`` gives (position [m], force [N], limited), ``commands`` holds the
+newest applied command in SI, per ``canbus.PDO_MAPPING``, ``fresh`` whether it came for the last SYNC.
 """
 
 from __future__ import annotations
@@ -52,7 +53,10 @@ class SimulatedDrive:
         self.lock = threading.Lock()  # the bus's thread and the rig's
         self.received: dict[int, int] | None = None  # the newest RPDO data since the last SYNC: object -> raw
         self.commands: dict[int, float] = {}  # applied at the last SYNC: command object -> SI
+        self.fresh = False  # RPDO data came for the last SYNC
         self.missed = 0  # SYNCs without RPDO data, operational and enabled
+        self.silent = False  # a drill: its transceiver is dead (nothing sent, nothing received)
+        self.linear = False  # csp interpolation (0x60C0): linear, or the core's quadratic through three
         self.master: int | None = None  # the node whose heartbeat it watches (0x1016)
         self.master_heard: float | None = None  # time.monotonic() of the master's last heartbeat
         self.node.add_write_callback(self._on_write)
@@ -79,6 +83,12 @@ class SimulatedDrive:
             self._store(c.STATUSWORD, self.device.statusword())
         self.node.emcy.send(code, register)
 
+    def go_silent(self) -> None:
+        """A drill: the drive's transceiver dies: no heartbeat, no PDOs out, none taken in (its RPDO watchdog then
+        quick-stops it, saying nothing)."""
+        self.silent = True
+        self.node.nmt.stop_heartbeat()
+
     def watch(self, now: float) -> None:
         """The drive's watchdog on its master's heartbeat (0x1016), called by the rig between SYNCs."""
         timeout = (struct.unpack("<I", self.node.get_data(0x1016, 1))[0] & 0xFFFF) * 1e-3
@@ -98,7 +108,7 @@ class SimulatedDrive:
     def _boot(self) -> None:
         with self.lock:
             self.device.boot()
-            self.received, self.missed, self.master_heard = None, 0, None
+            self.received, self.missed, self.master_heard, self.linear = None, 0, None, False
             self._store(c.STATUSWORD, self.device.statusword())
         self.node.nmt.send_command(RESET_NODE)  # the boot-up message
         self.node.nmt.send_command(PRE_OPERATIONAL)
@@ -113,6 +123,11 @@ class SimulatedDrive:
             if not 1 <= mode <= 32 or not supported >> (mode - 1) & 1:
                 raise SdoAbortedError(VALUE_RANGE_EXCEEDED)
             self.node.data_store.setdefault(c.MODES_OF_OPERATION_DISPLAY, {})[0] = bytes(data)
+        elif index == c.INTERPOLATION_SUB_MODE:
+            sub_mode = struct.unpack("<h", data)[0]
+            if sub_mode not in c.INTERPOLATION.values():
+                raise SdoAbortedError(VALUE_RANGE_EXCEEDED)
+            self.linear = sub_mode == c.INTERPOLATION["linear"]
         elif index == 0x1016 and subindex == 1:
             master = struct.unpack("<I", data)[0] >> 16 & 0x7F
             if self.master is not None:
@@ -148,7 +163,7 @@ class SimulatedDrive:
                     pdo.add_callback(self._on_rpdo)
 
     def _on_rpdo(self, pdo) -> None:
-        if self.operational:
+        if self.operational and not self.silent:
             with self.lock:
                 self.received = {**(self.received or {}), **{var.index: var.raw for var in pdo}}
 
@@ -158,6 +173,7 @@ class SimulatedDrive:
         lost = False
         with self.lock:
             received, self.received = self.received, None
+            self.fresh = received is not None
             if received is not None:
                 self.missed = 0
                 if c.CONTROLWORD in received:
@@ -176,6 +192,8 @@ class SimulatedDrive:
                 if pdo.enabled:
                     for var in pdo:
                         var.data = self.node.get_data(var.index, var.subindex)
+        if self.silent:
+            return
         if lost:
             self.node.emcy.send(RPDO_TIMEOUT_CODE, 0x11)
         for pdo in self.node.tpdo.map.values():

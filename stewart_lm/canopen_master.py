@@ -70,8 +70,9 @@ def heartbeat_times(heartbeat: float, master_id: int, master_timeout: float) -> 
 
 
 def configure(node: canopen.RemoteNode, mode: str, bus_cycle: float, heartbeat: float, master_id: int,
-              master_timeout: float, confirm_within: float = 1.0) -> None:
-    """Set up a drive in pre-operational for ``mode`` at ``bus_cycle`` [s]: its PDOs, interpolation period,
+              master_timeout: float, confirm_within: float = 1.0, interpolation: str = "quadratic") -> None:
+    """Set up a drive in pre-operational for ``mode`` at ``bus_cycle`` [s]: its PDOs, interpolation period and
+    ``interpolation`` (0x60C0, ``cia402.INTERPOLATION``),
     heartbeat every ``heartbeat`` s, its watch on ``master_id``'s heartbeat (``master_timeout`` s, longer than the
     master's period), and the mode of operation, confirmed in 0x6061 within ``confirm_within`` s (a drive switches
     modes in its own time). ValueError naming the drive and what it refused, or that it was silent."""
@@ -81,6 +82,7 @@ def configure(node: canopen.RemoteNode, mode: str, bus_cycle: float, heartbeat: 
     try:
         map_pdos(node, mode)
         node.sdo[0x60C2][1].raw, node.sdo[0x60C2][2].raw = value, index
+        node.sdo[c.INTERPOLATION_SUB_MODE].raw = c.INTERPOLATION[interpolation]
         node.sdo[0x1017].raw = produce
         node.sdo[0x1016][1].raw = consume
         node.sdo[c.MODES_OF_OPERATION].raw = wanted

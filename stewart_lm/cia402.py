@@ -29,6 +29,8 @@ TARGET_POSITION, TARGET_VELOCITY, TARGET_TORQUE = 0x607A, 0x60FF, 0x6071
 VELOCITY_OFFSET, TORQUE_OFFSET = 0x60B1, 0x60B2
 RATED_TORQUE = 0x6076
 HOME_OFFSET, HOMING_METHOD = 0x607C, 0x6098
+INTERPOLATION_SUB_MODE = 0x60C0  # csp between bus cycles: 0 linear (the profile's), -1 quadratic through the
+INTERPOLATION = {"linear": 0, "quadratic": -1}  # three newest (manufacturer-specific: the core's drive_modes)
 
 
 class Mode(IntEnum):

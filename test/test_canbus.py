@@ -159,3 +159,15 @@ def test_the_bus_figures_of_the_interface_document_are_what_the_code_computes():
     assert [int(g) for g in found.groups()] == [
         csp.frames, csp.bits, round(csp.max_rate(1e6)), cst.frames, cst.bits, round(cst.max_rate(1e6)),
         round(canbus.bus_cycle("csp", 3).max_rate(1e6)), round(canbus.bus_cycle("cst", 3).max_rate(1e6))]
+
+
+def test_bus_drills_are_read_and_a_bad_one_is_named_with_what_is_allowed():
+    from stewart_lm.canbus import BusDrill, parse_bus_drills
+
+    assert parse_bus_drills("silent:3@1.5, fault:6@0,cut@2") == [
+        BusDrill("silent", 3, 1.5), BusDrill("fault", 6, 0.0), BusDrill("cut", 0, 2.0)]
+    assert parse_bus_drills("") == []
+    for bad in ("silent:7@1", "cut:2@1", "fault:2@-1", "jam:2@1", "silent:2@x"):
+        with pytest.raises(ValueError, match="expected silent:J@T, fault:J@T \\(J 1-6\\) or cut@T") as refused:
+            parse_bus_drills(f"silent:1@1,{bad}")
+        assert repr(bad) in str(refused.value)

@@ -222,3 +222,29 @@ def test_a_set_up_the_ids_or_times_cannot_hold_is_refused_before_the_bus(rig):
         configure(remote, "pv", 0.002, 0.01, MASTER, 0.05)
     with pytest.raises(ValueError, match="bus cycle inf s; allowed: a finite time > 0"):
         configure(remote, "cst", float("inf"), 0.01, MASTER, 0.05)
+
+
+def test_the_interpolation_sub_mode_is_set_by_the_master_and_a_value_outside_the_profile_refused(rig):
+    master, remote, drive, _ = rig
+    configure(remote, "csp", 0.001, 0.0, MASTER, 0.0, interpolation="linear")
+    assert drive.linear  # 0x60C0 = 0: linear
+    configure(remote, "csp", 0.001, 0.0, MASTER, 0.0)
+    assert not drive.linear  # -1: the core's quadratic through the three newest
+    with pytest.raises(canopen.SdoAbortedError) as refused:
+        remote.sdo[c.INTERPOLATION_SUB_MODE].raw = 3
+    assert refused.value.code == 0x06090030 and not drive.linear
+
+
+def test_a_silent_drive_sends_nothing_takes_nothing_and_its_watchdog_quick_stops_it(rig):
+    master, remote, drive, _ = rig
+    enabled(master, remote, drive)
+    heard = len(remote.answers)
+    drive.go_silent()
+    for _ in range(3):  # its RPDOs go unheard: after three SYNCs (rpdo_timeout) it quick-stops, saying nothing
+        for pdo in remote.rpdo.map.values():
+            if pdo.enabled:
+                pdo.transmit()
+        master.sync.transmit()
+    assert until(lambda: drive.device.state is State.QUICK_STOP_ACTIVE)
+    time.sleep(0.2)
+    assert len(remote.answers) == heard and not any(e.code == RPDO_TIMEOUT_CODE for e in remote.emcy.log)

@@ -27,7 +27,8 @@ PIP_ONLY = {"mcap": "mcap", "mcap_ros2": "mcap-ros2-support"}  # module -> what 
 LOCAL = {"stewart_lm", "ros_support", "stand_ins", "flights", "domains", "readme", "test_report",  # this repo,
          "closed_loop_table", "derivatives_table", "frequency_table",  # and the benchmarks/ scripts
          "recording_table", "results",  # the README tests import
-         "test_rig_world"}  # the rig's references, shared with test_canopen_rig
+         "test_rig_world", "rig_flights"}  # the rig's references and flights, shared with tests and benchmarks
+INDIRECT = {"python3-msgpack": "python-can's udp_multicast bus (the simulated CAN rig), imported by python-can"}
 
 
 def imported(paths) -> set[str]:
@@ -68,7 +69,7 @@ def test_every_import_is_a_declared_dependency(files, kind):
 
 def test_no_runtime_dependency_is_left_unused():
     used = {key(m) for m in imported(list((ROOT / "stewart_lm").rglob("*.py")) + list((ROOT / "launch").glob("*.py")))}
-    assert sorted(set(depends("exec_depend")) - used) == []
+    assert sorted(set(depends("exec_depend")) - used - set(INDIRECT)) == []
 
 
 def test_rclpy_has_the_events_executor_floor():

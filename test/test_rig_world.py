@@ -75,3 +75,59 @@ def test_the_rig_s_world_flies_what_the_core_flies(mode):
     rig = np.array(poses)
     np.testing.assert_allclose(rig, flight.core_poses(), rtol=0, atol=1e-12)
     assert np.ptp(rig[:, 2]) > 1.9 * AMPLITUDE  # it moved: the heave was flown
+
+
+def _line_commands(plat, x0, F0, velocity, cycles):
+    """csp commands (3, 6) of a constant-velocity path of the carriages from x0, one per bus cycle."""
+    T_b = 1.0 / plat.params.control.exchange_rate
+    return [np.vstack([x0 + velocity * (n + 1) * T_b, np.full(6, velocity), F0]) for n in range(cycles)]
+
+
+def test_linear_interpolation_is_the_quadratic_on_a_line_and_does_not_magnify_a_late_command():
+    """0x60C0 = 0 (linear): the Newton polynomial through the line of the newest command's velocity offset. On a
+    constant-velocity path both interpolations are exact, so the worlds agree; a command that comes a cycle late
+    and jumps 0.5 mm (a wall-clock master's) moves a quadratic drive's carriage 5x the jump (2.50 mm measured), a
+    linear one's by the jump (0.48 mm)."""
+    plat = Platform.default().with_control(drive_mode="csp", exchange_rate=100.0)
+    x0, F0 = plat.inverse_kinematics(plat.home), plat.static_forces(plat.home)
+    worlds = {kind: RigWorld(plat, plat.home) for kind in ("linear", "quadratic")}
+    for command in _line_commands(plat, x0, F0, 1e-3, 30):
+        for kind, world in worlds.items():
+            world.step(command, np.full(6, kind == "linear"))
+    # to rounding: the divided differences of 0.5 m positions 10 ms apart (1.5e-10 m measured)
+    np.testing.assert_allclose(worlds["linear"].pose, worlds["quadratic"].pose, rtol=0, atol=1e-9)
+    jumped = {}
+    for kind, world in worlds.items():
+        linear = np.full(6, kind == "linear")
+        before = world.encoders.copy()
+        last = _line_commands(plat, x0, F0, 1e-3, 31)[-1]
+        world.step(None, linear)  # the late cycle: extrapolated
+        step = last.copy()
+        step[0] += 0.5e-3
+        world.step(step, linear)
+        moves = [world.encoders.copy()]
+        for _ in range(4):
+            world.step(None, linear)
+            moves.append(world.encoders.copy())
+        jumped[kind] = np.abs(np.array(moves) - before).max() - 6 * 1e-3 / 100.0
+    assert jumped["linear"] < 0.7e-3 < 1.0e-3 < jumped["quadratic"], jumped
+
+
+def test_a_missed_bus_cycle_is_extrapolated_then_held_after_the_ride_through():
+    """Bus cycles without a command: the drives go on along the newest command until ``ride_through`` bus cycles
+    past the one it was for (the core's EXTRAPOLATION_LIMIT; a linear rig's drives ride through longer, up to
+    their RPDO watchdog), then hold."""
+    plat = Platform.default().with_control(drive_mode="csp", exchange_rate=100.0)
+    x0, F0 = plat.inverse_kinematics(plat.home), plat.static_forces(plat.home)
+    for ride_through in (2, 5):
+        world = RigWorld(plat, plat.home)
+        world.ride_through = ride_through
+        for command in _line_commands(plat, x0, F0, 2e-3, 20):
+            world.step(command, np.ones(6, bool))
+        positions = [world.encoders[0]]
+        for _ in range(8):
+            world.step(None, np.ones(6, bool))
+            positions.append(world.encoders[0])
+        moved = np.diff(positions)  # per bus cycle: 20 um along the path, then nothing
+        going = ride_through - 1  # the command is for the cycle after it came: held from ride_through on
+        assert np.all(np.abs(moved[:going] - 20e-6) < 2e-6) and np.all(np.abs(moved[going + 1:]) < 0.3e-6), moved

@@ -5,10 +5,11 @@ the loops its ``control.drive_mode`` leaves it (``drive_modes.controller_loops``
 position, csp none) and sends each drive its command (cst a force [N]; csv a speed with velocity and force
 offsets; csp the position with them), as a motion controller commands servo drives over a fieldbus; the drives
 close the rest. With ``control.current_loop: controller`` (cst at the servo rate) all three loops run here and
-the drives get [u_d, u_q] [V] every current period. Lockstep: the command computed from the states of cycle k is
-stamped for cycle k + ``control.command_delay``. On the observation grid it publishes the six synchronized
-actuator states on actuators/state (what forward_kinematics and a recorder read, as ros2_control's
-joint_state_broadcaster does).
+the drives get [u_d, u_q] [V] every current period. On the wall clock it steps once the six drives' states are
+all newer than those of its last step (a bus cycle's, as they come), its period measured from their stamps.
+Lockstep: the command computed from the states of cycle k is stamped for cycle k + ``control.command_delay``. On
+the observation grid it publishes the six synchronized actuator states on actuators/state (what
+forward_kinematics and a recorder read, as ros2_control's joint_state_broadcaster does).
 
 Lifecycle: configure (topics up) -> inactive (no reference is followed; once states flow it holds the actuators
 where they are) -> activate (follows the reference; refused while it holds further than the following-error
@@ -93,13 +94,15 @@ class Controller(ManagedNode):
         self.states: dict[int, list] = {}  # cycle -> six (encoder position, speed, force), None until heard
         self.stamps: dict[int, int] = {}  # cycle -> the newest stamp of its states [ns]
         self.currents: dict[int, np.ndarray] = {}
-        self.ref_latest = None
+        self.ref_latest, self.ref_ns = None, 0  # the newest reference and its stamp
         self.done_cycle = -1
         self.stopped = False  # a feedback stop: no commands until reset / activate
         self.hold_reason: str | None = "inactive"  # why the reference is not followed (None: it is)
         self.stop, self.since = new_stop(), FOLLOWING  # the controlled stop (supervision.supervise) and its cycle
         self.hold_at = None  # where the actuators hold
         self.last_feedback = np.full(6, self.awake.now())  # per actuator [s, AwakeClock]
+        self.wall_stamps = np.zeros(6, np.int64)  # wall clock: the newest state's stamp per actuator [ns]
+        self.stepped_ns = 0  # and the newest of those the controller stepped on
         self.steps = 0  # cycles stepped (the observation decimation on the wall clock, where every cycle is 0)
         self.started = False
 
@@ -194,7 +197,7 @@ class Controller(ManagedNode):
             return
         values = np.array(got[1])
         self.refs[k] = (values[:6], values[6:12], values[12:])
-        self.ref_latest = self.refs[k]
+        self.ref_latest, self.ref_ns = self.refs[k], got[0]
         self.try_step(k)
 
     def on_state(self, j: int, raw: bytes) -> None:
@@ -213,6 +216,12 @@ class Controller(ManagedNode):
         state[j - 1] = got[1]
         self.stamps[k] = max(got[0], self.stamps.get(k, got[0]))
         self.last_feedback[j - 1] = self.awake.now()
+        if self.mode == "wall_clock":
+            self.wall_stamps[j - 1] = got[0]
+            if not self.stopped and self.started and self.wall_stamps.min() > self.stepped_ns:
+                self.stepped_ns = self.stamps[0] = int(self.wall_stamps.min())  # all six sampled then or later
+                self.step(0, list(state))  # six states newer than the last step's (the newest of each stays)
+            return
         self.try_step(k)
 
     def on_motor(self, j: int, raw: bytes) -> None:
@@ -239,7 +248,8 @@ class Controller(ManagedNode):
     def step(self, k: int, heard: list) -> None:
         self.diag.cycle()
         self.done_cycle = k
-        self.states.pop(k, None)
+        if self.mode == "lockstep":
+            self.states.pop(k, None)
         sampled = self.stamps.pop(k, k * self.period_ns)
         state = np.array(heard).T.copy()  # (3, 6): positions, speeds, forces (csv, csp: + limit flags)
         x, limited = state[0], state[3:].ravel() > 0.5 if len(state) > 3 else np.zeros(6, bool)
@@ -248,7 +258,7 @@ class Controller(ManagedNode):
         if n * self.observe_step % self.observe_every == 0:
             ns_k = k * self.period_ns if self.mode == "lockstep" else self.get_clock().now().nanoseconds
             self.pub_states.publish(ifc.ACTUATORS_STATE_CDR.encode(ns_k, state[:3].ravel().tolist()))
-        ref = self.refs.pop(k, None) if self.mode == "lockstep" else self.ref_latest
+        ref = self.refs.pop(k, None) if self.mode == "lockstep" else self.reference_at(sampled)
         for old in [c for c in self.refs if c < k]:
             del self.refs[old]
         if ref is not None and k % self.servo_every == 0:
@@ -276,6 +286,14 @@ class Controller(ManagedNode):
                 self.pubs[j].publish(self.command_cdr[j].encode(ns, (u_d, u_q)))
         else:
             self.publish_command(ns, self.command)
+
+    def reference_at(self, ns: int) -> tuple | None:
+        """Wall clock: the newest reference moved on along its velocity to the states' sample time ``ns`` (the
+        reference's own ticks keep another phase)."""
+        if self.ref_latest is None:
+            return None
+        x, v, F = self.ref_latest
+        return x + v * ((ns - self.ref_ns) * 1e-9), v, F
 
     def publish_command(self, ns: int, command: np.ndarray) -> None:
         """The six drives' commands (3, 6) of the drive mode (cst: the force; interface.command_cdr)."""
@@ -341,10 +359,6 @@ class Controller(ManagedNode):
                 if self.lifecycle == "active":
                     self.diag.set(DiagnosticStatus.OK, "active: following the reference")
             return
-        if self.mode == "wall_clock":
-            state = self.states.pop(max(self.states), None) if self.states else None
-            if state is not None and None not in state:
-                self.step(0, state)
         silent = [j + 1 for j in range(6) if self.awake.now() - self.last_feedback[j] > self.timeout]
         if self.done_cycle >= 0 and silent:
             self.stopped = True

@@ -2,7 +2,10 @@
 
 The platform is ``PLATFORM_NODES``: platform_sim, inverse_kinematics, controller, forward_kinematics and six
 linear_motor drives (namespace <platform>/actuator_j, the index from there); as processes ``bringup`` takes the
-drives and the controller through their lifecycle (composed, the same transitions are called directly). A run
+drives and the controller through their lifecycle (composed, the same transitions are called directly). The rig
+over CANopen (``rig="canopen"``, config/rig_canopen.yaml) is ``RIG_MODULES``: the simulated CAN rig in its own
+process (the world), inverse_kinematics, controller, forward_kinematics, and canopen_bus (the bus master and
+its six drivers in one process, composed or not). A run
 adds node modules (``EXTRA_NODES``: a recorder, a manoeuvre, a player). No ``ros2 launch`` here, so this is the
 launcher (``stewart-lm sim``, ``run``); on a full install ``launch/stewart_lm.launch.py`` starts the same processes.
 """
@@ -35,6 +38,8 @@ from .platform_sim import PlatformSim
 NODE_MODULES = ("platform_sim", "inverse_kinematics", "controller", "forward_kinematics")
 DRIVES = 6  # linear_motor nodes, one per actuator
 PLATFORM_NODES = len(NODE_MODULES) + DRIVES  # the nodes of the simulated platform (ten)
+RIG_MODULES = ("can_rig", "inverse_kinematics", "controller", "forward_kinematics", "canopen_bus")
+RIGS = ("sim", "canopen")  # the simulated platform (platform_sim and linear_motor drives), the rig over CANopen
 EXTRA_NODES = {"recorder": "Recorder", "manoeuvre": "ManoeuvrePlayer", "player": "Player"}  # module: node class
 ROS_VARIABLES = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "FASTDDS_BUILTIN_TRANSPORTS")
 
@@ -69,10 +74,12 @@ def use_ros_environment() -> dict[str, str]:
     return env
 
 
-def param_files(extra: list[str] | None = None) -> list[str]:
-    """config/platform.yaml, config/graph.yaml and any ``extra`` parameter files, in that order (a later wins)."""
+def param_files(extra: list[str] | None = None, rig: str = "sim") -> list[str]:
+    """config/platform.yaml, config/graph.yaml (and config/rig_canopen.yaml for the rig over CANopen), then any
+    ``extra`` parameter files, in that order (a later wins)."""
     cfg = config_dir()
-    return [str(cfg / "platform.yaml"), str(cfg / "graph.yaml"), *(extra or [])]
+    rig_file = [str(cfg / "rig_canopen.yaml")] if rig == "canopen" else []
+    return [str(cfg / "platform.yaml"), str(cfg / "graph.yaml"), *rig_file, *(extra or [])]
 
 
 def ros_args(files: list[str], overrides: dict[str, object]) -> list[str]:
@@ -109,14 +116,15 @@ def namespace_args(namespace: str, node_namespace: str = "") -> list[str]:
     return args
 
 
-def node_commands(files: list[str], extra: tuple[str, ...] = (), namespace: str = "") -> list[tuple[str, list]]:
-    """(name, argv) of the platform's processes and bringup, and of the ``extra`` node modules (e.g. recorder,
-    manoeuvre), with the parameter ``files``; every node in ``namespace`` (default: the root)."""
+def node_commands(files: list[str], extra: tuple[str, ...] = (), namespace: str = "",
+                  rig: str = "sim") -> list[tuple[str, list]]:
+    """(name, argv) of the platform's processes (``rig``: ``RIGS``) and bringup, and of the ``extra`` node modules
+    (e.g. recorder, manoeuvre), with the parameter ``files``; every node in ``namespace`` (default: the root)."""
     commands = []
-    for module in (*NODE_MODULES, *extra, "bringup"):
+    for module in (*(RIG_MODULES if rig == "canopen" else NODE_MODULES), *extra, "bringup"):
         commands.append((module, [sys.executable, "-m", f"stewart_lm.ros.{module}", *ros_args(files, {}),
                                   *namespace_args(namespace)]))
-    for j in range(1, DRIVES + 1):
+    for j in range(1, DRIVES + 1 if rig == "sim" else 1):
         argv = [sys.executable, "-m", "stewart_lm.ros.linear_motor", *ros_args(files, {}),
                 *namespace_args(namespace, f"actuator_{j}")]
         commands.append((f"linear_motor_{j}", argv))
@@ -137,12 +145,14 @@ class ProcessGraph:
     nodes: list = []
 
     def __init__(self, files: list[str], overrides: dict[str, object], env: dict[str, str], log_dir: Path | None,
-                 node_overrides=None, extra: tuple[str, ...] = (), namespace: str = ""):
+                 node_overrides=None, extra: tuple[str, ...] = (), namespace: str = "", rig: str = "sim"):
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs = []
         self.namespace = namespace
-        self.overrides = overrides_file(overrides, node_overrides, (*NODE_MODULES, *extra, "linear_motor"))
-        for name, argv in node_commands([*files, self.overrides], extra, namespace):
+        self.world = "can_rig" if rig == "canopen" else "platform_sim"  # the process that is the platform's world
+        names = (*NODE_MODULES, *RIG_MODULES, *extra, "linear_motor", "canopen_master", "cia402_drive")
+        self.overrides = overrides_file(overrides, node_overrides, names)
+        for name, argv in node_commands([*files, self.overrides], extra, namespace, rig):
             out = subprocess.DEVNULL
             if log_dir is not None:
                 log_dir.mkdir(parents=True, exist_ok=True)
@@ -159,8 +169,8 @@ class ProcessGraph:
         return [name for name, code in self.poll().items() if code not in (None, 0)]
 
     def running(self) -> bool:
-        """The simulation goes on: platform_sim runs and no process has failed."""
-        return self.procs["platform_sim"].poll() is None and not self.failed()
+        """The simulation goes on: the world (platform_sim, can_rig) runs and no process has failed."""
+        return self.procs[self.world].poll() is None and not self.failed()
 
     def stop(self) -> dict[str, int]:
         for sig, grace in STOP_SIGNALS:

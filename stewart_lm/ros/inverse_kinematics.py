@@ -93,7 +93,8 @@ class InverseKinematics(Node):
         if self.mode == "lockstep":
             self.create_subscription(Clock, ifc.CLOCK, self.on_clock, ifc.LOCKSTEP_QOS, raw=True)
         else:
-            wall_timer(self, self.period_ns * 1e-9, lambda: self.tick(self.get_clock().now().nanoseconds))
+            wall_timer(self, self.period_ns * 1e-9, self.on_wall_tick)
+        self.grid: list[int] | None = None  # wall clock: [first tick's time, bus cycles since] [ns, -]
         self.diag.set(DiagnosticStatus.OK, "holding the initial pose")
 
     def check(self, msg: PoseStamped) -> str | None:
@@ -245,18 +246,33 @@ class InverseKinematics(Node):
         for tick_ns in range(first, ns + self.servo_ns * self.clock_every, self.period_ns):
             self.tick(tick_ns)
 
-    def tick(self, ns: int) -> None:
+    def on_wall_tick(self) -> None:
+        """Wall clock: the reference keeps a grid of bus cycles from its first tick; a late tick steps it over the
+        cycles it missed, an early one waits, and each is stamped on the grid (its stamps and its path agree, the
+        wall's time within a cycle)."""
+        now = self.get_clock().now().nanoseconds
+        if self.grid is None:
+            self.grid = [now, 0]
+        steps = (now - self.grid[0]) // self.period_ns + 1 - self.grid[1]
+        if steps < 1:  # an early tick: its cycle is not due yet (stepping it would run the grid ahead of the wall)
+            return
+        self.grid[1] += steps
+        self.tick(self.grid[0] + (self.grid[1] - 1) * self.period_ns, steps)
+
+    def tick(self, ns: int, steps: int = 1) -> None:
         self.diag.cycle()
         self.per_cycle = 0
-        ahead = self.preview.target(ns * 1e-9)
-        if ahead is not None:
-            self.smoother.set_target(*ahead)
-        elif self.preview.last is not None and ns * 1e-9 + self.preview.lead.max() >= self.preview.last[0]:
-            self.smoother.set_target(self.preview.last[1])  # the previewed path ends: its last pose, at rest
-            self.preview.clear()
-        elif self.last_setpoint is not None and ns - self.last_setpoint[1] > self.stream_gap * 1e9:
-            self.smoother.target_velocity[:] = 0.0  # the stream stopped: stay at its last target
-        pose, rates, rate_dots = self.smoother.step()
+        for missed in range(steps - 1, -1, -1):  # the cycles a late wall-clock tick missed, each on its own target
+            t_ns = ns - missed * self.period_ns
+            ahead = self.preview.target(t_ns * 1e-9)
+            if ahead is not None:
+                self.smoother.set_target(*ahead)
+            elif self.preview.last is not None and t_ns * 1e-9 + self.preview.lead.max() >= self.preview.last[0]:
+                self.smoother.set_target(self.preview.last[1])  # the previewed path ends: its last pose, at rest
+                self.preview.clear()
+            elif self.last_setpoint is not None and t_ns - self.last_setpoint[1] > self.stream_gap * 1e9:
+                self.smoother.target_velocity[:] = 0.0  # the stream stopped: stay at its last target
+            pose, rates, rate_dots = self.smoother.step()
         self.pose, self.rates = pose, rates
         if self.homing is not None:
             self._homing_step()
@@ -276,7 +292,7 @@ class InverseKinematics(Node):
                                                   "reachable pose until a new setpoint")
         ctrl = self.plat.params.control
         v, F = servo_feedforward(ctrl.feedforward, self.model[0], previous[0], self.model[1], previous[1],
-                                 self.period_ns * 1e-9, self.plat.feedforward_lead)
+                                 steps * self.period_ns * 1e-9, self.plat.feedforward_lead / steps)
         self.pub_ref.publish(ifc.REFERENCE_CDR.encode(ns, self.model[0].tolist() + v.tolist() + F.tolist()))
         if self.ticks % self.pose_every == 0:
             self.pub_pose.publish(ifc.pose_bytes(pose, ns))

@@ -133,3 +133,29 @@ def drive_index(node: Node) -> tuple[int, str]:
         raise ParameterError(f"parameter 'actuator' = {given} but the namespace {namespace!r} says "
                              f"{match.group(1)}; allowed: the namespace's index, or 0 (from the namespace)")
     return int(match.group(1)), parent or "/"
+
+
+def declare_can(node: Node) -> dict:
+    """The rig's CAN bus (config/rig_canopen.yaml), as the master and the simulated rig both read it: the
+    python-can ``interface`` and ``channel``, the ``bitrate`` [bit/s], the UDP ``port`` (udp_multicast), the six
+    drives' ``node_ids``; ``connect`` takes it."""
+    bus = {"interface": declare(node, "can.interface", "udp_multicast", "python-can interface: udp_multicast "
+                                "(processes on one host), virtual (one process), socketcan (a Linux CAN adapter)",
+                                choices=("udp_multicast", "virtual", "socketcan")),
+           "channel": declare(node, "can.channel", "239.74.163.2", "python-can channel: a multicast group, a "
+                                                                   "virtual channel's name, can0"),
+           "bitrate": declare(node, "can.bitrate", 1000000, "[bit/s] the bus's bit rate", 10000, 1000000),
+           "port": declare(node, "can.port", 43113, "udp_multicast: the UDP port (a bus per port on one host)",
+                           1024, 65535)}
+    ids = declare(node, "can.node_ids", [1, 2, 3, 4, 5, 6], "the node ids of drives 1-6 (1 .. 127, different)")
+    if len(set(ids)) != 6 or not all(float(i).is_integer() and 1 <= i <= 127 for i in ids):
+        raise ParameterError(f"parameter 'can.node_ids' = {ids!r}; allowed: six different ids 1 .. 127")
+    bus["node_ids"] = tuple(int(i) for i in ids)
+    return bus
+
+
+def connect(network, bus: dict) -> None:
+    """Connect a python-canopen network to the bus ``declare_can`` read."""
+    extra = {"port": bus["port"]} if bus["interface"] == "udp_multicast" else {}
+    network.connect(interface=bus["interface"], channel=bus["channel"], bitrate=bus["bitrate"],
+                    receive_own_messages=bus["interface"] == "virtual", **extra)

@@ -32,7 +32,7 @@ from .. import topics
 from ..manoeuvre import load_manoeuvre
 from ..platform import Platform
 from ..sizing import manoeuvre_requirements
-from . import graph
+from . import graph, rig_graph
 from .executor import init_stoppable, spin
 from .interface import STATE_QOS, pose_from_msg, time_ns
 from .player import recorded_setpoints
@@ -77,7 +77,7 @@ class Supervisor(Node):
     from /clock, the platform's state, and the two calls that bring it home; once home is asked, the reference
     and the measured pose, to tell that the platform (not only its reference) is home."""
 
-    def __init__(self, namespace: str):
+    def __init__(self, namespace: str, world: str = "platform_sim"):
         super().__init__("stewart_lm_run", cli_args=["--ros-args", *graph.namespace_args(namespace)])
         self.sim_time = 0.0
         self.state = ""
@@ -87,7 +87,7 @@ class Supervisor(Node):
         self.watching = False  # home asked: the reference and the estimate are subscribed to
         self.poses: dict[str, np.ndarray] = {}  # their newest poses
         self.create_subscription(String, topics.PLATFORM_STATE, self._on_state, STATE_QOS)
-        self.run_on = self.create_client(SetParameters, "platform_sim/set_parameters")
+        self.run_on = self.create_client(SetParameters, f"{world}/set_parameters")  # its duration
         self.home = self.create_client(Trigger, topics.PLATFORM_HOME)
         self.calls: list = []  # (client, request) still to make, in order
         self.pending = None  # (client, request, future, when sent, attempts)
@@ -211,19 +211,22 @@ def run_graph(platform: graph.ComposedGraph | graph.ProcessGraph, supervisor: Su
 
 def run(files: list[str], overrides: dict, node_overrides: dict | None = None, extra: tuple[str, ...] = (),
         processes: bool = False, namespace: str = "", log_dir: Path | None = None, progress=None,
-        every: float = 2.0, home_on_interrupt: bool = True) -> Outcome:
-    """Start the platform (and the ``extra`` node modules) with these parameters, composed here or as
-    processes (their output in ``log_dir``), in ``namespace``, and run it to its end (``run_graph``)."""
+        every: float = 2.0, home_on_interrupt: bool = True, rig: str = "sim") -> Outcome:
+    """Start the platform (``rig``: ``graph.RIGS``; and the ``extra`` node modules) with these parameters, composed
+    here or as processes (their output in ``log_dir``), in ``namespace``, and run it to its end (``run_graph``)."""
     env = graph.use_ros_environment()
     handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}  # given back at the end
     try:
         if processes:
             stop = init_stoppable([])
-            platform = graph.ProcessGraph(files, overrides, env, log_dir, node_overrides, extra, namespace)
+            platform = graph.ProcessGraph(files, overrides, env, log_dir, node_overrides, extra, namespace, rig)
         else:
             stop = init_stoppable(["stewart_lm_graph", *graph.ros_args(files, {})])
-            platform = graph.composed_nodes(files, overrides, node_overrides, extra, namespace)
-        supervisor = Supervisor(namespace)
+            if rig == "canopen":
+                platform = rig_graph.composed_rig(files, overrides, env, log_dir, node_overrides, extra, namespace)
+            else:
+                platform = graph.composed_nodes(files, overrides, node_overrides, extra, namespace)
+        supervisor = Supervisor(namespace, rig_graph.WORLD if rig == "canopen" else "platform_sim")
         try:
             outcome = run_graph(platform, supervisor, stop, progress, every, home_on_interrupt)
         finally:

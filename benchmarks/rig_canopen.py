@@ -1,0 +1,77 @@
+"""The rig over CANopen on the wall clock, flown from an outside node: a 5 mm heave at 1 Hz sent as PoseStamped
+setpoints (50 ms ahead of their stamps) into the shipped config/rig_canopen.yaml graph as processes (the simulated
+CAN rig on python-can udp_multicast), at the bus cycles asked. Prints per flight: the SYNC's mean rate and p99
+period deviation (the master's /diagnostics), the controller's step rate, whether the following error tripped,
+the platform's amplitude and phase against the setpoints (fitted over the steady part), its RMS off the fitted sine,
+and the slope of its pose stamps against the wall. ``--results`` writes the table to benchmarks/results/.
+
+    python benchmarks/rig_canopen.py [--rates 50 100] [--flights 3] [--results]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))  # the flights of the drill tests
+import results  # noqa: E402
+from rig_flights import AMPLITUDE, FREQUENCY, HOME, RAMP, fly  # noqa: E402
+
+SECONDS = 10.0
+
+
+def figures(flight) -> dict:
+    wall = np.array([p[0] for p in flight.poses])
+    stamp = np.array([p[1] for p in flight.poses])
+    z = np.array([p[2][2] for p in flight.poses]) - HOME[2]
+    t = stamp - flight.started
+    keep = (t > RAMP + 0.5) & (t < flight.ended - flight.started)
+    A = np.column_stack([np.sin(2 * np.pi * FREQUENCY * t[keep]), np.cos(2 * np.pi * FREQUENCY * t[keep]),
+                         np.ones(keep.sum())])
+    fit = np.linalg.lstsq(A, z[keep], rcond=None)[0]
+    master = flight.last("canopen_master")[2]
+    controller = flight.last("controller")
+    return {"sync": float(master.get("sync_rate_hz", "nan")),
+            "p99": float(master.get("sync_p99_deviation_ms", "nan")),
+            "steps": float(controller[2].get("loop_rate_hz", "nan")),
+            "tripped": flight.said("controller", "following error of actuator", level=2),
+            "ratio": math.hypot(fit[0], fit[1]) / AMPLITUDE, "phase": math.degrees(math.atan2(fit[1], fit[0])),
+            "rms": float(np.sqrt(np.mean((z[keep] - A @ fit) ** 2))),
+            "slope": float(np.polyfit(wall, stamp, 1)[0])}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rates", type=float, nargs="+", default=[50.0, 100.0], help="bus cycles [Hz]")
+    parser.add_argument("--flights", type=int, default=3, help="flights per rate")
+    parser.add_argument("--results", action="store_true", help="write benchmarks/results/rig_canopen.md")
+    args = parser.parse_args()
+    lines = ["| bus cycle | flight | SYNC rate | p99 period deviation | controller steps | tripped | amplitude | "
+             "phase | RMS off the sine | pose stamps / wall |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for rate in args.rates:
+        for n in range(1, args.flights + 1):
+            with tempfile.TemporaryDirectory() as tmp:
+                f = figures(fly(Path(tmp), SECONDS, params={
+                    "/**/can_rig": {"ros__parameters": {"control": {"exchange_rate": rate}}},
+                    "/**/canopen_master": {"ros__parameters": {"control": {"exchange_rate": rate}}},
+                    "/**/controller": {"ros__parameters": {"control": {"exchange_rate": rate}}},
+                    "/**/inverse_kinematics": {"ros__parameters": {"control": {"exchange_rate": rate}}},
+                    "/**/forward_kinematics": {"ros__parameters": {"control": {"exchange_rate": rate}}}}))
+            line = (f"| {rate:g} Hz | {n} | {f['sync']:.1f} Hz | {f['p99']:.1f} ms | {f['steps']:.1f} Hz | "
+                    f"{'yes' if f['tripped'] else 'no'} | {f['ratio']:.3f} | {f['phase']:+.1f} deg | "
+                    f"{f['rms'] * 1e6:.0f} um | {f['slope']:.5f} |")
+            print(line, flush=True)
+            lines.append(line)
+    if args.results:
+        print(f"written to {results.write('rig_canopen', lines)}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

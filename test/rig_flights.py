@@ -1,0 +1,93 @@
+"""The rig over CANopen as processes, flown from an outside node on the wall clock (the drill tests,
+benchmarks/rig_canopen.py): its graph on the test's ROS domain and a UDP port of it, config/rig_canopen.yaml."""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+
+from stewart_lm import Platform
+from stewart_lm.ros import graph
+from stewart_lm.ros import interface as ifc
+
+HOME = Platform.default().home
+AMPLITUDE, FREQUENCY, RAMP = 0.005, 1.0, 1.5  # [m, Hz, s]: the heave, its amplitude ramped in (t / RAMP)^2
+LEAD = 0.05  # [s] the setpoints are sent this much ahead of their stamps (a known path: the preview)
+START_WITHIN = 180.0  # [s] for the graph to come up on a cold machine (numba compiles the rig's kernels)
+
+
+def heave(t: float) -> float:
+    return AMPLITUDE * math.sin(2 * math.pi * FREQUENCY * t) * min(1.0, t / RAMP) ** 2
+
+
+class Flight:
+    """What the outside node heard: the true poses (receipt wall time, stamp, pose) and every /diagnostics status
+    (name, level, message, values)."""
+
+    def __init__(self):
+        self.poses: list[tuple[float, float, np.ndarray]] = []
+        self.statuses: list[tuple[str, int, str, dict]] = []
+        self.started: float | None = None  # wall time of the first setpoint
+        self.ended: float | None = None  # and of the last
+
+    def said(self, name: str, text: str, level: int | None = None) -> bool:
+        return any(n.endswith(name) and text in m and (level is None or lv == level)
+                   for n, lv, m, _ in self.statuses)
+
+    def last(self, name: str) -> tuple[int, str, dict]:
+        return next((lv, m, v) for n, lv, m, v in reversed(self.statuses) if n.endswith(name))
+
+
+def fly(tmp_path: Path, seconds: float, rig_faults: str = "", master_faults: str = "", move: bool = True,
+        params: dict | None = None) -> Flight:
+    """The rig graph as processes, its bus on a UDP port of this test's domain, the heave sent (``move``) for
+    ``seconds`` from when the controller follows and the setpoints are matched; the graph stopped after.
+    ``params``: more parameter-file sections (e.g. ``{"/**/controller": {"ros__parameters": {...}}}``)."""
+    env = graph.ros_environment()
+    port = 43113 + int(env["ROS_DOMAIN_ID"])
+    extra = tmp_path / "rig_flight.yaml"
+    extra.write_text(yaml.safe_dump({
+        "/**": {"ros__parameters": {"can": {"port": port}}},
+        "/**/can_rig": {"ros__parameters": {"faults": rig_faults}},
+        "/**/canopen_master": {"ros__parameters": {"faults": master_faults}}, **(params or {})}))
+    os.environ.update({k: env[k] for k in graph.ROS_VARIABLES})
+    procs = graph.ProcessGraph(graph.param_files([str(extra)], rig="canopen"), {}, env, tmp_path / "logs",
+                               rig="canopen")
+    rclpy.init()
+    node = rclpy.create_node("outside")
+    flight = Flight()
+    node.create_subscription(PoseStamped, ifc.POSE, lambda m: flight.poses.append(
+        (time.time(), ifc.time_ns(m.header.stamp) * 1e-9, ifc.pose_from_msg(m))), ifc.WALL_STREAM_QOS)
+    node.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, lambda m: flight.statuses.extend(
+        (s.name, s.level[0], s.message, {v.key: v.value for v in s.values}) for s in m.status), ifc.DIAGNOSTICS_QOS)
+    pub = node.create_publisher(PoseStamped, ifc.POSE_SETPOINT, ifc.SETPOINT_QOS)
+    deadline, sent = time.monotonic() + START_WITHIN, 0.0
+    try:
+        while time.monotonic() < deadline and not procs.failed():
+            rclpy.spin_once(node, timeout_sec=0.005)
+            now = time.time()
+            if flight.started is None:
+                if flight.said("controller", "active: following") and pub.get_subscription_count() > 0:
+                    flight.started, deadline = now, time.monotonic() + seconds
+                continue
+            if move and now - sent >= 0.02:
+                sent, pose = now, HOME.copy()
+                pose[2] += heave(now - flight.started + LEAD)
+                pub.publish(ifc.pose_msg(pose, node.get_clock().now().nanoseconds + int(LEAD * 1e9)))
+        flight.ended, end = time.time(), time.monotonic() + 1.0
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.01)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        codes = procs.stop()
+    assert flight.started is not None, f"the rig graph did not come up within {START_WITHIN} s: {codes}"
+    return flight
