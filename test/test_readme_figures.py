@@ -52,7 +52,7 @@ def test_a_gain_shows_the_sign_of_its_deviation(closed_loop, gain, text):
     assert closed_loop.gain_text(gain) == text
 
 
-@pytest.mark.parametrize("script", ["bench_core", "bench_graph", "recording_table", "mutations"])
+@pytest.mark.parametrize("script", ["bench_core", "bench_graph", "recording_table", "mutations", "rig_canopen"])
 def test_a_measured_table_is_the_recorded_output_of_its_script(script):
     """Speed and mutation figures are measured, not re-computed here: the README's table is the one its script
     wrote to benchmarks/results/ in one run of a committed tree (the comment line names the commit)."""
