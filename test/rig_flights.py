@@ -54,10 +54,11 @@ def fly(tmp_path: Path, seconds: float, rig_faults: str = "", master_faults: str
     env = graph.ros_environment()
     port = 43113 + int(env["ROS_DOMAIN_ID"])
     extra = tmp_path / "rig_flight.yaml"
-    extra.write_text(yaml.safe_dump({
-        "/**": {"ros__parameters": {"can": {"port": port}}},
-        "/**/can_rig": {"ros__parameters": {"faults": rig_faults}},
-        "/**/canopen_master": {"ros__parameters": {"faults": master_faults}}, **(params or {})}))
+    sections = {"/**": {"can": {"port": port}}, "/**/can_rig": {"faults": rig_faults},
+                "/**/canopen_master": {"faults": master_faults}}
+    for name, section in (params or {}).items():
+        sections.setdefault(name, {}).update(section["ros__parameters"])
+    extra.write_text(yaml.safe_dump({name: {"ros__parameters": values} for name, values in sections.items()}))
     os.environ.update({k: env[k] for k in graph.ROS_VARIABLES})
     procs = graph.ProcessGraph(graph.param_files([str(extra)], rig="canopen"), {}, env, tmp_path / "logs",
                                rig="canopen")

@@ -16,10 +16,15 @@ pytest.importorskip("canopen")
 from rig_flights import fly  # noqa: E402
 
 pytestmark = pytest.mark.slow
+# The drills are judged by what they do, not how fast: the watchdogs get a second here (the rig file's 0.15-0.5 s
+# tripped falsely once on a cold CI run, both cores busy: a starved master heard three live drives late)
+PATIENT = {"/**/canopen_master": {"ros__parameters": {"heartbeat_timeout": 1.0, "master_timeout": 1.0}},
+           "/**/cia402_drive": {"ros__parameters": {"command_timeout": 1.0}},
+           "/**/controller": {"ros__parameters": {"feedback_timeout": 1.0}}}
 
 
 def test_a_silent_drive_is_named_lost_and_the_others_stop_and_hold(tmp_path):
-    flight = fly(tmp_path, 6.0, rig_faults="silent:3@3", move=False)
+    flight = fly(tmp_path, 8.0, rig_faults="silent:3@3", move=False, params=PATIENT)
     assert flight.said("actuator_3/cia402_drive", "drive 3 (node 3) lost: no heartbeat", level=2)
     assert flight.said("controller", "no feedback from actuator(s) [3]", level=2)
     for j in (1, 2, 4, 5, 6):
@@ -32,7 +37,7 @@ def test_a_silent_drive_is_named_lost_and_the_others_stop_and_hold(tmp_path):
 
 
 def test_a_drive_fault_reaches_diagnostics_with_its_meaning_and_a_cut_bus_stops_the_rig(tmp_path):
-    flight = fly(tmp_path, 7.0, rig_faults="fault:2@2", master_faults="cut@4", move=False)
+    flight = fly(tmp_path, 9.0, rig_faults="fault:2@2", master_faults="cut@4", move=False, params=PATIENT)
     assert flight.said("actuator_2/cia402_drive", "EMCY 0x2310 from drive 2 (node 2): continuous over-current",
                        level=2)
     assert flight.said("canopen_master", "the master's bus connection dropped (cut@4)", level=2)

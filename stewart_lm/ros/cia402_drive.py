@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections import deque
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.lifecycle import State as Lifecycle
@@ -76,7 +77,7 @@ class Cia402Drive(ManagedNode):
         self.x_prev: tuple[int, float] | None = None  # (stamp [ns], position [m]) of the last state
         self.awake = AwakeClock(0.01, pause=0.03)  # the heartbeat watch's time: this process's own stalls aside
         self.heard: float | None = None  # awake time of the drive's last heartbeat
-        self.pending_hold: str | None = None  # a reason from the bus's thread, taken to HOLD by the timer
+        self.pending: deque[str] = deque()  # reasons for HOLD from the bus's thread, taken there by the timer
         self.hooked = False  # its TPDO's callback
         self.resetting = False  # ``reset`` asked for: the walk to operation enabled resets a fault
         self.booted = threading.Event()  # its boot-up message came (each one, in the bus's thread: none missed)
@@ -240,9 +241,9 @@ class Cia402Drive(ManagedNode):
             self.pub_state.publish(self.state_cdr.encode(ns, (x, v, force, *flag)))
         self.diag.cycle()
         if was is State.OPERATION_ENABLED and cia is State.QUICK_STOP_ACTIVE and self.wanted != HOLD:
-            self.pending_hold = f"drive {self.j} (node {self.node.id}) quick-stopped itself"
-        elif cia in FAULTED and was not in FAULTED and self.pending_hold is None:
-            self.pending_hold = f"drive {self.j} (node {self.node.id}) in {cia.label}"
+            self.pending.append(f"drive {self.j} (node {self.node.id}) quick-stopped itself")
+        elif cia in FAULTED and was not in FAULTED:
+            self.pending.append(f"drive {self.j} (node {self.node.id}) in {cia.label}")
 
     def _on_heartbeat(self, nmt_state: int) -> None:
         if self.master.up:
@@ -252,8 +253,8 @@ class Cia402Drive(ManagedNode):
 
     def _on_emcy(self, entry) -> None:
         if entry.code:
-            self.pending_hold = (f"EMCY 0x{entry.code:04X} from drive {self.j} (node {self.node.id}): "
-                                 f"{error_meaning(entry.code)}")
+            self.pending.append(f"EMCY 0x{entry.code:04X} from drive {self.j} (node {self.node.id}): "
+                                f"{error_meaning(entry.code)}")
 
     # inputs
     def on_command(self, raw: bytes) -> None:
@@ -278,9 +279,8 @@ class Cia402Drive(ManagedNode):
 
     def on_timer(self) -> None:
         self.awake.tick()
-        if self.pending_hold is not None:
-            reason, self.pending_hold = self.pending_hold, None
-            self.to_hold(reason)
+        while self.pending:
+            self.to_hold(self.pending.popleft())
         if self.state == UNCONFIGURED:
             return
         now = self.awake.now()
