@@ -21,7 +21,6 @@ entry: homing by a stored offset, so that it is dV_j), speed over the measured p
 
 from __future__ import annotations
 
-import math
 import threading
 import time
 from collections import deque
@@ -258,10 +257,9 @@ class Cia402Drive(ManagedNode):
 
     # inputs
     def on_command(self, raw: bytes) -> None:
-        got = ifc.read(self.command_cdr, raw)
-        if isinstance(got, str) or not all(math.isfinite(v) for v in got[1]):
-            self.to_hold(f"command rejected: {ifc.RAILS[self.j - 1]} needs {self.command_fields} (finite), got "
-                         f"{got if isinstance(got, str) else list(got[1])}")
+        got = ifc.read_command(self.command_cdr, raw, self.j, self.command_fields)
+        if isinstance(got, str):
+            self.to_hold(got)
             return
         ns, values = got
         if ns <= self.command_ns:

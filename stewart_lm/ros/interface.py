@@ -130,6 +130,16 @@ def read(layout: cdr.JointStateLayout, data: bytes) -> tuple[int, tuple[float, .
             "{} positions, {} velocities, {} efforts".format(*layout.counts))
 
 
+def read_command(layout: cdr.JointStateLayout, data: bytes, j: int, fields: str) -> tuple[int, tuple] | str:
+    """(stamp [ns], values) of drive j's serialized command, or why it is rejected (not ``layout``, or not
+    finite; ``fields`` says what it must carry)."""
+    got = read(layout, data)
+    if isinstance(got, str) or not all(math.isfinite(v) for v in got[1]):
+        return (f"command rejected: {RAILS[j - 1]} needs {fields} (finite), got "
+                f"{got if isinstance(got, str) else list(got[1])}")
+    return got
+
+
 def pose_bytes(pose: np.ndarray, ns: int) -> bytes:
     """Paper pose -> serialized PoseStamped in the fixed frame (what ``pose_msg`` builds, without the object)."""
     return POSE_CDR.encode(ns, pose[:3].tolist(), angles_to_quaternion(*pose[3:]).tolist())

@@ -22,8 +22,6 @@ of each bus cycle).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.lifecycle import State, TransitionCallbackReturn
@@ -207,10 +205,9 @@ class LinearMotor(ManagedNode):
         self.try_run()
 
     def on_command(self, raw: bytes) -> None:
-        got = ifc.read(self.command_cdr, raw)
-        if isinstance(got, str) or not all(math.isfinite(v) for v in got[1]):
-            self.to_hold(f"command rejected: {ifc.RAILS[self.j - 1]} needs {self.command_fields} (finite), got "
-                         f"{got if isinstance(got, str) else list(got[1])}")
+        got = ifc.read_command(self.command_cdr, raw, self.j, self.command_fields)
+        if isinstance(got, str):
+            self.to_hold(got)
             return
         ns, values = got
         if self.mode == "wall_clock":  # applied on arrival: the newest, stamped with its sample time
