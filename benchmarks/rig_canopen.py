@@ -11,38 +11,24 @@ and the slope of its pose stamps against the wall. ``--results`` writes the tabl
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import tempfile
 from pathlib import Path
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))  # the flights of the drill tests
 import results  # noqa: E402
-from rig_flights import AMPLITUDE, FREQUENCY, HOME, RAMP, fly  # noqa: E402
+from rig_flights import OUTLIER, fly, tracking  # noqa: E402
 
 SECONDS = 10.0
 
 
 def figures(flight) -> dict:
-    wall = np.array([p[0] for p in flight.poses])
-    stamp = np.array([p[1] for p in flight.poses])
-    z = np.array([p[2][2] for p in flight.poses]) - HOME[2]
-    t = stamp - flight.started
-    keep = (t > RAMP + 0.5) & (t < flight.ended - flight.started)
-    A = np.column_stack([np.sin(2 * np.pi * FREQUENCY * t[keep]), np.cos(2 * np.pi * FREQUENCY * t[keep]),
-                         np.ones(keep.sum())])
-    fit = np.linalg.lstsq(A, z[keep], rcond=None)[0]
     master = flight.last("canopen_master")[2]
     controller = flight.last("controller")
     return {"sync": float(master.get("sync_rate_hz", "nan")),
             "p99": float(master.get("sync_p99_deviation_ms", "nan")),
             "steps": float(controller[2].get("loop_rate_hz", "nan")),
-            "tripped": flight.said("controller", "following error of actuator", level=2),
-            "ratio": math.hypot(fit[0], fit[1]) / AMPLITUDE, "phase": math.degrees(math.atan2(fit[1], fit[0])),
-            "rms": float(np.sqrt(np.mean((z[keep] - A @ fit) ** 2))),
-            "slope": float(np.polyfit(wall, stamp, 1)[0])}
+            "tripped": flight.said("controller", "following error of actuator", level=2), **tracking(flight)}
 
 
 def main() -> int:
@@ -52,8 +38,8 @@ def main() -> int:
     parser.add_argument("--results", action="store_true", help="write benchmarks/results/rig_canopen.md")
     args = parser.parse_args()
     lines = ["| bus cycle | flight | SYNC rate | p99 period deviation | controller steps | tripped | amplitude | "
-             "phase | RMS off the sine | pose stamps / wall |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             f"phase | RMS off the sine | within {OUTLIER * 1e3:g} mm of it | pose stamps / wall |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for rate in args.rates:
         for n in range(1, args.flights + 1):
             with tempfile.TemporaryDirectory() as tmp:
@@ -65,7 +51,7 @@ def main() -> int:
                     "/**/forward_kinematics": {"ros__parameters": {"control": {"exchange_rate": rate}}}}))
             line = (f"| {rate:g} Hz | {n} | {f['sync']:.1f} Hz | {f['p99']:.1f} ms | {f['steps']:.1f} Hz | "
                     f"{'yes' if f['tripped'] else 'no'} | {f['ratio']:.3f} | {f['phase']:+.1f} deg | "
-                    f"{f['rms'] * 1e6:.0f} um | {f['slope']:.5f} |")
+                    f"{f['rms'] * 1e6:.0f} um | {f['kept']:.0%} | {f['slope']:.5f} |")
             print(line, flush=True)
             lines.append(line)
     if args.results:

@@ -31,6 +31,7 @@
     boot_timeout: 30.0        # [s] configure waits this long for a drive's boot-up
     interpolation: linear     # csp between bus cycles (0x60C0): linear, or quadratic through the three newest
                               # (the core's: exact on a regular bus, a jerk from a command a cycle late)
+    ride_through: 0.1         # [s] csp: a late command's path is followed this long past its sample, then held
     increments_per_metre: 1.0e9              # the drives' position unit (1 nm)
     home_offsets: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # [m] dV_j less each drive's position after its homing
 /**/cia402_drive:

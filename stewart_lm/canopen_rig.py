@@ -9,7 +9,8 @@ the world keeps the master's clock (the wall clock on a rig); without SYNCs for 
 dead master) the world runs on by itself (``watch``), the drives on their own clocks. Until all six drives are
 powered (operation enabled, quick stop, fault reaction) the world stands, held by its brakes; a drive that drops
 its power stage sets its brake and the world stands again. A drive in quick stop is at rest (``at_rest``)
-``QUICK_STOP_TIME`` s after it began (its setpoint held from ``drive_modes.hold_after``).
+``QUICK_STOP_TIME`` s after it began (its setpoint held from ``drive_modes.hold_after``). The world's time
+(``time``, the wall clock's) is that of the SYNC it last ran from, received, plus the bus cycles it ran since.
 """
 
 from __future__ import annotations
@@ -49,11 +50,11 @@ def rig_units(plat) -> DriveUnits:
 
 class SimulatedRig:
     """Six simulated drives of ``plat`` at ``node_ids`` on ``network``, the platform at rest at ``pose0``;
-    ``on_cycle(world)`` is called in the bus's thread after each bus cycle the world ran; ``rpdo_timeout``: the
-    drives' RPDO watchdog [SYNCs]."""
+    ``on_cycle(world, t)`` is called in the bus's thread after each bus cycle the world ran, t [s] the wall time
+    the world is at; ``rpdo_timeout``: the drives' RPDO watchdog [SYNCs]."""
 
     def __init__(self, plat, network, node_ids: tuple[int, ...] = (1, 2, 3, 4, 5, 6), pose0: np.ndarray | None = None,
-                 on_cycle: Callable[[RigWorld], None] | None = None, rpdo_timeout: int = 3):
+                 on_cycle: Callable[[RigWorld, float], None] | None = None, rpdo_timeout: int = 3):
         if len(node_ids) != 6 or len(set(node_ids)) != 6 or not all(1 <= n <= 127 for n in node_ids):
             raise ValueError(f"node ids {node_ids!r}; allowed: six different ids 1 .. 127")
         self.world = RigWorld(plat, plat.home if pose0 is None else np.asarray(pose0, float))
@@ -64,6 +65,7 @@ class SimulatedRig:
         self.missed = 0  # of them, bus cycles without a SYNC (a late master)
         self.counter: int | None = None  # the last SYNC's counter
         self.synced = time.monotonic()  # when the last SYNC came
+        self.time = time.time()  # [s] the wall time the world is at
         self.free = 0  # bus cycles the world ran by itself since then
         self.stopping: dict[int, float] = {}  # drive index -> time.monotonic() its quick stop began
         network.subscribe(SYNC_COB_ID, self._catch_up)  # before the drives': the missed cycles before they sample
@@ -103,6 +105,7 @@ class SimulatedRig:
             missed = 0 if counter is None or self.counter is None else (counter - self.counter) % SYNC_OVERFLOW - 1
             missed, self.free = missed - self.free, 0
             self.counter, self.synced = counter, time.monotonic()
+            self.time = (timestamp or time.time()) - max(missed, 0) * self.world.T_b
             if missed > 0 and self.running and self.world.history is not None:
                 for _ in range(missed):
                     self._step(None)
@@ -120,5 +123,6 @@ class SimulatedRig:
     def _step(self, command: np.ndarray | None) -> None:
         self.world.step(command, np.array([drive.linear for drive in self.drives]))
         self.cycles += 1
+        self.time += self.world.T_b
         if self.on_cycle is not None:
-            self.on_cycle(self.world)
+            self.on_cycle(self.world, self.time)

@@ -98,6 +98,11 @@ class SetpointSmoother:
         target is advanced one period before it is chased, and the landing step moves with it)."""
         return ((self._n - 1) / 2.0 - 2.0) * self.dt
 
+    @property
+    def path_lead(self) -> np.ndarray:
+        """How far ahead of the tick a known path is read for ``follow`` [s], per coordinate: stage 2's delay."""
+        return (self._n - 1) / 2.0 * self.dt
+
     def hold(self, pose: np.ndarray) -> None:
         """Stop at ``pose`` at once (rest, target = pose): the way out when the path ahead is unreachable."""
         self.set_target(pose)
@@ -121,6 +126,14 @@ class SetpointSmoother:
         self.target = np.array(pose, float)
         self.target_velocity = np.zeros(6) if velocity is None else np.array(velocity, float)
 
+    def follow(self, pose: np.ndarray, velocity: np.ndarray) -> None:
+        """Target on a known path, read ``path_lead`` ahead: stage 1 lands on ``pose`` this period. Set as a
+        stream's target, stage 1 would end two periods of ``velocity`` beyond it (it advances the target a period,
+        then lands moving with it): first order in dt, an oscillation's amplitude 1 + 2 (omega dt)^2 (3 % at
+        1 Hz and 20 ms); taken back here, the landing is on the path."""
+        velocity = np.asarray(velocity, float)
+        self.set_target(np.asarray(pose, float) - 2.0 * self.dt * velocity, velocity)
+
     def step(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         out = np.empty((3, 6))
         _smooth(self._x, self._v, self.target, self.target_velocity, self.dt, self.limits.velocity,
@@ -134,8 +147,9 @@ class SetpointPreview:
 
     The queued setpoints are joined by a cubic Hermite curve (slopes: ``_slope``) and
     each coordinate is read ``lead[c]`` ahead of the tick, the delay of the smoother's moving average
-    (``SetpointSmoother.delays``): stage 1 then follows a target whose velocity changes smoothly, and the
-    reference comes out on the setpoints' own time, the smoother's limits kept."""
+    (``SetpointSmoother.path_lead``), for ``SetpointSmoother.follow``: stage 1 then follows a target whose
+    velocity changes smoothly, and the reference comes out on the setpoints' own time, the smoother's limits
+    kept."""
 
     def __init__(self, lead: np.ndarray):
         self.lead = np.asarray(lead, float)

@@ -92,3 +92,26 @@ def fly(tmp_path: Path, seconds: float, rig_faults: str = "", master_faults: str
         codes = procs.stop()
     assert flight.started is not None, f"the rig graph did not come up within {START_WITHIN} s: {codes}"
     return flight
+
+
+OUTLIER = 0.5e-3  # [m] off the fitted sine: a stall of the command path (docs/performance.md), refitted without
+
+
+def tracking(flight: Flight) -> dict:
+    """The true pose's heave against the setpoints' over the steady part (from RAMP + 0.5 s), by the poses' stamps:
+    the sine fitted (least squares), refitted without the samples more than ``OUTLIER`` off it: amplitude ratio,
+    phase [deg] (negative: a lag), RMS off it [m] and the fraction kept; and the slope of the poses' stamps against
+    the wall time of their receipt."""
+    wall = np.array([p[0] for p in flight.poses])
+    stamp = np.array([p[1] for p in flight.poses])
+    z = np.array([p[2][2] for p in flight.poses]) - HOME[2]
+    t = stamp - flight.started
+    steady = (t > RAMP + 0.5) & (t < flight.ended - flight.started)
+    A = np.column_stack([np.sin(2 * np.pi * FREQUENCY * t), np.cos(2 * np.pi * FREQUENCY * t), np.ones(t.size)])
+    keep = steady.copy()
+    for _ in range(2):
+        fit = np.linalg.lstsq(A[keep], z[keep], rcond=None)[0]
+        keep = steady & (np.abs(z - A @ fit) <= OUTLIER)
+    return {"ratio": math.hypot(fit[0], fit[1]) / AMPLITUDE, "phase": math.degrees(math.atan2(fit[1], fit[0])),
+            "rms": float(np.sqrt(np.mean((z[keep] - A[keep] @ fit) ** 2))), "kept": keep.sum() / steady.sum(),
+            "slope": float(np.polyfit(wall, stamp, 1)[0])}

@@ -2,8 +2,8 @@
 master and six CiA 402 drivers), the CAN bus (python-can udp_multicast between processes, a UDP port of the test's
 own), the simulated CAN rig (six CiA 402 drives and the mechanism, /platform/pose). Each graph is the shipped
 config/rig_canopen.yaml (csp, a 50 Hz bus cycle) as processes, holding home, with the bus drills of the rig
-(silent, fault) and of the master (cut). A flight of a heave through it is benchmarks/rig_canopen.py's: its
-figures (and that it still trips now and then here) are in docs/performance.md."""
+(silent, fault) and of the master (cut). A heave flown through it from an outside node is benchmarks/rig_canopen.py's,
+not a test here: it is tracked within 1 % on an idle machine and trips with a core busy (docs/performance.md)."""
 
 from __future__ import annotations
 
@@ -45,3 +45,4 @@ def test_a_drive_fault_reaches_diagnostics_with_its_meaning_and_a_cut_bus_stops_
         assert flight.said(f"actuator_{j}/cia402_drive", f"drive {j} (node {j}) lost: no heartbeat", level=2)
     states = flight.last("can_rig")[2]["drive_states"].split(", ")
     assert states[1] == "fault" and "operation enabled" not in states, states
+

@@ -371,3 +371,35 @@ def test_every_node_parameter_says_what_it_is(ros):
             assert described.endswith(("(read at start-up)", "(may change live)")), (node.get_name(), name)
             assert len(described) > len("(read at start-up)") + 5, (node.get_name(), name, described)
         node.destroy_node()
+
+
+def test_a_wall_clock_controller_back_from_a_feedback_stop_steps_on_six_new_states(ros):
+    """On the wall clock the controller steps once all six drives' states are newer than its last step's; back
+    from a feedback stop it waits for six new ones (it stepped on the first that came after states heard while
+    stopped, with five missing: "callback failed", seen flying the CAN rig)."""
+    controller = Controller(namespace="/wcfs", parameter_overrides=[*WALL, Parameter("feedback_timeout", value=0.3)])
+    peer = States("/wcfs", "wall_clock")  # its command subscriptions, and the reset
+    layouts = [ifc.state_cdr(j) for j in range(1, 7)]
+    assert controller.trigger_configure() == SUCCESS
+    assert spin_until(ros, [controller, peer], lambda: controller.started)
+    assert controller.trigger_activate() == SUCCESS
+
+    def states(ns, drives=range(1, 7)):
+        for j in drives:
+            controller.on_state(j, layouts[j - 1].encode(ns, [float(X0[j - 1]), 0.0, float(F0[j - 1])]))
+
+    ns = controller.get_clock().now().nanoseconds
+    states(ns)
+    assert controller.steps == 1
+    assert spin_until(ros, [], lambda: controller.stopped, 3.0)  # no states for 0.3 s: the feedback stop
+    states(ns + 10**8)  # states while stopped: not stepped on
+    assert controller.steps == 1
+    future = peer.reset.call_async(Trigger.Request())
+    assert spin_until(ros, [], future.done) and future.result().success, future.result()
+    assert not controller.stopped
+    states(ns + 10**9, range(1, 6))  # five of the six
+    assert controller.steps == 1 and controller.diag.level != 2, controller.diag.message
+    states(ns + 10**9, [6])
+    assert controller.steps == 2
+    for node in (controller, peer):
+        node.destroy_node()

@@ -110,13 +110,14 @@ def test_twist_from_rates_matches_finite_differences():
         np.testing.assert_allclose(twist[:3], r[:3])
 
 
-def _previewed(pose_of, lead: float, rate: float = 250.0, seconds: float = 3.0):
-    """The smoother fed by ``SetpointPreview`` with setpoints at ``rate`` Hz published ``lead`` s early."""
+def _previewed(pose_of, lead: float, rate: float = 250.0, seconds: float = 3.0, dt: float = DT):
+    """The smoother at period ``dt`` fed by ``SetpointPreview`` with setpoints at ``rate`` Hz published ``lead`` s
+    early."""
     from stewart_lm.trajectory import SetpointPreview
 
-    smoother = SetpointSmoother(np.zeros(6), LIMITS, DT)
-    preview = SetpointPreview(smoother.delays)
-    t = np.arange(0.0, seconds, DT)
+    smoother = SetpointSmoother(np.zeros(6), LIMITS, dt)
+    preview = SetpointPreview(smoother.path_lead)
+    t = np.arange(0.0, seconds, dt)
     out, due = np.empty((t.size, 3, 6)), 0.0
     for k, tk in enumerate(t):
         while due <= tk + lead:
@@ -124,15 +125,15 @@ def _previewed(pose_of, lead: float, rate: float = 250.0, seconds: float = 3.0):
             due += 1.0 / rate
         ahead = preview.target(tk)
         if ahead is not None:
-            smoother.set_target(*ahead)
+            smoother.follow(*ahead)
         out[k] = smoother.step()
     return t, out
 
 
 def test_a_previewed_manoeuvre_comes_out_on_its_own_time_and_amplitude():
     """A 4 deg, 2 Hz pitch sampled at 250 Hz and sent 20 ms early: the reference has the manoeuvre's amplitude
-    within 0.01 % and its phase within 1e-4 deg (docs/ros_interface.md, "Preview"; measured -0.0085 % and
-    4.4e-6 deg: the moving average's sinc and the cubic's chord error)."""
+    within 0.015 % and its phase within 1e-4 deg (docs/ros_interface.md, "Preview"; measured -0.0105 % and
+    3e-14 deg: the moving average's sinc over T_j = 4 ms, 1 - (omega T_j / 2)^2 / 6 = -0.0105 %)."""
     from stewart_lm.analysis import gain_and_lag
 
     A, f = math.radians(4.0), 2.0
@@ -146,9 +147,26 @@ def test_a_previewed_manoeuvre_comes_out_on_its_own_time_and_amplitude():
     steady = t > 0.5
     want = A * np.sin(2 * math.pi * f * t[steady])
     gain, lag = gain_and_lag(t[steady], want, out[steady, 0, 4], f)
-    assert abs(gain - 1.0) < 1e-4 and abs(math.degrees(lag)) < 1e-4, (gain, math.degrees(lag))
+    assert abs(gain - 1.0) < 1.5e-4 and abs(math.degrees(lag)) < 1e-4, (gain, math.degrees(lag))
     rate = 2 * math.pi * f * A * np.cos(2 * math.pi * f * t[steady])
     assert np.abs(out[steady, 1, 4] - rate).max() < 3e-3 * 2 * math.pi * f * A  # the rate too (0.16 % here)
+
+
+def test_a_previewed_heave_on_a_coarse_bus_cycle_keeps_its_amplitude():
+    """A 5 mm, 1 Hz heave sent 50 ms early at 50 Hz, the reference on a 20 ms bus cycle (the rig's): amplitude
+    within 1e-4 and phase within 1e-3 deg (measured 2e-15 and 6e-15 deg: the path is read where stage 1 lands;
+    read at the smoother's delay and extrapolated, it came out 1 + 2 (omega dt)^2 = 1.0304 of the heave)."""
+    from stewart_lm.analysis import gain_and_lag
+
+    def pose_of(t):
+        p = np.zeros(6)
+        p[2] = 0.005 * math.sin(2 * math.pi * t)
+        return p
+
+    t, out = _previewed(pose_of, 0.05, rate=50.0, seconds=5.0, dt=0.02)
+    steady = t > 1.0
+    gain, lag = gain_and_lag(t[steady], 0.005 * np.sin(2 * math.pi * t[steady]), out[steady, 0, 2], 1.0)
+    assert abs(gain - 1.0) < 1e-4 and abs(math.degrees(lag)) < 1e-3, (gain, math.degrees(lag))
 
 
 def test_a_previewed_step_still_keeps_the_limits():

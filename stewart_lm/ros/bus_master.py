@@ -54,6 +54,9 @@ class BusMaster(Node):
         self.interpolation = declare(self, "interpolation", "quadratic", "csp between bus cycles (0x60C0): linear, "
                                      "or quadratic through the three newest (the core's)",
                                      choices=tuple(c.INTERPOLATION))
+        self.ride_through = declare(self, "ride_through", 0.1, "[s] csp: a command's path is followed this long "
+                                    "past its sample at most, then held (a late controller is bridged; a stalled "
+                                    "one is not extrapolated far)", 0.001, 10.0)
         self.per_metre = declare(self, "increments_per_metre", 1.0e9, "the drives' position unit", 1.0, 1.0e12)
         self.home_offsets = declare(self, "home_offsets", [0.0] * 6, "[m] dV_j less the drive's position "
                                                                      "(homing by a stored offset)")
@@ -104,10 +107,10 @@ class BusMaster(Node):
                 slot += 1
                 continue
             sync_ns = self.get_clock().now().nanoseconds
-            with self.syncs_lock:
-                self.syncs.append(sync_ns)  # before any answer to it can come
             for driver in self.drivers:
                 driver.send_rpdos(sync_ns)
+            with self.syncs_lock:  # after the RPDOs (an answer to the SYNC before may come meanwhile), before
+                self.syncs.append(sync_ns)  # any answer to this one can come
             self.network.sync.transmit(slot % SYNC_OVERFLOW + 1)
             if last is not None:
                 self.periods.append(now - last)

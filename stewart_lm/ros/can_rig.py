@@ -78,10 +78,11 @@ class CanRig(Node):
                                            f"{bus['channel']}, waiting for their master")
         wall_timer(self, self.WATCH, self.on_watch)
 
-    def on_cycle(self, world: RigWorld) -> None:
-        """After each bus cycle the world ran (the bus's thread)."""
+    def on_cycle(self, world: RigWorld, t: float) -> None:
+        """After each bus cycle the world ran (the bus's thread): the pose stamped with the wall time t [s] it is
+        of (the world runs a bus cycle ahead, from the SYNC to the next)."""
         if self.rig.cycles * self.servo_per_bus % self.every < self.servo_per_bus:
-            self.pub_pose.publish(ifc.pose_msg(world.pose, self.get_clock().now().nanoseconds))
+            self.pub_pose.publish(ifc.pose_msg(world.pose, round(t * 1e9)))
         self.diag.cycle()
 
     def on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:

@@ -36,6 +36,7 @@ from ..canopen_master import configure
 from ..canopen_rig import COMMAND_ROWS
 from ..cia402 import DriveUnits, State, controlword_toward_operation, error_meaning, state_of
 from ..drive_modes import EXTRAPOLATION_LIMIT
+from ..retime import bus_setpoint, rate_change
 from . import interface as ifc
 from .bus_master import BusMaster
 from .diagnostics import Diagnostics
@@ -73,6 +74,8 @@ class Cia402Drive(ManagedNode):
         self.written = 0  # the last controlword sent
         self.command: tuple[float, ...] | None = None  # the newest command (SI)
         self.command_ns, self.last_command, self.commanded = -1, 0.0, False  # the watchdog starts with a command
+        self.command_rate_change = 0.0  # [m/s^2] csp: of the velocity offset, over a bus cycle of commands or more
+        self.rate_base: tuple[float, int] | None = None  # (velocity offset, stamp [ns]) it is taken from
         self.x_prev: tuple[int, float] | None = None  # (stamp [ns], position [m]) of the last state
         self.awake = AwakeClock(0.01, pause=0.03)  # the heartbeat watch's time: this process's own stalls aside
         self.heard: float | None = None  # awake time of the drive's last heartbeat
@@ -114,6 +117,7 @@ class Cia402Drive(ManagedNode):
                            self.create_service(Trigger, self.names["reset"], self.on_reset)]
         with self.lock:
             self.command, self.x_prev, self.latched, self.wanted = None, None, None, INACTIVE
+            self.command_rate_change, self.rate_base = 0.0, None
         self.node.nmt.state = "OPERATIONAL"
         self._enter(INACTIVE, "switched on, the brake holding; commands not followed: activate to follow them")
         return TransitionCallbackReturn.SUCCESS
@@ -185,23 +189,21 @@ class Cia402Drive(ManagedNode):
         return TOWARD_SWITCHED_ON.get(self.cia, c.DISABLE_VOLTAGE)
 
     def send_rpdos(self, sync_ns: int) -> None:
-        """The SYNC thread, before the SYNC of ``sync_ns`` [ns]: the controlword and the newest command, as of the
-        instant the drive takes it to be sampled at (``control.command_delay`` bus cycles before the SYNC, the
-        core's rule): csp moves its position on along its velocity offset from the command's own sample time, for
-        at most ``command_timeout`` (then HOLD), and holds it after that (velocity offset 0). So the drive gets a
-        command on its bus cycle every cycle, however late the controller's came: a csp drive's interpolation
-        through its three newest commands turns a command late by a cycle or more into a jerk of its setpoint."""
+        """The SYNC thread, before the SYNC of ``sync_ns`` [ns]: the controlword and the newest command re-timed to
+        the drive's bus cycle (``retime.bus_setpoint``: csp's path, the newest command's quadratic, followed over
+        the cycle from this SYNC to the next by the drive's interpolation, for at most the master's
+        ``ride_through`` from the command's sample, held after that; HOLD at ``command_timeout``). So the drive
+        gets a command on its bus cycle every cycle, however late the controller's came."""
         if self.units is None or self.node.nmt.state != "OPERATIONAL":
             return
         with self.lock:
             self.written = word = self._controlword()
-            command, ns = self.command, self.command_ns
+            command, ns, a = self.command, self.command_ns, self.command_rate_change
         if command is not None and self.drive_mode == "csp":
-            age = (sync_ns - ns) * 1e-9 - self.master.delay * self.master.T_b
-            limit = max(EXTRAPOLATION_LIMIT * self.master.T_b, self.timeout)
-            held = age > limit
-            age = min(max(age, 0.0), limit)
-            command = (command[0] + command[1] * age, 0.0 if held else command[1], command[2])
+            m = self.master
+            x, v = bus_setpoint(command[0], command[1], a, (sync_ns - ns) * 1e-9, m.T_b, m.delay, m.ride_through,
+                                m.interpolation == "linear", (m.delay + EXTRAPOLATION_LIMIT) * m.T_b, m.T_b)
+            command = (x, v, command[2])
         values = {c.CONTROLWORD: word}
         values.update(self._command_values(command))
         for pdo in self.node.rpdo.map.values():
@@ -272,8 +274,22 @@ class Cia402Drive(ManagedNode):
             self.to_hold(f"command rejected: {exc}")
             return
         with self.lock:
+            if self.drive_mode == "csp":
+                self._rate_change(values[1], ns)
             self.command, self.command_ns = values, ns
         self.last_command, self.commanded = self.awake.now(), True
+
+    def _rate_change(self, v: float, ns: int) -> None:
+        """csp: the velocity offsets' rate of change from commands a bus cycle apart or more (two stamps close
+        together, a late SYNC and the one after it, turn the offsets' noise into a rate that the path's quadratic
+        then multiplies: a runaway of 50 mm was seen)."""
+        m = self.master
+        if self.rate_base is not None and (ns - self.rate_base[1]) * 1e-9 < 0.9 * m.T_b:
+            return
+        if self.rate_base is not None:
+            self.command_rate_change = float(rate_change(v, self.rate_base[0], (ns - self.rate_base[1]) * 1e-9,
+                                                         m.ride_through))
+        self.rate_base = (v, ns)
 
     def on_timer(self) -> None:
         self.awake.tick()

@@ -30,9 +30,10 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from ..control import current_step
-from ..drive_modes import CST, controller_loops, mode_index, start_command
+from ..drive_modes import CST, EXTRAPOLATION_LIMIT, controller_loops, mode_index, start_command
 from ..jit import fields
 from ..params import ParameterError
+from ..retime import along, rate_change
 from ..supervision import FOLLOWING, bumpless_speed_integral, new_stop, supervise, trip_guard
 from . import interface as ifc
 from .diagnostics import Diagnostics
@@ -95,6 +96,7 @@ class Controller(ManagedNode):
         self.stamps: dict[int, int] = {}  # cycle -> the newest stamp of its states [ns]
         self.currents: dict[int, np.ndarray] = {}
         self.ref_latest, self.ref_ns = None, 0  # the newest reference and its stamp
+        self.ref_rate_change = np.zeros(6)  # [m/s^2] wall clock: of its velocities, from the two newest
         self.done_cycle = -1
         self.stopped = False  # a feedback stop: no commands until reset / activate
         self.hold_reason: str | None = "inactive"  # why the reference is not followed (None: it is)
@@ -167,6 +169,7 @@ class Controller(ManagedNode):
             self.stopped = False
             self.last_feedback[:] = self.awake.now()
             self.states.clear()  # what came while stopped: the next full cycle is the first again
+            self.wall_stamps[:] = 0  # and on the wall clock, the next six states
             self.x_prev, self.ns_prev = None, None  # no speed across the gap
             self.hold_reason, self.since = None, FOLLOWING
             self._hold(f"resumed by {by} after a feedback stop: holding where the actuators are; "
@@ -197,6 +200,9 @@ class Controller(ManagedNode):
             return
         values = np.array(got[1])
         self.refs[k] = (values[:6], values[6:12], values[12:])
+        if self.ref_latest is not None and self.mode != "lockstep":
+            self.ref_rate_change = rate_change(values[6:12], self.ref_latest[1], (got[0] - self.ref_ns) * 1e-9,
+                                               EXTRAPOLATION_LIMIT * self.period_ns * 1e-9)
         self.ref_latest, self.ref_ns = self.refs[k], got[0]
         self.try_step(k)
 
@@ -288,12 +294,16 @@ class Controller(ManagedNode):
             self.publish_command(ns, self.command)
 
     def reference_at(self, ns: int) -> tuple | None:
-        """Wall clock: the newest reference moved on along its velocity to the states' sample time ``ns`` (the
-        reference's own ticks keep another phase)."""
+        """Wall clock: the newest reference moved on along its path (``retime.along``) to the states' sample time
+        ``ns`` (the reference's own ticks keep another phase), at most ``EXTRAPOLATION_LIMIT`` bus cycles past its
+        stamp and held there (at rest) later: the core drives' rule for a late command (``drive_modes``)."""
         if self.ref_latest is None:
             return None
         x, v, F = self.ref_latest
-        return x + v * ((ns - self.ref_ns) * 1e-9), v, F
+        T_b, age = self.period_ns * 1e-9, (ns - self.ref_ns) * 1e-9
+        limit = EXTRAPOLATION_LIMIT * T_b
+        x_t, v_t = along(x, v, self.ref_rate_change, min(age, limit), limit, T_b)
+        return x_t, (v_t if age <= limit else np.zeros_like(v_t)), F
 
     def publish_command(self, ns: int, command: np.ndarray) -> None:
         """The six drives' commands (3, 6) of the drive mode (cst: the force; interface.command_cdr)."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import signal
 import sys
 import threading
@@ -25,7 +26,12 @@ def spin(nodes: Sequence[Node], until: Callable[[], bool] = lambda: False, linge
     """Spin with the EventsExecutor until shutdown or ``until()`` (checked every 20 ms on a steady timer); then
     ``linger`` s more, so that subscribers still get the last messages. The executor runs its own loop in C++
     (``spin_until_future_complete``): no Python round per event. A callback that raises is logged and
-    reported as ERROR on /diagnostics, and spinning goes on."""
+    reported as ERROR on /diagnostics, and spinning goes on. What the process built before (rclpy, numba's
+    kernels, numpy, the nodes: ~130 k objects) is frozen out of the garbage collector (``gc.freeze``): a full
+    collection through them took 87 ms here, up to ~0.4 s with both cores shared, and stopped every thread of
+    the process meanwhile (docs/performance.md)."""
+    gc.collect()
+    gc.freeze()
     executor = EventsExecutor()
     for node in nodes:
         executor.add_node(node)

@@ -72,7 +72,7 @@ class InverseKinematics(Node):
         self.servo_ns = servo_period_ns(p)
         limits = MotionLimits(p.motion.velocity, p.motion.acceleration, p.motion.jerk)
         self.smoother = SetpointSmoother(pose0, limits, self.period_ns * 1e-9)
-        self.preview = SetpointPreview(self.smoother.delays)  # setpoints stamped ahead: a known future
+        self.preview = SetpointPreview(self.smoother.path_lead)  # setpoints stamped ahead: a known future
         self.model = self.plat.reference_model(pose0, np.zeros(6), np.zeros(6))  # (dV, model force) of t_k-1
         self.last_good = pose0.copy()
         self.per_cycle = 0
@@ -266,7 +266,7 @@ class InverseKinematics(Node):
             t_ns = ns - missed * self.period_ns
             ahead = self.preview.target(t_ns * 1e-9)
             if ahead is not None:
-                self.smoother.set_target(*ahead)
+                self.smoother.follow(*ahead)
             elif self.preview.last is not None and t_ns * 1e-9 + self.preview.lead.max() >= self.preview.last[0]:
                 self.smoother.set_target(self.preview.last[1])  # the previewed path ends: its last pose, at rest
                 self.preview.clear()
