@@ -264,9 +264,9 @@ class Cia402Drive(ManagedNode):
             self.to_hold(got)
             return
         ns, values = got
-        if ns <= self.command_ns:
-            self.diag.reject("command", f"command stamped {ns} ns rejected: not after the newest one "
-                                        f"({self.command_ns} ns), a duplicate or out of order")
+        late = ifc.out_of_order(ns, self.command_ns)
+        if late is not None:
+            self.diag.reject("command", late)
             return
         try:
             self._command_values(values) if self.units else None

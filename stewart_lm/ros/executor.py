@@ -29,7 +29,8 @@ def spin(nodes: Sequence[Node], until: Callable[[], bool] = lambda: False, linge
     reported as ERROR on /diagnostics, and spinning goes on. What the process built before (rclpy, numba's
     kernels, numpy, the nodes: ~130 k objects) is frozen out of the garbage collector (``gc.freeze``): a full
     collection through them took 87 ms here, up to ~0.4 s with both cores shared, and stopped every thread of
-    the process meanwhile (docs/performance.md)."""
+    the process meanwhile (docs/performance.md); they are given back to it when spinning ends (a process that
+    builds graph after graph, the suite's, keeps no garbage of the ones before)."""
     gc.collect()
     gc.freeze()
     executor = EventsExecutor()
@@ -63,6 +64,7 @@ def spin(nodes: Sequence[Node], until: Callable[[], bool] = lambda: False, linge
         pass
     finally:
         executor.shutdown()
+        gc.unfreeze()
 
 
 def init_stoppable(args: list[str]) -> threading.Event:

@@ -140,6 +140,13 @@ def read_command(layout: cdr.JointStateLayout, data: bytes, j: int, fields: str)
     return got
 
 
+def out_of_order(ns: int, newest_ns: int) -> str | None:
+    """Why a wall-clock command stamped ``ns`` is rejected when the newest one taken was ``newest_ns``, or None."""
+    if ns > newest_ns:
+        return None
+    return f"command stamped {ns} ns rejected: not after the newest one ({newest_ns} ns), a duplicate or out of order"
+
+
 def pose_bytes(pose: np.ndarray, ns: int) -> bytes:
     """Paper pose -> serialized PoseStamped in the fixed frame (what ``pose_msg`` builds, without the object)."""
     return POSE_CDR.encode(ns, pose[:3].tolist(), angles_to_quaternion(*pose[3:]).tolist())

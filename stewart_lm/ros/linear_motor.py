@@ -211,9 +211,9 @@ class LinearMotor(ManagedNode):
             return
         ns, values = got
         if self.mode == "wall_clock":  # applied on arrival: the newest, stamped with its sample time
-            if self.history is not None and ns <= self.history_ns[0]:
-                self.diag.reject("command", f"command stamped {ns} ns rejected: not after the newest one "
-                                            f"({self.history_ns[0]} ns), a duplicate or out of order")
+            late = None if self.history is None else ifc.out_of_order(ns, self.history_ns[0])
+            if late is not None:
+                self.diag.reject("command", late)
                 return
             self.last_command_wall = self.awake.now()
             self.take(ns, values)
