@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +22,10 @@ from stewart_lm.ros import interface as ifc
 HOME = Platform.default().home
 AMPLITUDE, FREQUENCY, RAMP = 0.005, 1.0, 1.5  # [m, Hz, s]: the heave, its amplitude ramped in (t / RAMP)^2
 LEAD = 0.05  # [s] the setpoints are sent this much ahead of their stamps (a known path: the preview)
-START_WITHIN = 180.0  # [s] for the graph to come up on a cold machine (numba compiles the rig's kernels)
+START_WITHIN = 300.0  # [s] for the graph to come up on a cold machine (numba compiles the rig's kernels; 180 s
+# was once too short on a cold CI run with the other worker compiling too)
+PATIENCE = 60.0  # [s] more for what a drill waits for (``until``): watchdogs count awake time (timing.AwakeClock),
+# which runs slow in a starved process
 
 
 def heave(t: float) -> float:
@@ -47,9 +51,10 @@ class Flight:
 
 
 def fly(tmp_path: Path, seconds: float, rig_faults: str = "", master_faults: str = "", move: bool = True,
-        params: dict | None = None) -> Flight:
+        params: dict | None = None, until: Callable[[Flight], bool] | None = None) -> Flight:
     """The rig graph as processes, its bus on a UDP port of this test's domain, the heave sent (``move``) for
-    ``seconds`` from when the controller follows and the setpoints are matched; the graph stopped after.
+    ``seconds`` from when the controller follows and the setpoints are matched, then, with ``until``, heard on
+    until ``until(flight)`` holds (for at most ``PATIENCE`` s more); the graph stopped after.
     ``params``: more parameter-file sections (e.g. ``{"/**/controller": {"ros__parameters": {...}}}``)."""
     env = graph.ros_environment()
     port = 43113 + int(env["ROS_DOMAIN_ID"])
@@ -84,6 +89,11 @@ def fly(tmp_path: Path, seconds: float, rig_faults: str = "", master_faults: str
                 pose[2] += heave(now - flight.started + LEAD)
                 pub.publish(ifc.pose_msg(pose, node.get_clock().now().nanoseconds + int(LEAD * 1e9)))
         flight.ended, end = time.time(), time.monotonic() + 1.0
+        if until is not None and flight.started is not None:
+            end += PATIENCE
+            while time.monotonic() < end and not until(flight):
+                rclpy.spin_once(node, timeout_sec=0.01)
+            end = time.monotonic() + 1.0  # and what follows it
         while time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.01)
     finally:

@@ -2,8 +2,8 @@
 master and six CiA 402 drivers), the CAN bus (python-can udp_multicast between processes, a UDP port of the test's
 own), the simulated CAN rig (six CiA 402 drives and the mechanism, /platform/pose). Each graph is the shipped
 config/rig_canopen.yaml (csp, a 50 Hz bus cycle) as processes, holding home, with the bus drills of the rig
-(silent, fault) and of the master (cut). A heave flown through it from an outside node is benchmarks/rig_canopen.py's,
-not a test here: it is tracked within 1 % on an idle machine and trips with a core busy (docs/performance.md)."""
+(silent, fault) and of the master (cut), and a heave flown through it from an outside node (benchmarks/rig_canopen.py
+flies it at more bus cycles)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import pytest
 pytest.importorskip("rclpy")
 pytest.importorskip("canopen")
 
-from rig_flights import fly  # noqa: E402
+from rig_flights import OUTLIER, fly, tracking  # noqa: E402
 
 pytestmark = pytest.mark.slow
 # The drills are judged by what they do, not how fast: the watchdogs get a second here (the rig file's 0.15-0.5 s
@@ -23,8 +23,39 @@ PATIENT = {"/**/canopen_master": {"ros__parameters": {"heartbeat_timeout": 1.0, 
            "/**/controller": {"ros__parameters": {"feedback_timeout": 1.0}}}
 
 
+def test_a_heave_from_an_outside_node_is_tracked_on_the_wall_clock(tmp_path):
+    """The issue's figures: a 5 mm heave at 1 Hz sent with wall-clock stamps, its true pose (/platform/pose) at
+    wall time within 1 % and its amplitude within 1 %. Measured here, 10 flights with one or two cores kept busy
+    besides: amplitude 1.0017-1.0076, phase -0.54..+0.06 deg, RMS off the sine 30-110 um with 97.7-100 % of the
+    poses within 0.5 mm of it, stamps / wall 1.0006-1.0010; none tripped."""
+    flight = fly(tmp_path, 10.0, params=PATIENT)
+    errors = {(n, m) for n, lv, m, _ in flight.statuses if lv == 2}
+    assert not errors, errors  # no trip, no watchdog: the heave flown through
+    got = tracking(flight)
+    assert abs(got["ratio"] - 1.0) < 0.01, got
+    assert abs(got["phase"]) < 2.0, got  # [deg] a lag of 5.6 ms at most: a quarter of the bus cycle
+    assert got["kept"] > 0.9 and got["rms"] < 0.4 * OUTLIER, got
+    assert abs(got["slope"] - 1.0) < 0.01, got
+
+
+def rig_stopped(flight) -> bool:
+    """The rig's drives have all left operation enabled (its newest status)."""
+    rig = [v for n, _, _, v in flight.statuses if n.endswith("can_rig")]
+    return bool(rig) and "operation enabled" not in rig[-1].get("drive_states", "operation enabled")
+
+
+def holding(flight, j: int) -> bool:
+    """Drive j's driver said HOLD last."""
+    return (any(n.endswith(f"actuator_{j}/cia402_drive") for n, *_ in flight.statuses)
+            and flight.last(f"actuator_{j}/cia402_drive")[1].startswith("HOLD"))
+
+
 def test_a_silent_drive_is_named_lost_and_the_others_stop_and_hold(tmp_path):
-    flight = fly(tmp_path, 8.0, rig_faults="silent:3@3", move=False, params=PATIENT)
+    def done(f):
+        return (f.said("actuator_3/cia402_drive", "lost: no heartbeat") and f.said("controller", "no feedback from")
+                and all(holding(f, j) for j in (1, 2, 4, 5, 6)) and rig_stopped(f))
+
+    flight = fly(tmp_path, 8.0, rig_faults="silent:3@3", move=False, params=PATIENT, until=done)
     assert flight.said("actuator_3/cia402_drive", "drive 3 (node 3) lost: no heartbeat", level=2)
     assert flight.said("controller", "no feedback from actuator(s) [3]", level=2)
     for j in (1, 2, 4, 5, 6):
@@ -37,7 +68,11 @@ def test_a_silent_drive_is_named_lost_and_the_others_stop_and_hold(tmp_path):
 
 
 def test_a_drive_fault_reaches_diagnostics_with_its_meaning_and_a_cut_bus_stops_the_rig(tmp_path):
-    flight = fly(tmp_path, 9.0, rig_faults="fault:2@2", master_faults="cut@4", move=False, params=PATIENT)
+    def done(f):
+        return all(f.said(f"actuator_{j}/cia402_drive", "lost: no heartbeat") for j in range(1, 7)) and rig_stopped(f)
+
+    flight = fly(tmp_path, 9.0, rig_faults="fault:2@2", master_faults="cut@4", move=False, params=PATIENT,
+                 until=done)
     assert flight.said("actuator_2/cia402_drive", "EMCY 0x2310 from drive 2 (node 2): continuous over-current",
                        level=2)
     assert flight.said("canopen_master", "the master's bus connection dropped (cut@4)", level=2)

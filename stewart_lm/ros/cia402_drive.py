@@ -68,7 +68,8 @@ class Cia402Drive(ManagedNode):
         self.diag = Diagnostics(self, hardware_id=f"can:{master.bus['channel']}:node_{self.node.id}")
         self.lock = threading.Lock()  # the executor's thread, the bus's thread, the SYNC thread
         self.units: DriveUnits | None = None
-        self.state, self.latched = UNCONFIGURED, None
+        self.state = UNCONFIGURED
+        self.latched: list[str] = []  # the reasons for HOLD, each once, in order: all named until ``reset``
         self.cia: State | None = None  # the drive's state, from its statusword
         self.wanted = INACTIVE  # where the controlword leads: INACTIVE (switched on), ENABLED, HOLD (quick stop)
         self.written = 0  # the last controlword sent
@@ -116,15 +117,15 @@ class Cia402Drive(ManagedNode):
                                                     ifc.WALL_COMMAND_QOS, raw=True),
                            self.create_service(Trigger, self.names["reset"], self.on_reset)]
         with self.lock:
-            self.command, self.x_prev, self.latched, self.wanted = None, None, None, INACTIVE
+            self.command, self.x_prev, self.latched, self.wanted = None, None, [], INACTIVE
             self.command_rate_change, self.rate_base = 0.0, None
         self.node.nmt.state = "OPERATIONAL"
         self._enter(INACTIVE, "switched on, the brake holding; commands not followed: activate to follow them")
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: Lifecycle) -> TransitionCallbackReturn:
-        if self.latched is not None:
-            self._enter(HOLD, f"{self.latched} (activated: HOLD stays until reset)")
+        if self.latched:
+            self._enter(HOLD, f"{'; '.join(self.latched)} (activated: HOLD stays until reset)")
             return TransitionCallbackReturn.SUCCESS
         if not self._walk(ENABLED):
             self.diag.set(DiagnosticStatus.ERROR, f"activate refused: drive {self.j} stays {self._shows()}")
@@ -167,16 +168,18 @@ class Cia402Drive(ManagedNode):
         self.diag.set(level, f"{state}: {why}", node_id=self.node.id)
 
     def to_hold(self, reason: str) -> None:
-        """Into HOLD (latched until ``reset``): the drive's quick stop."""
-        if self.latched is None:
-            self.get_logger().error(f"{reason}; entering {HOLD} (quick stop, then holding)")
-            self.latched = reason
+        """Into HOLD (latched until ``reset``): the drive's quick stop. Its status names every reason since the
+        first (two within /diagnostics' 0.1 s would otherwise show only the newer: a lost drive went unnamed)."""
+        if reason not in self.latched:
+            self.get_logger().error(f"{reason}; {'entering' if not self.latched else 'in'} {HOLD} "
+                                    "(quick stop, then holding)")
+            self.latched.append(reason)
         with self.lock:
             self.wanted = HOLD
         if self.state in (ENABLED, HOLD):
-            self._enter(HOLD, reason)
+            self._enter(HOLD, "; ".join(self.latched))
         else:
-            self.diag.set(DiagnosticStatus.ERROR, f"{self.state}: {reason}")
+            self.diag.set(DiagnosticStatus.ERROR, f"{self.state}: {'; '.join(self.latched)}")
 
     # the bus
     def _controlword(self) -> int:
@@ -253,7 +256,7 @@ class Cia402Drive(ManagedNode):
                 self.booted.set()
 
     def _on_emcy(self, entry) -> None:
-        if entry.code:
+        if entry.code and self.master.up:  # a cut connection hears nothing
             self.pending.append(f"EMCY 0x{entry.code:04X} from drive {self.j} (node {self.node.id}): "
                                 f"{error_meaning(entry.code)}")
 
@@ -308,15 +311,15 @@ class Cia402Drive(ManagedNode):
     def on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         """Clears a HOLD: the fault reset and the walk to operation enabled (active), else inactive."""
         was = self.state
-        if self.latched is not None:
-            self.latched = None
+        if self.latched:
+            self.latched = []
             goal = ENABLED if self.state == HOLD else INACTIVE
             self.resetting = True
             walked = self._walk(goal)
             self.resetting = False
             if not walked:
                 response.success, response.message = False, f"drive {self.j} stays {self._shows()}"
-                self.latched = "reset failed"
+                self.latched = ["reset failed"]
                 return response
             self._enter(goal, f"reset from {HOLD}")
         response.success, response.message = True, f"{was} -> {self.state}"
