@@ -1,11 +1,13 @@
 """The rig over CANopen on the wall clock, flown from an outside node: a 5 mm heave at 1 Hz sent as PoseStamped
 setpoints (50 ms ahead of their stamps) into the shipped config/rig_canopen.yaml graph as processes (the simulated
-CAN rig on python-can udp_multicast), at the bus cycles asked. Prints per flight: the SYNC's mean rate and p99
-period deviation (the master's /diagnostics), the controller's step rate, whether the following error tripped,
+CAN rig on python-can udp_multicast, held to its bitrate), at the bus cycles asked. Prints per flight: the SYNC's
+mean rate and p99 period deviation and the bus load measured (the master's /diagnostics) beside the load the PDO
+mapping puts on the bus (``canbus.bus_cycle``: SYNC and PDOs, no heartbeats), the controller's step rate, whether
+the following error tripped,
 the platform's amplitude and phase against the setpoints (fitted over the steady part), its RMS off the fitted sine,
 and the slope of its pose stamps against the wall. ``--results`` writes the table to benchmarks/results/.
 
-    python benchmarks/rig_canopen.py [--rates 50 100] [--flights 3] [--results]
+    python benchmarks/rig_canopen.py [--rates 50 100 150] [--flights 2] [--results]
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))  # the fli
 import results  # noqa: E402
 from rig_flights import OUTLIER, fly, tracking  # noqa: E402
 
+from stewart_lm.canbus import bus_cycle  # noqa: E402
+
 SECONDS = 10.0
 
 
@@ -27,19 +31,21 @@ def figures(flight) -> dict:
     controller = flight.last("controller")
     return {"sync": float(master.get("sync_rate_hz", "nan")),
             "p99": float(master.get("sync_p99_deviation_ms", "nan")),
+            "load": float(master.get("bus_load", "nan")),
             "steps": float(controller[2].get("loop_rate_hz", "nan")),
             "tripped": flight.said("controller", "following error of actuator", level=2), **tracking(flight)}
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--rates", type=float, nargs="+", default=[50.0, 100.0], help="bus cycles [Hz]")
-    parser.add_argument("--flights", type=int, default=3, help="flights per rate")
+    parser.add_argument("--rates", type=float, nargs="+", default=[50.0, 100.0, 150.0], help="bus cycles [Hz]")
+    parser.add_argument("--flights", type=int, default=2, help="flights per rate")
     parser.add_argument("--results", action="store_true", help="write benchmarks/results/rig_canopen.md")
     args = parser.parse_args()
-    lines = ["| bus cycle | flight | SYNC rate | p99 period deviation | controller steps | tripped | amplitude | "
-             f"phase | RMS off the sine | within {OUTLIER * 1e3:g} mm of it | pose stamps / wall |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    lines = ["| bus cycle | flight | SYNC rate | p99 period deviation | bus load (PDOs and SYNC) | controller steps "
+             f"| tripped | amplitude | phase | RMS off the sine | within {OUTLIER * 1e3:g} mm of it "
+             "| pose stamps / wall |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for rate in args.rates:
         for n in range(1, args.flights + 1):
             with tempfile.TemporaryDirectory() as tmp:
@@ -49,7 +55,9 @@ def main() -> int:
                     "/**/controller": {"ros__parameters": {"control": {"exchange_rate": rate}}},
                     "/**/inverse_kinematics": {"ros__parameters": {"control": {"exchange_rate": rate}}},
                     "/**/forward_kinematics": {"ros__parameters": {"control": {"exchange_rate": rate}}}}))
-            line = (f"| {rate:g} Hz | {n} | {f['sync']:.1f} Hz | {f['p99']:.1f} ms | {f['steps']:.1f} Hz | "
+            pdos = bus_cycle("csp", 6).load(rate, 1e6)
+            line = (f"| {rate:g} Hz | {n} | {f['sync']:.1f} Hz | {f['p99']:.1f} ms | {f['load']:.1%} ({pdos:.1%}) | "
+                    f"{f['steps']:.1f} Hz | "
                     f"{'yes' if f['tripped'] else 'no'} | {f['ratio']:.3f} | {f['phase']:+.1f} deg | "
                     f"{f['rms'] * 1e6:.0f} um | {f['kept']:.0%} | {f['slope']:.5f} |")
             print(line, flush=True)

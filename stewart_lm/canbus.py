@@ -11,9 +11,12 @@ bits over the bit time; a bus is sized on the worst case.
 from __future__ import annotations
 
 import re
+import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import can
 import canopen
 
 from . import cia402 as c
@@ -60,6 +63,49 @@ class BusCycle:
     def max_rate(self, bitrate: float, load_limit: float = LOAD_LIMIT) -> float:
         """[Hz] the fastest bus cycle that keeps the worst-case load at ``load_limit``."""
         return load_limit * bitrate / self.bits
+
+
+class BitrateBus(can.BusABC):
+    """A simulated bus (python-can ``virtual`` or ``udp_multicast``, ``inner``) that carries no more than its
+    ``bitrate``: each frame holds the medium for its worst-case bits (``frame_bits``), a frame sent waits until
+    the medium is free of the frames this station sent and saw, and is handed on when its bits have passed (at
+    most ``BURST`` s early: Python's sleep overshoots a 130 us frame by more than the frame). Every station sees
+    every frame, so each one's medium is the bus's; two that start within one delivery (~55 us between
+    processes) overlap, where a real bus arbitrates. ``bits`` counts the bits carried (sent and seen): the load
+    over a time is its bits over that time and the bitrate."""
+
+    BURST = 1e-3  # [s]
+
+    def __init__(self, inner: can.BusABC, bitrate: float, own_echo: bool = False):
+        self.inner, self.bit_time, self.own_echo = inner, 1.0 / bitrate, own_echo  # own_echo: own frames come back
+        self.channel_info = f"{inner.channel_info}, at most {bitrate / 1e3:g} kbit/s"
+        self.free_at = 0.0  # [s, time.monotonic] the medium is busy until then
+        self.bits = 0
+        self.lock = threading.Lock()  # the senders' threads and the receiving one
+        super().__init__(channel=getattr(inner, "channel", None))
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        bits = frame_bits(0 if msg.is_remote_frame else len(msg.data))
+        with self.lock:
+            self.free_at = max(self.free_at, time.monotonic()) + bits * self.bit_time
+            done = self.free_at
+            self.bits += 0 if self.own_echo else bits
+        wait = done - time.monotonic() - self.BURST
+        if wait > 0.0:
+            time.sleep(wait)
+        self.inner.send(msg, timeout)
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        msg = self.inner.recv(timeout)
+        if msg is not None:
+            with self.lock:
+                self.free_at = max(self.free_at, time.monotonic())
+                self.bits += frame_bits(0 if msg.is_remote_frame else len(msg.data))
+        return msg, False
+
+    def shutdown(self) -> None:
+        super().shutdown()
+        self.inner.shutdown()
 
 
 def mapping_of(mode: str) -> dict:

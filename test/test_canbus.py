@@ -1,11 +1,13 @@
 """The rig's CAN bus budget (stewart_lm/canbus.py): the frame length against a bit-level CAN 2.0A encoder written
-here (the real CRC-15 and bit stuffing), the bus cycle of each drive mode against its PDO mapping."""
+here (the real CRC-15 and bit stuffing), the bus cycle of each drive mode against its PDO mapping, and the
+simulated bus held to its bitrate."""
 
 from __future__ import annotations
 
 import re
 from pathlib import Path
 
+import can
 import numpy as np
 import pytest
 
@@ -171,3 +173,23 @@ def test_bus_drills_are_read_and_a_bad_one_is_named_with_what_is_allowed():
         with pytest.raises(ValueError, match="expected silent:J@T, fault:J@T \\(J 1-6\\) or cut@T") as refused:
             parse_bus_drills(f"silent:1@1,{bad}")
         assert repr(bad) in str(refused.value)
+
+
+def test_a_simulated_bus_carries_no_more_than_its_bitrate():
+    """100 frames of 8 bytes sent back to back on a virtual bus of 125 kbit/s: the other station receives them over
+    at least 99 frame times (135 bits, 1.08 ms each) less the one burst the bus hands on early, and both count
+    every bit; unpaced, the virtual bus delivers them in about a millisecond."""
+    bitrate, n = 125_000, 100
+    sender = canbus.BitrateBus(can.Bus(interface="virtual", channel="paced_test"), bitrate)
+    receiver = canbus.BitrateBus(can.Bus(interface="virtual", channel="paced_test"), bitrate)
+    try:
+        for k in range(n):
+            sender.send(can.Message(arbitration_id=0x181, data=[k] * 8, is_extended_id=False))
+        got = [receiver.recv(1.0) for _ in range(n)]
+    finally:
+        sender.shutdown()
+        receiver.shutdown()
+    assert all(m is not None for m in got) and [m.data[0] for m in got] == list(range(n))
+    frame = canbus.frame_bits(8) / bitrate
+    assert got[-1].timestamp - got[0].timestamp >= (n - 1) * frame - canbus.BitrateBus.BURST
+    assert sender.bits == receiver.bits == n * canbus.frame_bits(8)

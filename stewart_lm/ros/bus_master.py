@@ -2,8 +2,9 @@
 (``can.*``, config/rig_canopen.yaml) and every bus cycle (``control.exchange_rate``, its own thread on an absolute
 schedule) sends the drivers' RPDOs (``cia402_drive``), then the SYNC with its counter (a cycle the thread misses is
 skipped and counted, and the counter says so to the drives); its own heartbeat every ``master_heartbeat`` s.
-/diagnostics carries the SYNC's mean rate and p99 period deviation. The drill ``cut@T`` drops its bus connection T
-s after all six drives are enabled. It runs in ``canopen_bus`` with its drivers.
+/diagnostics carries the SYNC's mean rate and p99 period deviation, and on a simulated bus (``canbus.BitrateBus``)
+the bus load it measured over the last second (``bus_load``: bits carried over the bitrate). The drill ``cut@T``
+drops its bus connection T s after all six drives are enabled. It runs in ``canopen_bus`` with its drivers.
 """
 
 from __future__ import annotations
@@ -82,6 +83,7 @@ class BusMaster(Node):
         self.periods: deque[float] = deque(maxlen=1000)  # [s] between SYNCs, the newest
         self.skipped = 0  # bus cycles the thread missed
         self.enabled_at: float | None = None
+        self.counted = (time.monotonic(), 0)  # (when, bits) the bus load is measured from
         self.heartbeat_task = self.network.send_periodic(0x700 + self.master_id, [0x05], self.master_heartbeat)
         self.running = True
         self.thread = threading.Thread(target=self._bus_cycles, name="sync", daemon=True)
@@ -134,6 +136,11 @@ class BusMaster(Node):
             message = f"bus drill: the master's bus connection dropped (cut@{self.cut_at:g})"
             self.get_logger().error(message)
             self.diag.set(DiagnosticStatus.ERROR, message)
+        now, bits = time.monotonic(), getattr(self.network.bus, "bits", None)
+        if bits is not None and now - self.counted[0] >= 1.0:  # a simulated bus counts what it carries
+            load = (bits - self.counted[1]) / self.bus["bitrate"] / (now - self.counted[0])
+            self.diag.values["bus_load"] = f"{load:.3f}"
+            self.counted = (now, bits)
         if self.periods:
             p = np.array(self.periods)
             self.diag.values.update(sync_rate_hz=f"{1.0 / p.mean():.1f}", skipped_cycles=str(self.skipped),

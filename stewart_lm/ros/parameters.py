@@ -155,7 +155,15 @@ def declare_can(node: Node) -> dict:
 
 
 def connect(network, bus: dict) -> None:
-    """Connect a python-canopen network to the bus ``declare_can`` read."""
+    """Connect a python-canopen network to the bus ``declare_can`` read; a simulated one (virtual,
+    udp_multicast) carries no more than its bitrate (``canbus.BitrateBus``), as a real one does by itself."""
+    import can  # the rig's nodes only
+
+    from ..canbus import BitrateBus
+
+    simulated, virtual = bus["interface"] != "socketcan", bus["interface"] == "virtual"
     extra = {"port": bus["port"]} if bus["interface"] == "udp_multicast" else {}
-    network.connect(interface=bus["interface"], channel=bus["channel"], bitrate=bus["bitrate"],
-                    receive_own_messages=bus["interface"] == "virtual", **extra)
+    inner = can.Bus(interface=bus["interface"], channel=bus["channel"], bitrate=bus["bitrate"],
+                    receive_own_messages=virtual, **extra)  # udp_multicast's own frames come back by themselves
+    network.bus = BitrateBus(inner, bus["bitrate"], own_echo=True) if simulated else inner
+    network.connect()
