@@ -30,6 +30,7 @@
   <!-- pip through rosdep; the MCAP library (mcap) has no rosdep key: README, "On a full ROS 2 install" -->
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>canopen-pip</exec_depend>
+  <exec_depend>python3-can</exec_depend>  <!-- python-can: the simulated bus held to its bitrate -->
   <exec_depend>python3-msgpack</exec_depend>  <!-- python-can's udp_multicast bus (the simulated CAN rig) -->
 
   <test_depend>python3-pytest</test_depend>

@@ -23,7 +23,8 @@ setup(
     install_requires=["setuptools", "numpy", "scipy", "PyYAML"],
     extras_require={
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
-        "all": ["numba", "rosbags", "mcap", "matplotlib", "canopen", "msgpack"],  # msgpack: python-can's udp_multicast
+        # msgpack: python-can's udp_multicast bus
+        "all": ["numba", "rosbags", "mcap", "matplotlib", "canopen", "python-can", "msgpack"],
         "test": ["pytest", "pytest-xdist", "ruff", "mcap-ros2-support", "hypothesis"],
     },
     python_requires=">=3.10",

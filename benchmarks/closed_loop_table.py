@@ -258,6 +258,12 @@ def stability_window() -> tuple[float, float]:
     return edges[0], edges[1]
 
 
+# [%] the quantized runs' RMS change is stated as a bound in these steps: which count flips depends on the last bit
+# of the floating point, which differs between machines (the BLAS kernels for the CPU: 4.8 % on one, 2.9 % on an AMD
+# EPYC, same code)
+FLIP_STEP = 5
+
+
 def paragraph() -> str:
     """The README's paragraph under the table, with its figures computed."""
     import textwrap
@@ -291,7 +297,7 @@ def paragraph() -> str:
             f"{plat.gains.tuning_mass:.1f} kg) is stable for tuning masses {lo:.2f}×-{hi:.2f}× nominal. Halving the "
             f"mechanism step (1, 2, 4 RK4 steps per cycle against 8) changes trajectories by ≤ {ideal:.0e} m with an "
             f"ideal encoder; with the 0.1 µm encoder a rounding difference can flip one count (RMS tracking errors "
-            f"change ≤ {100 * change:.1f} %).")
+            f"change ≤ {FLIP_STEP * math.ceil(100 * change / FLIP_STEP):g} %).")
     return textwrap.fill(text.replace("e-0", "e-"), width=113, break_on_hyphens=False)
 
 

@@ -47,3 +47,8 @@
   ros__parameters:
     node_names: [actuator_1/cia402_drive, actuator_2/cia402_drive, actuator_3/cia402_drive,
                  actuator_4/cia402_drive, actuator_5/cia402_drive, actuator_6/cia402_drive, controller]
+/**/manoeuvre:
+  ros__parameters:
+    rate: 100.0               # [Hz] setpoints (the path between them is the preview's curve)
+    preview: 0.08             # [s] each sent this early: beyond the bus cycle and the smoother's lead, with room for
+                              # the wall clock's jitter (at 0.02 s, one bus cycle, they came as a late stream)

@@ -364,11 +364,14 @@ def load_params(path: str | os.PathLike[str], *more: str | os.PathLike[str],
                 node_files: Sequence[str | os.PathLike[str]] = ()) -> PlatformParams:
     """Parameters of one file, or of several read in order (a later file's values win, as ROS merges
     ``--params-file`` arguments), e.g. config/platform.yaml then config/aero/generic_transport.yaml; then the
-    ``/**`` blocks of ``node_files`` (parameter files for the nodes, which may have none)."""
+    platform's sections of the ``/**`` blocks of ``node_files`` (parameter files for the nodes, which may have
+    none, and which hold the nodes' own parameters too: ``mode``, ``can``, ...)."""
     merged: dict[str, Any] = {}
     sources = [(source, True) for source in (path, *more)] + [(source, False) for source in node_files]
-    for source, required in sources:
-        for key, value in ros_parameters(source, required=required).items():
+    for source, platform_file in sources:
+        for key, value in ros_parameters(source, required=platform_file).items():
+            if not platform_file and key.split(".", 1)[0] not in _SECTIONS:
+                continue
             if isinstance(value, dict) and isinstance(merged.get(key), dict):
                 merged[key] = {**merged[key], **value}
             else:

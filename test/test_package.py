@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parents[1]
 ROSDEP = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml",
           "matplotlib": "python3-matplotlib", "numba": "python3-numba", "rosbags": "python3-rosbags-pip",
           "pytest": "python3-pytest", "hypothesis": "python3-hypothesis", "PIL": "python3-pil",
-          "canopen": "canopen-pip"}
+          "canopen": "canopen-pip", "can": "python3-can"}
 ROS_PACKAGES = {"rclpy", "builtin_interfaces", "geometry_msgs", "sensor_msgs", "std_msgs", "diagnostic_msgs",
                 "rosgraph_msgs", "visualization_msgs", "std_srvs", "rcl_interfaces", "ament_index_python", "launch",
                 "launch_ros", "lifecycle_msgs"}

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import yaml
 
 pytest.importorskip("rclpy")
 pytest.importorskip("canopen")
@@ -81,3 +82,32 @@ def test_a_drive_fault_reaches_diagnostics_with_its_meaning_and_a_cut_bus_stops_
     states = flight.last("can_rig")[2]["drive_states"].split(", ")
     assert states[1] == "fault" and "operation enabled" not in states, states
 
+
+
+def test_stewart_lm_run_flies_a_manoeuvre_on_the_rig_records_and_reduces_it(tmp_path):
+    """``stewart-lm run FILE --rig canopen`` (composed, the simulated CAN rig in its own process): the manoeuvre
+    starts once the controller is active, the run ends when the rig says finished, with no node in ERROR on the
+    way (the rig's world stops after its drivers), and the bag's report has the heave within 1 % of the setpoints.
+    Measured here: amplitude 1.0059-1.0062, lag 0.25-0.33 deg."""
+    import json
+
+    from stewart_lm.bag.reader import read_messages
+    from stewart_lm.cli import main
+    from stewart_lm.ros import graph
+
+    manoeuvre = tmp_path / "rig_heave.yaml"
+    manoeuvre.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"manoeuvre": {
+        "name": "rig_heave", "description": "heave, 5 mm at 1 Hz", "kind": "sine", "frequency": 1.0,
+        "amplitude": [0.0, 0.0, 0.005, 0.0, 0.0, 0.0], "duration": 4.0, "fade": 1.0}}}}))
+    bus = tmp_path / "bus.yaml"  # a UDP port of this test's own (the drills' is 43113 + domain)
+    bus.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"can": {
+        "port": 43313 + int(graph.ros_environment()["ROS_DOMAIN_ID"])}}}, **PATIENT}))
+    assert main(["run", str(manoeuvre), "--rig", "canopen", "--out", str(tmp_path / "runs"), "--params-file",
+                 str(bus)]) == 0
+    (folder,) = (tmp_path / "runs").iterdir()
+    statuses = [s for _, _, m in read_messages(folder / "bag", {"/diagnostics"}) for s in m.status]
+    assert any(s.name.endswith("/can_rig") and s.message.startswith("finished") for s in statuses)
+    errors = {(s.name, s.message) for s in statuses if s.level == 2}
+    assert not errors, errors
+    heave = json.loads((folder / "report" / "metrics.json").read_text())["motion_quality"]["z"]["vs_setpoint"]
+    assert abs(heave["amplitude_ratio"] - 1.0) < 0.01 and abs(heave["phase_lag_deg"]) < 2.0, heave

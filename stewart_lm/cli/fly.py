@@ -28,6 +28,10 @@ def register(sub) -> None:
                           "every cycle too, for debugging the graph)")
     run.add_argument("--namespace", default="", help="the platform's ROS namespace, e.g. rig_a (default: the root)")
     add_params_file_argument(run)
+    run.add_argument("--rig", choices=("sim", "canopen"), default="sim",
+                     help="sim: the simulated platform in simulated time (default); canopen: the rig over CANopen on "
+                          "the wall clock (config/rig_canopen.yaml), the simulated CAN rig behind the bus, as "
+                          "stewart-lm sim --rig canopen starts it")
     run.add_argument("--processes", action="store_true",
                      help="every node in its own process (default: all composed in one process, faster here)")
     run.add_argument("--progress", type=float, metavar="SECONDS",
@@ -49,13 +53,14 @@ def register(sub) -> None:
 def cmd_run(args: argparse.Namespace) -> int:
     return fly(args.manoeuvre, args.out, aero=args.aero, wind_off=args.wind_off, processes=args.processes,
                profile=args.profile, real_time_factor=args.real_time_factor, namespace=args.namespace,
-               params_files=tuple(args.params_files), analyze=not args.no_analyze, progress=args.progress)[0]
+               params_files=tuple(args.params_files), analyze=not args.no_analyze, progress=args.progress,
+               rig=args.rig)[0]
 
 
 def fly(manoeuvre: str, out: str, *, aero: str | None = None, wind_off: bool = False, processes: bool = False,
         profile: str = "analysis", real_time_factor: float = 0.0, namespace: str = "",
-        params_files: tuple[str, ...] = (), analyze: bool = True, progress: float | None = None
-        ) -> tuple[int, Path | None]:
+        params_files: tuple[str, ...] = (), analyze: bool = True, progress: float | None = None,
+        rig: str = "sim") -> tuple[int, Path | None]:
     """Fly, record and (``analyze``) report a manoeuvre, a progress line every ``progress`` s (default 2 on a
     terminal, 10 into a log); (exit code, bag folder)."""
     from ..ros.runs import fly_manoeuvre
@@ -63,7 +68,7 @@ def fly(manoeuvre: str, out: str, *, aero: str | None = None, wind_off: bool = F
     every = progress or (2.0 if sys.stdout.isatty() else 10.0)
     flight = fly_manoeuvre(manoeuvre, out, aero=aero, wind_off=wind_off, processes=processes, profile=profile,
                            real_time_factor=real_time_factor, namespace=namespace, params_files=params_files,
-                           every=every, say=lambda line: print(line, flush=True))
+                           every=every, say=lambda line: print(line, flush=True), rig=rig)
     if flight.outcome is None:
         print(flight.refused, file=sys.stderr)
         print(f"stewart-lm run: '{manoeuvre}' refused before anything moved", file=sys.stderr)

@@ -45,6 +45,7 @@ SWITCH_INTERVAL = 0.0005  # [s] the bus's threads (its notifier, the heartbeats)
 
 class CanRig(Node):
     WATCH = 0.005  # [s] the drives' heartbeat watch, their quick stops' end, the world's cycles without SYNC
+    FINISH_GRACE = 3.0  # [s] the world runs on after saying finished: its drives outlive their drivers' nodes
 
     def __init__(self, **kwargs):
         super().__init__("can_rig", **kwargs)
@@ -100,8 +101,11 @@ class CanRig(Node):
         if not self.rig.running and now - self.shown >= STILL_POSE_EVERY:  # braked: the pose still measured
             self.shown = now
             self.pub_pose.publish(ifc.pose_msg(self.rig.world.pose, self.get_clock().now().nanoseconds))
-        if self.enabled_at is not None and self.duration and time.monotonic() - self.enabled_at >= self.duration:
-            self.finished = True
+        if self.enabled_at is not None and self.duration and now - self.enabled_at >= self.duration:
+            if not self.diag.message.startswith("finished"):  # said first, the world runs on a while: a run stops
+                self.diag.set(DiagnosticStatus.OK, f"finished: {self.duration:g} s after all six drives were "
+                                                   "enabled")  # its nodes on this, then the world (the rig last)
+            self.finished = now - self.enabled_at >= self.duration + self.FINISH_GRACE
         enabled = all(drive.device.enabled for drive in self.rig.drives)
         if self.enabled_at is None and enabled:
             self.enabled_at = time.monotonic()

@@ -173,16 +173,19 @@ class ProcessGraph:
         return self.procs[self.world].poll() is None and not self.failed()
 
     def stop(self) -> dict[str, int]:
-        for sig, grace in STOP_SIGNALS:
-            alive = [p for p in self.procs.values() if p.poll() is None]
-            for p in alive:
-                try:
-                    p.send_signal(sig)
-                except ProcessLookupError:
-                    pass
-            deadline = time.monotonic() + grace
-            while time.monotonic() < deadline and any(p.poll() is None for p in alive):
-                time.sleep(0.05)
+        """The nodes first, then the world: a rig's drives outlive their drivers (the world first, the drivers
+        would call them lost)."""
+        for group in ([p for name, p in self.procs.items() if name != self.world], [self.procs[self.world]]):
+            for sig, grace in STOP_SIGNALS:
+                alive = [p for p in group if p.poll() is None]
+                for p in alive:
+                    try:
+                        p.send_signal(sig)
+                    except ProcessLookupError:
+                        pass
+                deadline = time.monotonic() + grace
+                while time.monotonic() < deadline and any(p.poll() is None for p in alive):
+                    time.sleep(0.05)
         for log in self.logs:
             log.close()
         Path(self.overrides).unlink(missing_ok=True)

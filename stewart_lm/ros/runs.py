@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
@@ -34,7 +35,7 @@ from ..platform import Platform
 from ..sizing import manoeuvre_requirements
 from . import graph, rig_graph
 from .executor import init_stoppable, spin
-from .interface import STATE_QOS, pose_from_msg, time_ns
+from .interface import DIAGNOSTICS_QOS, STATE_QOS, pose_from_msg, time_ns
 from .player import recorded_setpoints
 
 HOME_TIMEOUT = 120.0  # [s] of wall time the platform may take to come home after Ctrl-C
@@ -42,7 +43,10 @@ END_TIMEOUT = 30.0  # [s] of wall time the simulation may take to end once home
 END_MARGIN = 0.05  # [s] of simulated time the simulation runs on at home, while the end is asked for
 SERVICE_TIMEOUT = 5.0  # [s] for a service to appear, and again for its answer
 SERVICE_ATTEMPTS = 3  # a call unanswered within SERVICE_TIMEOUT is made again (both calls are idempotent)
+RIG_MARGIN = 4.0  # [s] run --rig canopen: from the six drives enabled to the manoeuvre's start, and after its end
 LINGER = 1.5  # [s] spun on after the end: a recorder (at most recorder_window cycles behind) takes what is queued
+# (not on the rig: its recorder keeps up with the wall, and the drivers, spun on without the world, would call its
+# drives lost)
 HOME_TOLERANCE = 1e-5  # [m, rad] the measured pose at home: within this of the reference, on every axis
 INTERRUPTED = 130  # the exit code of a run ended by Ctrl-C (128 + SIGINT), however safely
 
@@ -88,6 +92,9 @@ class Supervisor(Node):
         self.poses: dict[str, np.ndarray] = {}  # their newest poses
         self.create_subscription(String, topics.PLATFORM_STATE, self._on_state, STATE_QOS)
         self.run_on = self.create_client(SetParameters, f"{world}/set_parameters")  # its duration
+        self.world_finished = False  # the world said so on /diagnostics (the rig: it runs on a while after)
+        self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, lambda m: self._on_diagnostics(m, world),
+                                 DIAGNOSTICS_QOS)
         self.home = self.create_client(Trigger, topics.PLATFORM_HOME)
         self.calls: list = []  # (client, request) still to make, in order
         self.pending = None  # (client, request, future, when sent, attempts)
@@ -98,6 +105,10 @@ class Supervisor(Node):
 
     def _on_state(self, msg: String) -> None:
         self.state = msg.data
+
+    def _on_diagnostics(self, msg: DiagnosticArray, world: str) -> None:
+        self.world_finished |= any(s.name.endswith(f"/{world}") and s.message.startswith("finished")
+                                   for s in msg.status)
 
     def _keep(self, role: str) -> Callable[[PoseStamped], None]:
         return lambda msg: self.poses.__setitem__(role, pose_from_msg(msg))
@@ -161,6 +172,7 @@ def run_graph(platform: graph.ComposedGraph | graph.ProcessGraph, supervisor: Su
     ``home_on_interrupt``, until the platform is home (HOME_TIMEOUT at most) or ``stop`` is set again. Calls
     ``progress(simulated seconds)`` every ``every`` s of wall time."""
     phase = {"name": "flying", "since": 0.0, "shown": time.monotonic(), "message": ""}
+    rig = isinstance(platform, rig_graph.ComposedRig) or getattr(platform, "world", "") == rig_graph.WORLD
 
     def end(message: str) -> bool:
         phase["message"] = message
@@ -172,7 +184,7 @@ def run_graph(platform: graph.ComposedGraph | graph.ProcessGraph, supervisor: Su
             phase["shown"] = now
             progress(supervisor.sim_time)
         if phase["name"] == "flying":
-            if not platform.running():
+            if not platform.running() or rig and supervisor.world_finished:
                 failed = platform.failed()
                 return end(f"node(s) {', '.join(failed)} ended early (see their logs)" if failed else "finished")
             if stop.is_set():
@@ -204,7 +216,7 @@ def run_graph(platform: graph.ComposedGraph | graph.ProcessGraph, supervisor: Su
             return end(f"interrupted: stopped, returned home; the simulation did not end within {END_TIMEOUT:g} s")
         return False
 
-    spin([*platform.nodes, supervisor], until=until, linger=LINGER)
+    spin([*platform.nodes, supervisor], until=until, linger=0.0 if rig else LINGER)
     finished = phase["message"] == "finished"
     return Outcome(finished, phase["message"], home=supervisor.at_home() and not finished)
 
@@ -252,13 +264,16 @@ class Flight:
 def fly_manoeuvre(manoeuvre: str, out: str | Path, *, aero: str | None = None, wind_off: bool = False,
                   processes: bool = False, profile: str = "analysis", real_time_factor: float = 0.0,
                   namespace: str = "", params_files: tuple[str, ...] = (), every: float = 10.0,
-                  say: Callable[[str], None] = print) -> Flight:
+                  say: Callable[[str], None] = print, rig: str = "sim") -> Flight:
     """`stewart-lm run`: check ``manoeuvre`` against every limit, fly it through the platform's nodes with the
     manoeuvre and recorder nodes (composed, or as processes), record it to ``out/<name>_<stamp>/bag``; a progress
     line every ``every`` s of wall time. ``params_files`` go to every node after config/ and ``aero`` (a later
-    file wins); their ``/**`` blocks set the platform that the limits are checked on too."""
-    files = graph.param_files([*([aero] if aero else []), *params_files])
-    plat = Platform.configured(aero=aero, wind_off=wind_off, node_files=params_files)
+    file wins); their ``/**`` blocks set the platform that the limits are checked on too. ``rig="canopen"``: on
+    the rig over CANopen, on the wall clock: the manoeuvre starts 1 s after the controller is active, the
+    simulated CAN rig ends the run ``RIG_MARGIN`` s after the manoeuvre's end (counted from its six drives enabled)."""
+    files = graph.param_files([*([aero] if aero else []), *params_files], rig)
+    rig_files = graph.param_files(rig=rig)[2:]  # the rig's file: its /** block is the platform flown
+    plat = Platform.configured(aero=aero, wind_off=wind_off, node_files=(*rig_files, *params_files))
     man = load_manoeuvre(manoeuvre)
     report = manoeuvre_requirements(plat, man)
     if report.violations:
@@ -279,9 +294,18 @@ def fly_manoeuvre(manoeuvre: str, out: str | Path, *, aero: str | None = None, w
                                        "balance_seed": 1 if wind_off else 0},  # the tare's noise is its own
                       "recorder": {"output": str(bag), "manoeuvre": manoeuvre, "profile": profile},
                       "manoeuvre": {"manoeuvre": manoeuvre, "start_delay": 0.05}}
+    if rig == "canopen":
+        node_overrides[rig_graph.WORLD] = {"duration": duration + RIG_MARGIN}
+        node_overrides["manoeuvre"].update(start_delay=1.0, start_after="controller")
+        say(f"  on the rig over CANopen, wall clock: the manoeuvre 1 s after the controller is active, the run "
+            f"{duration + RIG_MARGIN:g} s after the six drives are")
     extra = ("recorder", "manoeuvre")
     nodes = graph.PLATFORM_NODES + len(extra)
-    if processes:
+    if rig == "canopen":
+        say(f"  starting {len(graph.RIG_MODULES) + len(extra) + 1} processes ({', '.join(graph.RIG_MODULES)}, "
+            "bringup, manoeuvre, recorder)" if processes else
+            f"  the simulated CAN rig in its own process, {nodes} nodes (the rig's, manoeuvre, recorder) composed here")
+    elif processes:
         say(f"  starting {nodes + 1} processes ({graph.PLATFORM_NODES} platform nodes, bringup, manoeuvre, "
             f"recorder)")
     else:
@@ -294,7 +318,7 @@ def fly_manoeuvre(manoeuvre: str, out: str | Path, *, aero: str | None = None, w
             f"wall {time.monotonic() - t0:5.0f} s")
 
     outcome = run(files, overrides, node_overrides, extra, processes, namespace,
-                  folder / "logs" if processes else None, show, every)
+                  folder / "logs" if processes else None, None if rig == "canopen" else show, every, rig=rig)
     return Flight(outcome, bag)
 
 
