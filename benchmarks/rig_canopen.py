@@ -1,13 +1,14 @@
 """The rig over CANopen on the wall clock, flown from an outside node: a 5 mm heave at 1 Hz sent as PoseStamped
 setpoints (50 ms ahead of their stamps) into the shipped config/rig_canopen.yaml graph as processes (the simulated
-CAN rig on python-can udp_multicast, held to its bitrate), at the bus cycles asked. Prints per flight: the SYNC's
-mean rate and p99 period deviation and the bus load measured (the master's /diagnostics) beside the load the PDO
+CAN rig on python-can udp_multicast, held to its bitrate) and composed (``stewart-lm sim --rig canopen --composed``:
+the rig's nodes in one process, the simulated CAN rig in its own), at the bus cycles asked. Prints per flight: the
+SYNC's mean rate and p99 period deviation and the bus load measured (the master's /diagnostics) beside the load the PDO
 mapping puts on the bus (``canbus.bus_cycle``: SYNC and PDOs, no heartbeats), the controller's step rate, whether
-the following error tripped,
-the platform's amplitude and phase against the setpoints (fitted over the steady part), its RMS off the fitted sine,
-and the slope of its pose stamps against the wall. ``--results`` writes the table to benchmarks/results/.
+the following error tripped (at any time: also when the setpoints end, mid-motion), the platform's amplitude and phase
+against the setpoints (fitted over the steady part), its RMS off the fitted sine, and the slope of its pose stamps
+against the wall. ``--results`` writes the table to benchmarks/results/.
 
-    python benchmarks/rig_canopen.py [--rates 50 100 150] [--flights 2] [--results]
+    python benchmarks/rig_canopen.py [--rates 50 100 200] [--graphs processes composed] [--flights 2] [--results]
 """
 
 from __future__ import annotations
@@ -38,30 +39,27 @@ def figures(flight) -> dict:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--rates", type=float, nargs="+", default=[50.0, 100.0, 150.0], help="bus cycles [Hz]")
+    parser.add_argument("--rates", type=float, nargs="+", default=[50.0, 100.0, 200.0],
+                        help="bus cycles [Hz] (each a divisor of the 4 kHz servo rate)")
+    parser.add_argument("--graphs", nargs="+", default=["processes", "composed"], choices=("processes", "composed"))
     parser.add_argument("--flights", type=int, default=2, help="flights per rate")
     parser.add_argument("--results", action="store_true", help="write benchmarks/results/rig_canopen.md")
     args = parser.parse_args()
-    lines = ["| bus cycle | flight | SYNC rate | p99 period deviation | bus load (PDOs and SYNC) | controller steps "
-             f"| tripped | amplitude | phase | RMS off the sine | within {OUTLIER * 1e3:g} mm of it "
+    lines = ["| bus cycle | graph | flight | SYNC rate | p99 period deviation | bus load (PDOs and SYNC) "
+             f"| controller steps | tripped | amplitude | phase | RMS off the sine | within {OUTLIER * 1e3:g} mm of it "
              "| pose stamps / wall |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
-    for rate in args.rates:
-        for n in range(1, args.flights + 1):
-            with tempfile.TemporaryDirectory() as tmp:
-                f = figures(fly(Path(tmp), SECONDS, params={
-                    "/**/can_rig": {"ros__parameters": {"control": {"exchange_rate": rate}}},
-                    "/**/canopen_master": {"ros__parameters": {"control": {"exchange_rate": rate}}},
-                    "/**/controller": {"ros__parameters": {"control": {"exchange_rate": rate}}},
-                    "/**/inverse_kinematics": {"ros__parameters": {"control": {"exchange_rate": rate}}},
-                    "/**/forward_kinematics": {"ros__parameters": {"control": {"exchange_rate": rate}}}}))
-            pdos = bus_cycle("csp", 6).load(rate, 1e6)
-            line = (f"| {rate:g} Hz | {n} | {f['sync']:.1f} Hz | {f['p99']:.1f} ms | {f['load']:.1%} ({pdos:.1%}) | "
-                    f"{f['steps']:.1f} Hz | "
-                    f"{'yes' if f['tripped'] else 'no'} | {f['ratio']:.3f} | {f['phase']:+.1f} deg | "
-                    f"{f['rms'] * 1e6:.0f} um | {f['kept']:.0%} | {f['slope']:.5f} |")
-            print(line, flush=True)
-            lines.append(line)
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for rate, kind, n in ((r, g, n) for r in args.rates for g in args.graphs for n in range(1, args.flights + 1)):
+        nodes = ("can_rig", "canopen_master", "controller", "inverse_kinematics", "forward_kinematics")
+        with tempfile.TemporaryDirectory() as tmp:
+            f = figures(fly(Path(tmp), SECONDS, composed=kind == "composed", params={
+                f"/**/{name}": {"ros__parameters": {"control": {"exchange_rate": rate}}} for name in nodes}))
+        pdos = bus_cycle("csp", 6).load(rate, 1e6)
+        line = (f"| {rate:g} Hz | {kind} | {n} | {f['sync']:.1f} Hz | {f['p99']:.1f} ms | {f['load']:.1%} ({pdos:.1%}) "
+                f"| {f['steps']:.1f} Hz | {'yes' if f['tripped'] else 'no'} | {f['ratio']:.3f} | {f['phase']:+.1f} deg "
+                f"| {f['rms'] * 1e6:.0f} um | {f['kept']:.0%} | {f['slope']:.5f} |")
+        print(line, flush=True)
+        lines.append(line)
     if args.results:
         print(f"written to {results.write('rig_canopen', lines)}")
     return 0

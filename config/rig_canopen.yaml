@@ -14,8 +14,13 @@
       feedforward: static     # velocity and the static forces: a reference on the wall clock is sampled with
                               # jitter, and its inertial force (from its second difference) with it
       following_error_limit: 0.005  # [m] the trip: a bus cycle's latency at the manoeuvres' speeds (0.5 mm at 4 kHz)
-      exchange_rate: 50.0     # [Hz] the bus cycle (the bus would carry 312 Hz: docs/ros_interface.md; what the
-                              # Python master and nodes hold on 2 shared cores: docs/performance.md)
+      exchange_rate: 50.0     # [Hz] the bus cycle (the bus would carry 312 Hz: docs/ros_interface.md); 100 Hz on
+                              # an idle machine (a 2 Hz pitch: 7 % too large at 50 Hz, 0.4 % at 100 Hz), but here,
+                              # a core busy, 100 Hz is 1.2 % off a 1 Hz heave, composed it trips (docs/performance.md)
+    motion:
+      jerk: [500.0, 500.0, 500.0, 1000.0, 1000.0, 1000.0]  # [m/s^3, rad/s^3] an acceleration's change spread over
+                              # 2 a / j = 40 ms, two bus cycles (platform.yaml's 2 ms: setpoints that end mid-motion
+                              # stopped the reference within a cycle, and the re-timed commands tripped 1 flight in 5)
     can:
       interface: udp_multicast  # processes on one host; virtual: one process; socketcan: a Linux CAN adapter
       channel: 239.74.163.2     # the multicast group (socketcan: can0)

@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import math
 import os
+import signal
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -50,9 +53,35 @@ class Flight:
         return next((lv, m, v) for n, lv, m, v in reversed(self.statuses) if n.endswith(name))
 
 
+class ComposedRig:
+    """``stewart-lm sim --rig canopen --composed`` in a process of its own (the rig's nodes composed, the simulated
+    CAN rig in a process of its own), with ProcessGraph's ``failed`` and ``stop``."""
+
+    def __init__(self, files: list[str], env: dict[str, str], log_dir: Path):
+        log_dir.mkdir(parents=True, exist_ok=True)
+        self.log = open(log_dir / "sim.log", "w")  # noqa: SIM115 - closed in stop()
+        argv = [sys.executable, "-m", "stewart_lm.cli", "sim", "--rig", "canopen", "--composed",
+                "--log-dir", str(log_dir), *(a for f in files for a in ("--params-file", f))]
+        self.proc = subprocess.Popen(argv, env=env, stdout=self.log, stderr=subprocess.STDOUT)
+
+    def failed(self) -> list[str]:
+        return ["sim"] if self.proc.poll() not in (None, 0) else []
+
+    def stop(self) -> dict[str, int]:
+        self.proc.send_signal(signal.SIGINT)
+        try:
+            self.proc.wait(20.0)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        self.log.close()
+        return {"sim": self.proc.returncode}
+
+
 def fly(tmp_path: Path, seconds: float, rig_faults: str = "", master_faults: str = "", move: bool = True,
-        params: dict | None = None, until: Callable[[Flight], bool] | None = None) -> Flight:
-    """The rig graph as processes, its bus on a UDP port of this test's domain, the heave sent (``move``) for
+        params: dict | None = None, until: Callable[[Flight], bool] | None = None, composed: bool = False) -> Flight:
+    """The rig graph as processes (``composed``: its nodes in one, ``ComposedRig``), its bus on a UDP port of this
+    test's domain, the heave sent (``move``) for
     ``seconds`` from when the controller follows and the setpoints are matched, then, with ``until``, heard on
     until ``until(flight)`` holds (for at most ``PATIENCE`` s more); the graph stopped after.
     ``params``: more parameter-file sections (e.g. ``{"/**/controller": {"ros__parameters": {...}}}``)."""
@@ -65,8 +94,8 @@ def fly(tmp_path: Path, seconds: float, rig_faults: str = "", master_faults: str
         sections.setdefault(name, {}).update(section["ros__parameters"])
     extra.write_text(yaml.safe_dump({name: {"ros__parameters": values} for name, values in sections.items()}))
     os.environ.update({k: env[k] for k in graph.ROS_VARIABLES})
-    procs = graph.ProcessGraph(graph.param_files([str(extra)], rig="canopen"), {}, env, tmp_path / "logs",
-                               rig="canopen")
+    procs = ComposedRig([str(extra)], env, tmp_path / "logs") if composed else \
+        graph.ProcessGraph(graph.param_files([str(extra)], rig="canopen"), {}, env, tmp_path / "logs", rig="canopen")
     rclpy.init()
     node = rclpy.create_node("outside")
     flight = Flight()
@@ -99,8 +128,11 @@ def fly(tmp_path: Path, seconds: float, rig_faults: str = "", master_faults: str
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+        failed = procs.failed()  # before it was stopped
         codes = procs.stop()
-    assert flight.started is not None, f"the rig graph did not come up within {START_WITHIN} s: {codes}"
+    assert flight.started is not None, (f"the rig graph failed: {failed} ended first, exit codes {codes} (logs in "
+                                        f"{tmp_path / 'logs'})" if failed else
+                                        f"the rig graph did not come up within {START_WITHIN} s")
     return flight
 
 
