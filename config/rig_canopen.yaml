@@ -31,8 +31,9 @@
     master_id: 127            # its heartbeat's node id
     master_heartbeat: 0.05    # [s]
     master_timeout: 0.5       # [s] the drives' watch on it (0x1016): they quick-stop when the master is silent
-    heartbeat: 0.05           # [s] each drive's heartbeat (0x1017)
-    heartbeat_timeout: 0.15   # [s] a drive silent this long is lost (three heartbeats)
+    heartbeat: 0.1            # [s] each drive's heartbeat (0x1017)
+    heartbeat_timeout: 0.3    # [s] a drive silent this long is lost (three heartbeats; at 0.05 / 0.15 s a stall of
+                              # the Python world or master here called all six lost before 1 composed flight in 5)
     boot_timeout: 30.0        # [s] configure waits this long for a drive's boot-up
     interpolation: linear     # csp between bus cycles (0x60C0): linear, or quadratic through the three newest
                               # (the core's: exact on a regular bus, a jerk from a command a cycle late)
