@@ -8,7 +8,7 @@ the following error tripped (at any time: also when the setpoints end, mid-motio
 against the setpoints (fitted over the steady part), its RMS off the fitted sine, and the slope of its pose stamps
 against the wall. ``--results`` writes the table to benchmarks/results/.
 
-    python benchmarks/rig_canopen.py [--rates 50 100 200] [--graphs processes composed] [--flights 2] [--results]
+    python benchmarks/rig_canopen.py [--rates 50 100 200 250] [--graphs processes composed] [--flights 2] [--results]
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ def figures(flight) -> dict:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--rates", type=float, nargs="+", default=[50.0, 100.0, 200.0],
+    parser.add_argument("--rates", type=float, nargs="+", default=[50.0, 100.0, 200.0, 250.0],
                         help="bus cycles [Hz] (each a divisor of the 4 kHz servo rate)")
     parser.add_argument("--graphs", nargs="+", default=["processes", "composed"], choices=("processes", "composed"))
     parser.add_argument("--flights", type=int, default=2, help="flights per rate")
