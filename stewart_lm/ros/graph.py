@@ -173,9 +173,13 @@ class ProcessGraph:
         return self.procs[self.world].poll() is None and not self.failed()
 
     def stop(self) -> dict[str, int]:
-        """The nodes first, then the world: a rig's drives outlive their drivers (the world first, the drivers
-        would call them lost)."""
-        for group in ([p for name, p in self.procs.items() if name != self.world], [self.procs[self.world]]):
+        """All at once; on the rig the nodes first, then the world: a rig's drives outlive their drivers (the world
+        first, the drivers would call them lost). (The simulated platform's drives, stopped before platform_sim,
+        once did not end on SIGINT or SIGTERM: all at once there, as it always was.)"""
+        procs = list(self.procs.values())
+        rig = self.world == "can_rig"
+        for group in ([p for p in procs if p is not self.procs[self.world]], [self.procs[self.world]]) if rig \
+                else (procs,):
             for sig, grace in STOP_SIGNALS:
                 alive = [p for p in group if p.poll() is None]
                 for p in alive:
