@@ -84,8 +84,13 @@ class BitrateBus(can.BusABC):
         self.lock = threading.Lock()  # the senders' threads and the receiving one
         super().__init__(channel=getattr(inner, "channel", None))
 
+    @staticmethod
+    def frame(msg: can.Message) -> int:
+        """The bits ``msg`` holds the medium for."""
+        return frame_bits(0 if msg.is_remote_frame else len(msg.data))
+
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
-        bits = frame_bits(0 if msg.is_remote_frame else len(msg.data))
+        bits = self.frame(msg)
         with self.lock:
             self.free_at = max(self.free_at, time.monotonic()) + bits * self.bit_time
             done = self.free_at
@@ -100,7 +105,7 @@ class BitrateBus(can.BusABC):
         if msg is not None:
             with self.lock:
                 self.free_at = max(self.free_at, time.monotonic())
-                self.bits += frame_bits(0 if msg.is_remote_frame else len(msg.data))
+                self.bits += self.frame(msg)
         return msg, False
 
     def shutdown(self) -> None:

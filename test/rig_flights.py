@@ -53,7 +53,7 @@ class Flight:
         return next((lv, m, v) for n, lv, m, v in reversed(self.statuses) if n.endswith(name))
 
 
-class ComposedRig:
+class ComposedSim:
     """``stewart-lm sim --rig canopen --composed`` in a process of its own (the rig's nodes composed, the simulated
     CAN rig in a process of its own), with ProcessGraph's ``failed`` and ``stop``."""
 
@@ -80,10 +80,10 @@ class ComposedRig:
 
 def fly(tmp_path: Path, seconds: float, rig_faults: str = "", master_faults: str = "", move: bool = True,
         params: dict | None = None, until: Callable[[Flight], bool] | None = None, composed: bool = False) -> Flight:
-    """The rig graph as processes (``composed``: its nodes in one, ``ComposedRig``), its bus on a UDP port of this
-    test's domain, the heave sent (``move``) for
-    ``seconds`` from when the controller follows and the setpoints are matched, then, with ``until``, heard on
-    until ``until(flight)`` holds (for at most ``PATIENCE`` s more); the graph stopped after.
+    """The rig graph as processes (``composed``: its nodes in one, ``ComposedSim``), its bus on a UDP port of this
+    test's domain, the heave sent (``move``) for ``seconds`` from when the controller follows and the setpoints are
+    matched, then, with ``until``, heard on until ``until(flight)`` holds (for at most ``PATIENCE`` s more); the
+    graph stopped after.
     ``params``: more parameter-file sections (e.g. ``{"/**/controller": {"ros__parameters": {...}}}``)."""
     env = graph.ros_environment()
     port = 43113 + int(env["ROS_DOMAIN_ID"])
@@ -94,7 +94,7 @@ def fly(tmp_path: Path, seconds: float, rig_faults: str = "", master_faults: str
         sections.setdefault(name, {}).update(section["ros__parameters"])
     extra.write_text(yaml.safe_dump({name: {"ros__parameters": values} for name, values in sections.items()}))
     os.environ.update({k: env[k] for k in graph.ROS_VARIABLES})
-    procs = ComposedRig([str(extra)], env, tmp_path / "logs") if composed else \
+    procs = ComposedSim([str(extra)], env, tmp_path / "logs") if composed else \
         graph.ProcessGraph(graph.param_files([str(extra)], rig="canopen"), {}, env, tmp_path / "logs", rig="canopen")
     rclpy.init()
     node = rclpy.create_node("outside")

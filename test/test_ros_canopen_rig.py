@@ -17,7 +17,7 @@ pytest.importorskip("canopen")
 from rig_flights import OUTLIER, fly, tracking  # noqa: E402
 
 pytestmark = pytest.mark.slow
-# The drills are judged by what they do, not how fast: the watchdogs get a second here (the rig file's 0.15-0.5 s
+# The drills are judged by what they do, not how fast: the watchdogs get a second here (the rig file's, then 0.15-0.5 s,
 # tripped falsely once on a cold CI run, both cores busy: a starved master heard three live drives late)
 PATIENT = {"/**/canopen_master": {"ros__parameters": {"heartbeat_timeout": 1.0, "master_timeout": 1.0}},
            "/**/cia402_drive": {"ros__parameters": {"command_timeout": 1.0}},

@@ -23,6 +23,7 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import ClassVar
 
 import yaml
 from rclpy.parameter import Parameter
@@ -78,8 +79,12 @@ def param_files(extra: list[str] | None = None, rig: str = "sim") -> list[str]:
     """config/platform.yaml, config/graph.yaml (and config/rig_canopen.yaml for the rig over CANopen), then any
     ``extra`` parameter files, in that order (a later wins)."""
     cfg = config_dir()
-    rig_file = [str(cfg / "rig_canopen.yaml")] if rig == "canopen" else []
-    return [str(cfg / "platform.yaml"), str(cfg / "graph.yaml"), *rig_file, *(extra or [])]
+    return [str(cfg / "platform.yaml"), str(cfg / "graph.yaml"), *rig_files(rig), *(extra or [])]
+
+
+def rig_files(rig: str) -> list[str]:
+    """The parameter file of a rig over ``platform.yaml`` and ``graph.yaml``: config/rig_canopen.yaml, or none."""
+    return [str(config_dir() / "rig_canopen.yaml")] if rig == "canopen" else []
 
 
 def ros_args(files: list[str], overrides: dict[str, object]) -> list[str]:
@@ -148,7 +153,7 @@ class ProcessGraph:
                  node_overrides=None, extra: tuple[str, ...] = (), namespace: str = "", rig: str = "sim"):
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs = []
-        self.namespace = namespace
+        self.namespace, self.rig = namespace, rig
         self.world = "can_rig" if rig == "canopen" else "platform_sim"  # the process that is the platform's world
         names = (*NODE_MODULES, *RIG_MODULES, *extra, "linear_motor", "canopen_master", "cia402_drive")
         self.overrides = overrides_file(overrides, node_overrides, names)
@@ -176,10 +181,8 @@ class ProcessGraph:
         """All at once; on the rig the nodes first, then the world: a rig's drives outlive their drivers (the world
         first, the drivers would call them lost). (The simulated platform's drives, stopped before platform_sim,
         once did not end on SIGINT or SIGTERM: all at once there, as it always was.)"""
-        procs = list(self.procs.values())
-        rig = self.world == "can_rig"
-        for group in ([p for p in procs if p is not self.procs[self.world]], [self.procs[self.world]]) if rig \
-                else (procs,):
+        procs, world = list(self.procs.values()), self.procs[self.world]
+        for group in ([p for p in procs if p is not world], [world]) if self.rig == "canopen" else (procs,):
             for sig, grace in STOP_SIGNALS:
                 alive = [p for p in group if p.poll() is None]
                 for p in alive:
@@ -201,6 +204,7 @@ class ComposedGraph:
     """The platform's nodes in this process, by role; ``extra``: the extra node modules' nodes; ``others``: more
     nodes spun with them (a caller's own). ``nodes``: all of them, to spin in one executor."""
 
+    rig: ClassVar[str] = "sim"
     sim: object
     inverse_kinematics: object
     controller: object

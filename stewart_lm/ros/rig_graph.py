@@ -11,6 +11,7 @@ import subprocess
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import ClassVar
 
 from rclpy.parameter import Parameter
 
@@ -29,6 +30,7 @@ WORLD = "can_rig"
 class ComposedRig:
     """The rig's nodes here (``nodes``, to spin in one executor) and the simulated rig's process (or None)."""
 
+    rig: ClassVar[str] = "canopen"
     nodes: list
     world: subprocess.Popen | None
     overrides: str = ""

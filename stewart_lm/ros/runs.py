@@ -172,7 +172,7 @@ def run_graph(platform: graph.ComposedGraph | graph.ProcessGraph, supervisor: Su
     ``home_on_interrupt``, until the platform is home (HOME_TIMEOUT at most) or ``stop`` is set again. Calls
     ``progress(simulated seconds)`` every ``every`` s of wall time."""
     phase = {"name": "flying", "since": 0.0, "shown": time.monotonic(), "message": ""}
-    rig = isinstance(platform, rig_graph.ComposedRig) or getattr(platform, "world", "") == rig_graph.WORLD
+    rig = platform.rig == "canopen"
 
     def end(message: str) -> bool:
         phase["message"] = message
@@ -272,8 +272,8 @@ def fly_manoeuvre(manoeuvre: str, out: str | Path, *, aero: str | None = None, w
     the rig over CANopen, on the wall clock: the manoeuvre starts 1 s after the controller is active, the
     simulated CAN rig ends the run ``RIG_MARGIN`` s after the manoeuvre's end (counted from its six drives enabled)."""
     files = graph.param_files([*([aero] if aero else []), *params_files], rig)
-    rig_files = graph.param_files(rig=rig)[2:]  # the rig's file: its /** block is the platform flown
-    plat = Platform.configured(aero=aero, wind_off=wind_off, node_files=(*rig_files, *params_files))
+    plat = Platform.configured(aero=aero, wind_off=wind_off,  # the rig's /** block is the platform flown
+                               node_files=(*graph.rig_files(rig), *params_files))
     man = load_manoeuvre(manoeuvre)
     report = manoeuvre_requirements(plat, man)
     if report.violations:
