@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gc
+import os
 import signal
 import sys
 import threading
@@ -70,11 +71,23 @@ def spin(nodes: Sequence[Node], until: Callable[[], bool] = lambda: False, linge
 def init_stoppable(args: list[str]) -> threading.Event:
     """rclpy.init without rclpy's signal handlers; SIGINT and SIGTERM only set the returned event, which the
     spin loop checks. (Shutting the context down inside a signal handler can deadlock when the signal lands
-    while a callback runs, rclpy issues #944 / #1646; seen here as a recorder hanging on SIGTERM.)"""
+    while a callback runs, rclpy issues #944 / #1646; seen here as a recorder hanging on SIGTERM.) A signal that
+    comes while the event is still set (the stop asked and not yet taken: a process that does not end, as
+    ProcessGraph.stop's SIGTERM after its SIGINT finds it) ends the process by that signal, as without a
+    handler: twice in CI a drive that got SIGINT had not ended 20 s later, and only SIGKILL ended it."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
+
+    def on_signal(sig: int, _frame) -> None:
+        if not stop.is_set():
+            stop.set()
+            return
+        os.write(2, f"signal {sig} while still stopping: ending now\n".encode())
+        signal.signal(sig, signal.SIG_DFL)
+        os.kill(os.getpid(), sig)
+
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+        signal.signal(sig, on_signal)
     return stop
 
 
