@@ -37,7 +37,8 @@
       speed_so_a: 2.0         # symmetrical-optimum parameter a of the speed loop
       position_bandwidth_factor: 2.0   # K_v = 1 / (factor * T_speed_equivalent)
       position_integral_ratio: 10.0    # position-loop T_n = ratio / K_v (0 disables the integral)
-      tuning_mass: 0.0        # [kg] mass for the speed-loop tuning; 0 = sqrt(min * max eigenvalue of M_a at home)
+      speed_schedule: fixed   # the speed loop's mass: fixed (tuning_mass) | inertia (M_a at the measured pose, scheduling.py)
+      tuning_mass: 0.0        # [kg] fixed's mass; 0 = sqrt(min * max eigenvalue of M_a at home)
       feedforward: full       # none | velocity | static | full
       command_delay: 1        # bus cycles between the drives' sample and their command taking effect (0 or 1)
       current_loop: drive     # where the current loop runs in the ROS graph: drive | controller

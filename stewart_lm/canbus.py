@@ -22,15 +22,16 @@ import canopen
 from . import cia402 as c
 
 # (object, bits) in the order they are mapped; each PDO <= 64 bits. The modes carry what drive_modes gives them:
-# csp position, velocity and force offsets (0x607A, 0x60B1, 0x60B2), csv speed and both offsets, cst the force;
+# csp position, velocity and force offsets (0x607A, 0x60B1, 0x60B2) and the scheduled mass (0x2110), csv speed,
+# both offsets and the mass, cst the force;
 # every mode returns the statusword (its limit bit 11 is the drive's "limited"), position and force.
 STATE_PDO = ((c.STATUSWORD, 16), (c.POSITION_ACTUAL, 32), (c.TORQUE_ACTUAL, 16))
 PDO_MAPPING = {
     "csp": {"rpdo": (((c.CONTROLWORD, 16), (c.TARGET_POSITION, 32), (c.TORQUE_OFFSET, 16)),
-                     ((c.VELOCITY_OFFSET, 32),)),
+                     ((c.VELOCITY_OFFSET, 32), (c.LOAD_MASS, 16))),
             "tpdo": (STATE_PDO,)},
     "csv": {"rpdo": (((c.CONTROLWORD, 16), (c.TARGET_VELOCITY, 32), (c.TORQUE_OFFSET, 16)),
-                     ((c.VELOCITY_OFFSET, 32),)),
+                     ((c.VELOCITY_OFFSET, 32), (c.LOAD_MASS, 16))),
             "tpdo": (STATE_PDO,)},
     "cst": {"rpdo": (((c.CONTROLWORD, 16), (c.TARGET_TORQUE, 16)),),
             "tpdo": (STATE_PDO,)},

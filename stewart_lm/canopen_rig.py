@@ -27,9 +27,9 @@ from .cia402 import DriveUnits, State
 from .rig_world import RigWorld
 
 COMMAND_ROWS = {  # the drive mode's command rows (drive_modes) <- the objects the drives applied (canbus.PDO_MAPPING)
-    "csp": (c.TARGET_POSITION, c.VELOCITY_OFFSET, c.TORQUE_OFFSET),
-    "csv": (c.TARGET_VELOCITY, c.VELOCITY_OFFSET, c.TORQUE_OFFSET),
-    "cst": (c.TARGET_TORQUE, None, None),
+    "csp": (c.TARGET_POSITION, c.VELOCITY_OFFSET, c.TORQUE_OFFSET, c.LOAD_MASS),
+    "csv": (c.TARGET_VELOCITY, c.VELOCITY_OFFSET, c.TORQUE_OFFSET, c.LOAD_MASS),
+    "cst": (c.TARGET_TORQUE, None, None, None),
 }
 SYNC_OVERFLOW = 240  # the SYNC counter's overflow value (0x1019)
 QUICK_STOP_TIME = 0.1  # [s] from a quick stop to rest
@@ -59,6 +59,7 @@ class SimulatedRig:
             raise ValueError(f"node ids {node_ids!r}; allowed: six different ids 1 .. 127")
         self.world = RigWorld(plat, plat.home if pose0 is None else np.asarray(pose0, float))
         self.rows = COMMAND_ROWS[plat.params.control.drive_mode]
+        self.defaults = {c.LOAD_MASS: plat.gains.tuning_mass}  # what a drive holds before the master writes it
         self.on_cycle = on_cycle
         self.lock = threading.Lock()  # the world: the bus's thread and the rig's watch
         self.cycles = 0  # bus cycles the world has run
@@ -115,8 +116,8 @@ class SimulatedRig:
         if not self.running:
             return
         fresh = any(drive.fresh for drive in self.drives) or self.world.history is None
-        command = np.array([[drive.commands.get(index, 0.0) if index else 0.0 for drive in self.drives]
-                            for index in self.rows]) if fresh else None
+        command = np.array([[drive.commands.get(index, self.defaults.get(index, 0.0)) if index else 0.0
+                             for drive in self.drives] for index in self.rows]) if fresh else None
         with self.lock:
             self._step(command)
 

@@ -27,6 +27,7 @@ QUICK_STOP_OPTION_CODE = 0x605A
 POSITION_ACTUAL, VELOCITY_ACTUAL, TORQUE_ACTUAL = 0x6064, 0x606C, 0x6077
 TARGET_POSITION, TARGET_VELOCITY, TARGET_TORQUE = 0x607A, 0x60FF, 0x6071
 VELOCITY_OFFSET, TORQUE_OFFSET = 0x60B1, 0x60B2
+LOAD_MASS = 0x2110  # manufacturer-specific: the mass the drive's speed loop is scheduled with (scheduling.py)
 RATED_TORQUE = 0x6076
 HOME_OFFSET, HOMING_METHOD = 0x607C, 0x6098
 INTERPOLATION_SUB_MODE = 0x60C0  # csp between bus cycles: 0 linear (the profile's), -1 quadratic through the
@@ -232,10 +233,12 @@ def error_meaning(code: int) -> str:
     return f"{classes.get(code >> 12, 'unknown')} error 0x{code:04X}"
 
 
-INT32, INT16 = (-(2**31), 2**31 - 1), (-(2**15), 2**15 - 1)
+INT32, INT16, UINT16 = (-(2**31), 2**31 - 1), (-(2**15), 2**15 - 1), (1, 2**16 - 1)
+MASS_UNIT = 0.1  # [kg] of 0x2110
 QUANTITY = {TARGET_POSITION: "position", POSITION_ACTUAL: "position", TARGET_VELOCITY: "velocity",
             VELOCITY_OFFSET: "velocity", VELOCITY_ACTUAL: "velocity", TARGET_TORQUE: "force",
-            TORQUE_OFFSET: "force", TORQUE_ACTUAL: "force"}  # process-data object -> what it carries
+            TORQUE_OFFSET: "force", TORQUE_ACTUAL: "force", LOAD_MASS: "mass"}  # process-data object -> what it
+# carries
 
 
 @dataclass(frozen=True)
@@ -270,6 +273,10 @@ class DriveUnits:
         """[N] -> per mille of the rated force (0x6071, 0x60B2, 0x6077)."""
         return self._fit(F, 1000.0 / self.rated_force, INT16, "force [N]")
 
+    def mass(self, m: float) -> int:
+        """[kg] -> tenths of a kilogram (0x2110; 0.1 .. 6553.5 kg)."""
+        return self._fit(m, 1.0 / MASS_UNIT, UINT16, "mass [kg]")
+
     def metres(self, increments: int) -> float:
         return increments / self.increments_per_metre
 
@@ -279,11 +286,14 @@ class DriveUnits:
     def newtons(self, per_mille: int) -> float:
         return per_mille * self.rated_force / 1000.0
 
+    def kilograms(self, tenths: int) -> float:
+        return tenths * MASS_UNIT
+
     def to_drive(self, index: int, value: float) -> int:
         """An SI value of process-data object ``index`` (``QUANTITY``) in the drive's units."""
         return getattr(self, QUANTITY[index])(value)
 
     def to_si(self, index: int, raw: int) -> float:
         """Process-data object ``index``'s raw value in SI."""
-        return {"position": self.metres, "velocity": self.metres_per_second, "force": self.newtons}[
-            QUANTITY[index]](raw)
+        return {"position": self.metres, "velocity": self.metres_per_second, "force": self.newtons,
+                "mass": self.kilograms}[QUANTITY[index]](raw)

@@ -6,7 +6,8 @@ Tuning by the standard rules for cascades (Froehr/Orttenburger, Schroeder "Elekt
   K_p = L_s / (2 T_sigma_i); ~4.3 % step overshoot; closed loop ~ 1 / (1 + 2 T_sigma_i s).
 - speed loop, symmetrical optimum: plant 1 / (m s) behind the closed current loop, T_sigma_v =
   2 T_sigma_i + (1 + d) T_v (half a period T_v for the backward-difference speed, half for the ZOH of the
-  current reference, d whole periods of command delay): K_p = m / (a T_sigma_v), T_n = a^2 T_sigma_v.
+  current reference, d whole periods of command delay): K_p = m / (a T_sigma_v), T_n = a^2 T_sigma_v; the
+  kernels take it per unit mass (kp_a = K_p / m, ki_a) and the mass from ``scheduling`` (M_a at the pose).
 - position loop: K_v = 1 / (k T_e), T_e = a^2 T_sigma_v the speed loop's equivalent lag (plus, when the speed
   loop is across the bus, the bus cycle's hold and delay); a weak integral T_n = ratio / K_v removes residual
   static error (the paper's loops are all PI).
@@ -48,16 +49,22 @@ def pi_step(error, integral, kp, ki_dt, feedforward, low, high):
     return u, new_integral
 
 
-# The servo's software limits lie this far inside the stroke [m]: braking onto a limit from any speed overshoots
-# it by up to 1.2 mm at the lower end, 1.1 mm at the upper (trip off; the others at home or up to 80 mm / 0.15 rad
-# roll or pitch / 0.3 rad yaw off it: test_closed_loop.test_braking_onto_the_soft_limits), so the carriage stays
-# inside the stroke (itself 10 mm from contact).
+# The servo's software limits lie this far inside the stroke [m]: braking onto a limit from any speed stops short of
+# the stroke (itself 10 mm from contact) from every pose the workspace check accepts
+# (test_closed_loop.test_braking_onto_the_soft_limits).
 SOFT_LIMIT_MARGIN = 0.003
+# Braking toward a stroke end plans with this share of the peak force over the scheduled mass M_s[j, j]: with the
+# one-mass tuning (33.2 kg) 16.4 m/s^2, below what the lower end (the corner, where the arms flatten) leaves a
+# carriage, (F_peak - its gravity load) / M_a[j, j]: 0.41 F_peak / tuning_mass with the others at home (M_a[j, j]
+# 1.85x the tuning mass, gravity 0.23 F_peak), down to 0.24 with them 80 mm / 0.15 rad off home (2.9x, 0.30). The
+# curve allows for the speed loop's lag T_ev (braking_speed).
+BRAKE_SHARE = 0.25
 
 # What the kernels read (``jit.KernelRecord``): the servo's constants of one period, and the current loop's with
-# the motor's. T_s is the loops' nominal period; a step takes the measured one (``servo_step``'s dt).
-SERVO = KernelRecord("Servo", "kp_x", "ki_x", "kp_v", "ki_v", "T_s", "v_max", "F_max", "K_F", "soft_lo",
-                     "soft_hi", "resolution", "a_stop", "T_ev")
+# the motor's. T_s is the loops' nominal period; a step takes the measured one (``servo_step``'s dt). kp_a [1/s],
+# ki_a [1/s^2]: the speed PI per unit mass (``scheduling``).
+SERVO = KernelRecord("Servo", "kp_x", "ki_x", "kp_a", "ki_a", "T_s", "v_max", "F_max", "K_F", "soft_lo",
+                     "soft_hi", "resolution", "T_ev")
 CURRENT_LOOP = KernelRecord("CurrentLoop", "kp", "ki_dt", "T_c", "R_s", "L_s", "psi_M", "pole_pitch", "u_max",
                             "emf_feedforward", "i_peak", "K_F")
 
@@ -79,21 +86,16 @@ class CascadeGains:
     T_sigma_i: float
     T_sigma_v: float
     T_ev: float  # the closed speed loop's equivalent lag a^2 T_sigma_v [s]
-    tuning_mass: float
+    tuning_mass: float  # [kg] the mass kp_v, ki_v are for (``control.speed_schedule`` fixed's)
 
     def servo(self, motor: MotorParams, stroke: tuple[float, float], resolution: float, period: float | None = None):
         """The SERVO record of loops that run every ``period`` [s] (default T_s: the drive's own loops; T_v: the
         controller's in cst)."""
-        # Braking toward a stroke end at a quarter of the peak force over the tuning mass: what the lower end
-        # (the corner, where the arms flatten) leaves a carriage, (F_peak - its gravity load) / M_a[j, j], is
-        # 0.41 F_peak / tuning_mass with the others at home (M_a[j, j] 1.85x the tuning mass, gravity 0.23 F_peak)
-        # and down to 0.24 with them 80 mm / 0.15 rad off home (2.9x, 0.30). The curve allows for the speed
-        # loop's lag T_ev (braking_speed).
         T = self.T_s if period is None else period
-        return SERVO(kp_x=self.kp_x, ki_x=self.ki_x, kp_v=self.kp_v, ki_v=self.ki_v, T_s=T,
-                     v_max=motor.v_max, F_max=motor.K_F * motor.i_peak, K_F=motor.K_F,
-                     soft_lo=stroke[0] + SOFT_LIMIT_MARGIN, soft_hi=stroke[1] - SOFT_LIMIT_MARGIN,
-                     resolution=resolution, a_stop=0.25 * motor.K_F * motor.i_peak / self.tuning_mass, T_ev=self.T_ev)
+        return SERVO(kp_x=self.kp_x, ki_x=self.ki_x, kp_a=self.kp_v / self.tuning_mass,
+                     ki_a=self.ki_v / self.tuning_mass, T_s=T, v_max=motor.v_max, F_max=motor.K_F * motor.i_peak,
+                     K_F=motor.K_F, soft_lo=stroke[0] + SOFT_LIMIT_MARGIN, soft_hi=stroke[1] - SOFT_LIMIT_MARGIN,
+                     resolution=resolution, T_ev=self.T_ev)
 
     def current_loop(self, motor: MotorParams, emf_feedforward: bool = True):
         """The CURRENT_LOOP record (back-EMF and cross-coupling feed-forward on or off)."""
@@ -198,40 +200,50 @@ def position_loop(x_meas, x_ref, v_ff, I_x, dt, s):
 
 
 @njit
-def speed_loop(v, x_meas, v_meas, F_ff, I_v, dt, s):
-    """The speed PI of one actuator for a period of dt [s]: the command ``v`` toward a stroke end held to the
-    braking curve of the distance left (``braking_speed``: a_stop after the speed loop's lag T_ev). Returns
-    (speed command [m/s], force [N] within +-F_max, new integral)."""
-    v_cmd = max(min(v, braking_speed(s.soft_hi - x_meas, s.a_stop, s.T_ev)),
-                -braking_speed(x_meas - s.soft_lo, s.a_stop, s.T_ev))
-    F, I_v = pi_step(v_cmd - v_meas, I_v, s.kp_v, s.ki_v * dt, F_ff, -s.F_max, s.F_max)
-    return v_cmd, F, I_v
+def speed_loops(v, x_meas, v_meas, F_ff, I_v, dt, s, M):
+    """The speed PI of n actuators for a period of dt [s] on the scheduled inertia M (n, n) [kg] (``scheduling``):
+    each command ``v`` toward a stroke end held to the braking curve of the distance left (``braking_speed``:
+    ``BRAKE_SHARE`` F_max / M[j, j] after the speed loop's lag T_ev), then F = F_ff + M (kp_a e) + I_v with
+    I_v += M (ki_a dt e), e the speed errors, each force within +-F_max (``pi_step``'s anti-windup on each row).
+    Returns (speed commands [m/s], forces [N]); I_v in place."""
+    n = v.shape[0]
+    v_cmd, e, F = np.empty(n), np.empty(n), np.empty(n)
+    for j in range(n):
+        a_stop = BRAKE_SHARE * s.F_max / M[j, j]
+        v_cmd[j] = max(min(v[j], braking_speed(s.soft_hi - x_meas[j], a_stop, s.T_ev)),
+                       -braking_speed(x_meas[j] - s.soft_lo, a_stop, s.T_ev))
+        e[j] = v_cmd[j] - v_meas[j]
+    for j in range(n):
+        Me = 0.0
+        for k in range(n):
+            Me += M[j, k] * e[k]
+        F[j], I_v[j] = pi_step(Me, I_v[j], s.kp_a, s.ki_a * dt, F_ff[j], -s.F_max, s.F_max)
+    return v_cmd, F
 
 
 @njit
-def servo_step(x_meas, x_prev, dt, x_ref, v_ref, F_ff, I_x, I_v, servo):
-    """Position and speed PI of all six actuators for one period of the loops, dt [s] since x_prev was read.
+def servo_step(x_meas, x_prev, dt, x_ref, v_ref, F_ff, I_x, I_v, servo, M):
+    """Position and speed PI of n actuators for one period of the loops, dt [s] since x_prev was read.
 
     x_meas, x_prev: encoder positions now and dt ago [m]; the speed is their backward difference over the
     measured dt (a late cycle reads as the speed it is), the integrals grow by ki dt. x_ref, v_ref: reference and
     its velocity feed-forward; F_ff: force feed-forward [N]; I_x, I_v: integrals (updated in place); servo: the
-    SERVO record. ``position_loop`` then ``speed_loop``; while the force is saturated or the braking curve holds
-    the command the position integral stands still (no wind-up through a clamped loop). Returns (i_q reference
-    [A], speed command [m/s]).
+    SERVO record; M: the speed loops' inertia (``scheduling``). ``position_loop`` then ``speed_loops``; while the
+    force is saturated or the braking curve holds the command the position integral stands still (no wind-up
+    through a clamped loop). Returns (i_q reference [A], speed command [m/s]).
     """
     s = servo[0]
     n = x_meas.shape[0]
-    iq_ref = np.empty(n)
-    v_cmd = np.empty(n)
+    v = np.empty(n)
+    I_x_before = I_x.copy()
     v_meas = (x_meas - x_prev) / dt
     for j in range(n):
-        I_x_before = I_x[j]
-        v, I_x[j] = position_loop(x_meas[j], x_ref[j], v_ref[j], I_x[j], dt, s)
-        v_cmd[j], F, I_v[j] = speed_loop(v, x_meas[j], v_meas[j], F_ff[j], I_v[j], dt, s)
-        if abs(F) >= s.F_max or v_cmd[j] != v:
-            I_x[j] = I_x_before
-        iq_ref[j] = F / s.K_F
-    return iq_ref, v_cmd
+        v[j], I_x[j] = position_loop(x_meas[j], x_ref[j], v_ref[j], I_x[j], dt, s)
+    v_cmd, F = speed_loops(v, x_meas, v_meas, F_ff, I_v, dt, s, M)
+    for j in range(n):
+        if abs(F[j]) >= s.F_max or v_cmd[j] != v[j]:
+            I_x[j] = I_x_before[j]
+    return F / s.K_F, v_cmd
 
 
 @njit

@@ -12,13 +12,17 @@ on the newest commands it has (``drive_loops``), then its current loop (``drive.
 - csp: command = (position [m] (0x607A), velocity offset, force offset), the reference and its feed-forward; the
   drive extrapolates them to each servo instant and closes position and speed at T_s.
 
+A fourth row carries, in csv and csp, the mass [kg] the drive's speed loop is scheduled with (``scheduling``: the
+controller computes it from the pose every bus cycle; the drive takes the newest). The controller's own speed loop
+(cst) takes the inertia matrix.
+
 Between bus cycles a csv or csp drive extrapolates from its newest commands, tau seconds after the newest was
 sampled (tau = (d m + i) T_s in its i-th servo cycle of a bus cycle, d the command delay): the position through
 the three newest (the Newton polynomial on their sample instants, exact for a quadratic path), the velocity and
 force offsets through the two newest (linearly). Late or lost commands: it extrapolates at most
 ``EXTRAPOLATION_LIMIT`` bus cycles past the cycle its newest command is for, then holds (the position where the
 extrapolation reached, no velocity offset, csv's speed command zero: the carriage stops), until a command comes
-or its command watchdog puts it into HOLD. A cst drive holds its force. The drive's history is (3, 3, n): the
+or its command watchdog puts it into HOLD. A cst drive holds its force. The drive's history is (3, 4, n): the
 newest command first; before its first command, the path through that command at its velocity offset
 (``start_history``).
 """
@@ -27,14 +31,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from .control import position_loop, servo_step, speed_loop
+from .control import position_loop, servo_step, speed_loops
 from .drive import drive_cycle
-from .jit import njit
+from .jit import KernelRecord, njit
 from .params import DRIVE_MODES
+from .scheduling import scheduled_inertia
 from .supervision import supervise
 
 CST, CSV, CSP = (DRIVE_MODES.index(name) for name in ("cst", "csv", "csp"))
 EXTRAPOLATION_LIMIT = 2  # [bus cycles] past the one the newest command is for: one lost or late cycle is bridged
+MASS = 3  # the command's row of the drive's scheduled mass (csv, csp)
+# The controller's speed-loop schedule (``scheduling.scheduled_inertia``): its kind, whether the drives close speed,
+# the fixed mass [kg], and the pose estimate it tracks (in place).
+SCHEDULE = KernelRecord("Schedule", ("kind", np.int64, 0), ("decentralized", np.int64, 0), "fixed_mass",
+                        ("pose", np.float64, 6))
 
 
 @njit
@@ -54,18 +64,18 @@ def extrapolate(x, x_1, x_2, v, v_1, F, F_1, tau, h1, h2, T_s, lead):
 
 
 @njit
-def controller_loops(mode, x, x_prev, dt, limited, xr, vr, Fr, servo, I_x, I_v):
+def controller_loops(mode, x, x_prev, dt, limited, xr, vr, Fr, servo, I_x, I_v, M):
     """The loops the controller closes on the supervised reference (xr, vr, Fr) with the encoder positions x, dt
     [s] after x_prev (``servo``: its SERVO record, period T_b; I_x, I_v: its integrals, in place; csv's position
     integral stands still for a drive whose state says ``limited``, its force or its braking curve binding: CiA
     402 statusword bit 11, internal limit active; in csv and csp,
     where the drives close speed, I_v is the bumpless start's force (``bumpless_speed_integral``), added to every
-    force offset: what cst's speed integral starts with, so the drives' own integrals start at zero). Returns (the
-    (3, 6) command of ``mode``, rows as the module docstring says (cst: the force in row 0), the speed command of
-    cst's speed loop (else zeros))."""
-    command = np.zeros((3, 6))
+    force offset: what cst's speed integral starts with, so the drives' own integrals start at zero); M: the speed
+    loops' inertia (``scheduling``). Returns (the (4, 6) command of ``mode``, rows as the module docstring says
+    (cst: the force in row 0), the speed command of cst's speed loop (else zeros))."""
+    command = np.zeros((4, 6))
     if mode == CST:
-        iq, v_cmd = servo_step(x, x_prev, dt, xr, vr, Fr, I_x, I_v, servo)
+        iq, v_cmd = servo_step(x, x_prev, dt, xr, vr, Fr, I_x, I_v, servo, M)
         command[0] = iq * servo[0].K_F
         return command, v_cmd
     if mode == CSV:
@@ -77,22 +87,36 @@ def controller_loops(mode, x, x_prev, dt, limited, xr, vr, Fr, servo, I_x, I_v):
         command[0] = xr
     command[1] = vr
     command[2] = Fr + I_v
+    for j in range(6):
+        command[MASS, j] = M[j, j]
     return command, np.zeros(6)
 
 
 @njit
-def bus_command(mode, n, since, x, x_prev, dt, limited, x_ref, v_ref, F_ref, hold, stop, guard, servo, I_x, I_v):
+def schedule_inertia(schedule, x, P1, P0, U, L, m, com, inertia, g, m_c, B):
+    """The speed loops' inertia for the encoder positions x of a SCHEDULE record (its pose estimate updated):
+    ``scheduling.scheduled_inertia``."""
+    sc = schedule[0]
+    return scheduled_inertia(sc.kind, sc.decentralized, sc.fixed_mass, x, sc.pose, P1, P0, U, L, m, com, inertia, g,
+                             m_c, B)
+
+
+@njit
+def bus_command(mode, n, since, x, x_prev, dt, limited, x_ref, v_ref, F_ref, hold, stop, guard, servo, I_x, I_v,
+                schedule, P1, P0, U, L, m, com, inertia, g, m_c, B):
     """The controller's part of bus cycle n, dt [s] after the one before: the supervision (``supervise``) on the
-    drives' encoder positions x, then ``controller_loops``. Returns (since, command, speed command, the actuator
-    that tripped now or -1)."""
+    drives' encoder positions x, the speed loops' inertia there (``scheduling.scheduled_inertia``; ``schedule``: the
+    SCHEDULE record, its pose estimate updated; then the mechanism's arguments), then ``controller_loops``.
+    Returns (since, command, speed command, the actuator that tripped now or -1)."""
     since, xr, vr, Fr, tripped = supervise(n, since, x, x_prev, dt, x_ref, v_ref, F_ref, hold, stop, guard, servo)
-    command, v_cmd = controller_loops(mode, x, x_prev, dt, limited, xr, vr, Fr, servo, I_x, I_v)
+    M = schedule_inertia(schedule, x, P1, P0, U, L, m, com, inertia, g, m_c, B)
+    command, v_cmd = controller_loops(mode, x, x_prev, dt, limited, xr, vr, Fr, servo, I_x, I_v, M)
     return since, command, v_cmd, tripped
 
 
 @njit
 def start_history(mode, command, T_b):
-    """A drive's history (3, 3, n) before its first command (3, n): that command, and before it the path through
+    """A drive's history (3, 4, n) before its first command (4, n): that command, and before it the path through
     it at its velocity offset (csp: positions T_b apart along it; cst, csv: the command again)."""
     history = np.empty((3,) + command.shape)
     for age in range(3):
@@ -105,7 +129,7 @@ def start_history(mode, command, T_b):
 @njit
 def drive_loops(mode, x_meas, x_prev, dt, tau, history, h1, h2, I_x, I_v, servo, lead, tau_hold):
     """The drives' own loops of one servo cycle, dt [s] after the previous one, tau [s] after the newest command
-    of ``history`` ((3, 3, n), the newest first, sampled h1 and h1 + h2 [s] apart) was sampled; beyond
+    of ``history`` ((3, 4, n), the newest first, sampled h1 and h1 + h2 [s] apart) was sampled; beyond
     ``tau_hold`` [s] the setpoint holds (module docstring). ``servo``: the drives' SERVO record (period T_s), I_x,
     I_v their integrals (in place). Returns (the n i_q references [A], the speed commands of the drives' speed
     loops [m/s] (zeros in cst, where the controller closes speed), whether a drive's loops were held by a limit
@@ -123,17 +147,15 @@ def drive_loops(mode, x_meas, x_prev, dt, tau, history, h1, h2, I_x, I_v, servo,
                                              now[2, j], before[2, j], t, h1, h2, s.T_s, lead)
         if held:
             v_t[j] = 0.0
+    M = np.diag(now[MASS].copy())
     if mode == CSP:
-        iq, v_cmd = servo_step(x_meas, x_prev, dt, x_t, v_t, F_t, I_x, I_v, servo)
+        iq, v_cmd = servo_step(x_meas, x_prev, dt, x_t, v_t, F_t, I_x, I_v, servo, M)
         return iq, v_cmd, np.abs(iq) * s.K_F >= s.F_max
-    iq, v_cmd, limited = np.empty(n), np.empty(n), np.empty(n, np.bool_)
-    v_meas = (x_meas - x_prev) / dt
+    v = np.empty(n)
     for j in range(n):
-        v = 0.0 if held else min(max(now[0, j] + v_t[j], -s.v_max), s.v_max)
-        v_cmd[j], F, I_v[j] = speed_loop(v, x_meas[j], v_meas[j], F_t[j], I_v[j], dt, s)
-        iq[j] = F / s.K_F
-        limited[j] = abs(F) >= s.F_max or v_cmd[j] != v
-    return iq, v_cmd, limited
+        v[j] = 0.0 if held else min(max(now[0, j] + v_t[j], -s.v_max), s.v_max)
+    v_cmd, F = speed_loops(v, x_meas, (x_meas - x_prev) / dt, F_t, I_v, dt, s, M)
+    return F / s.K_F, v_cmd, (np.abs(F) >= s.F_max) | (v_cmd != v)
 
 
 @njit
@@ -158,11 +180,14 @@ def hold_after(delay, T_b):
     return (delay + EXTRAPOLATION_LIMIT) * T_b
 
 
-def start_command(mode: int, x0: np.ndarray, v0: np.ndarray, F0: np.ndarray, T_b: float) -> np.ndarray:
-    """The command (3, n) for the bus cycle before the first feedback (command_delay 1), from the carriages'
-    positions x0, speeds v0 and holding forces F0 at the start: cst: F0; csv: no speed correction, v0 and F0 as
-    offsets; csp: where the carriages were a bus cycle before, moving at v0, with F0."""
+def start_command(mode: int, x0: np.ndarray, v0: np.ndarray, F0: np.ndarray, T_b: float,
+                  masses: np.ndarray) -> np.ndarray:
+    """The command (4, n) for the bus cycle before the first feedback (command_delay 1), from the carriages'
+    positions x0, speeds v0 and holding forces F0 at the start and the drives' scheduled masses there: cst: F0;
+    csv: no speed correction, v0 and F0 as offsets; csp: where the carriages were a bus cycle before, moving at v0,
+    with F0."""
+    zeros = np.zeros_like(F0)
     if mode == CST:
-        return np.vstack([F0, np.zeros_like(F0), np.zeros_like(F0)])
-    x = np.zeros_like(x0) if mode == CSV else x0 - T_b * v0
-    return np.vstack([x, v0, F0]).astype(float)
+        return np.vstack([F0, zeros, zeros, zeros]).astype(float)
+    x = zeros if mode == CSV else x0 - T_b * v0
+    return np.vstack([x, v0, F0, masses]).astype(float)

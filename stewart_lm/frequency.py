@@ -29,14 +29,33 @@ from .reference import DOF_NAMES, sine_reference, single_dof
 BODE_FREQUENCIES = np.logspace(-1, np.log10(500.0), 300)  # [Hz] the grid `stewart-lm bode` and the README use
 
 
-def linear_response(plat, freqs: np.ndarray, feedforward: str = "none") -> np.ndarray:
-    """(len(freqs), 6) complex closed-loop response pose / pose_ref per DOF from the linearised model.
+def loop_terms(plat, f: float) -> tuple[complex, complex, complex, complex, complex]:
+    """The discrete cascade at f [Hz] per unit mass (``linear_response``): (lag, C_v (the speed PI per unit mass,
+    kp_a + ki_a T_v / (1 - 1/z)), C_x (the position PI), D (the backward-difference speed), H (the bus between
+    the position loop and the speed loop))."""
+    g, ctrl = plat.gains, plat.params.control
+    T_v, d_v, T_x, _ = loop_periods(ctrl)
+    T_b, d = 1.0 / ctrl.exchange_rate, ctrl.command_delay
+    s = 2j * np.pi * f
+    z_v, z_x, z_b = np.exp(s * T_v), np.exp(s * T_x), np.exp(s * T_b)
+    m = g.tuning_mass
+    Cx = g.kp_x + g.ki_x * T_x / (1 - 1 / z_x)
+    Cv, D = (g.kp_v + g.ki_v * T_v / (1 - 1 / z_v)) / m, (1 - 1 / z_v) / T_v
+    lag = z_v ** (-d_v) * (1 - np.exp(-s * T_v)) / (s * T_v) / (1 + 2 * g.T_sigma_i * s)
+    bus = z_b ** (-d) * (1 - np.exp(-s * T_b)) / (s * T_b) if ctrl.drive_mode == "csv" else 1.0
+    return lag, Cv, Cx, D, bus
+
+
+def linear_response(plat, freqs: np.ndarray, feedforward: str = "none", pose=None) -> np.ndarray:
+    """(len(freqs), 6) complex closed-loop response pose / pose_ref per DOF from the linearised model at ``pose``
+    (default home).
 
     Per actuator, with D = (1 - 1/z)/T the backward difference, lag = z^-d ZOH / (1 + 2 T_sigma_i s) the speed
     loop's force path (its period T_v and delay d: ``control.loop_periods``), H the bus between the position
-    loop and the speed loop (csv: its speed command held an exchange period T_b and d periods late; else 1):
-    force = lag [C_v (H C_x (E_p r - x) + f_v E_v r - D x) + f_F E_F M_a s^2 r] and M_a s^2 x = force + air,
-    so (M_a s^2 + K I - A_air) x = B r with K = lag C_v (H C_x + D), B = lag C_v (H C_x E_p + f_v E_v) I +
+    loop and the speed loop (csv: its speed command held an exchange period T_b and d periods late; else 1), M_s
+    the speed loops' scheduled inertia (``scheduling``) and C_v their PI per unit mass (``loop_terms``):
+    force = lag M_s [C_v (H C_x (E_p r - x) + f_v E_v r - D x)] + f_F lag E_F M_a s^2 r and M_a s^2 x = force +
+    air, so (M_a s^2 + lag M_s C_v (H C_x + D) - A_air) x = B r with B = lag M_s C_v (H C_x E_p + f_v E_v) +
     f_F lag M_a s^2 E_F. The reference path: cst E_p = 1, E_v = D, E_F = 1 + lead (1 - 1/z) the linear
     extrapolation of the sampled model force (not the ideal e^(s lead T), over-amplifying above ~100 Hz); csv,
     csp: the drive's extrapolation between bus cycles (``extrapolation_response``), E_p its position in csp, 1 in
@@ -46,30 +65,25 @@ def linear_response(plat, freqs: np.ndarray, feedforward: str = "none") -> np.nd
     """
     if feedforward not in ("none", "velocity", "full"):
         raise ValueError(f"feedforward {feedforward!r}; allowed none, velocity, full")
-    g, ctrl = plat.gains, plat.params.control
-    T_v, d_v, T_x, _ = loop_periods(ctrl)
-    T_b, d = 1.0 / ctrl.exchange_rate, ctrl.command_delay
+    ctrl = plat.params.control
+    T_b = 1.0 / ctrl.exchange_rate
     f_v = 0.0 if feedforward == "none" else 1.0
-    Ma = plat.reduced_mass(plat.home)
-    J = plat.jacobian(plat.home)
+    pose = plat.home if pose is None else np.asarray(pose, float)
+    Ma, Ms = plat.reduced_mass(pose), plat.speed_inertia(pose)
+    J = plat.jacobian(pose)
     Jinv = np.linalg.inv(J)
-    K_air, C_air = linearised_wrench(plat.params.aero, plat.home)
-    I6 = np.eye(6)
+    K_air, C_air = linearised_wrench(plat.params.aero, pose)
     H = np.empty((len(freqs), 6), complex)
     for i, f in enumerate(np.asarray(freqs, float)):
         s = 2j * np.pi * f
-        z_v, z_x, z_b = np.exp(s * T_v), np.exp(s * T_x), np.exp(s * T_b)
-        Cx = g.kp_x + g.ki_x * T_x / (1 - 1 / z_x)
-        Cv, D = g.kp_v + g.ki_v * T_v / (1 - 1 / z_v), (1 - 1 / z_v) / T_v
-        lag = z_v ** (-d_v) * (1 - np.exp(-s * T_v)) / (s * T_v) / (1 + 2 * g.T_sigma_i * s)
+        lag, Cv, Cx, D, bus = loop_terms(plat, f)
         if ctrl.drive_mode == "cst":
-            bus, E_p, E_v, E_F = 1.0, 1.0, D, 1 + plat.feedforward_lead * (1 - 1 / z_b)
+            E_p, E_v, E_F = 1.0, D, 1 + plat.feedforward_lead * (1 - np.exp(-s * T_b))
         else:
             E_x, E_v, E_F = extrapolation_response(plat, f)
-            bus, E_p = (z_b ** (-d) * (1 - np.exp(-s * T_b)) / (s * T_b), 1.0) if ctrl.drive_mode == "csv" else \
-                (1.0, E_x)
-        A = Ma * s ** 2 + lag * Cv * (bus * Cx + D) * I6 - Jinv.T @ (K_air + s * C_air) @ Jinv
-        B = lag * Cv * (bus * Cx * E_p + f_v * E_v) * I6
+            E_p = 1.0 if ctrl.drive_mode == "csv" else E_x
+        A = Ma * s ** 2 + lag * Cv * (bus * Cx + D) * Ms - Jinv.T @ (K_air + s * C_air) @ Jinv
+        B = lag * Cv * (bus * Cx * E_p + f_v * E_v) * Ms
         if feedforward == "full":
             B = B + lag * Ma * s ** 2 * E_F
         H[i] = np.diag(Jinv @ np.linalg.solve(A, B) @ J)

@@ -221,6 +221,37 @@ def workspace_violations(geom: Geometry, pose: np.ndarray, min_conditioning: flo
     return problems
 
 
+@njit
+def forward_kinematics_kernel(target, guess, P1, P0, U, L, tol, max_iter):
+    """Newton's method on IK(pose) = target from a reachable ``guess``, with the analytic Jacobian and
+    backtracking (genhexkins style): (pose, iterations, max |IK(pose) - target| [m]); it stops at ``tol`` [m],
+    after ``max_iter`` iterations, or when no step along Newton's direction lowers the residual."""
+    q = guess.copy()
+    d_v, r, d, du, status = leg_geometry(q, P1, P0, U, L)
+    res = d_v - target
+    err = np.max(np.abs(res))
+    it = 0
+    while err > tol and it < max_iter:
+        it += 1
+        J = pose_jacobian_kernel(q, r, d, du)
+        step = np.linalg.solve(J, res)
+        if not np.all(np.isfinite(step)):
+            break
+        alpha, moved = 1.0, False
+        while alpha > 1e-6 and not moved:
+            trial = q - alpha * step
+            d_t, r_t, d_a, du_t, st = leg_geometry(trial, P1, P0, U, L)
+            if np.all(st == OK):
+                res_t = d_t - target
+                err_t = np.max(np.abs(res_t))
+                if err_t < err or err_t <= tol:
+                    q, r, d, du, res, err, moved = trial, r_t, d_a, du_t, res_t, err_t, True
+            alpha *= 0.5
+        if not moved:
+            break
+    return q, it, err
+
+
 @dataclass(frozen=True)
 class ForwardKinematicsResult:
     pose: np.ndarray
@@ -240,33 +271,10 @@ def forward_kinematics_solve(
     if target.shape != (6,) or not np.all(np.isfinite(target)):
         raise ValueError(f"dV must be 6 finite actuator positions, got {target!r}")
     q = np.array(geom.home if guess is None else guess, dtype=float)
-    d_v, r, d, du, status = leg_geometry(q, geom.P1, geom.P0, geom.U, geom.L)
-    if np.any(status != OK):
+    if np.any(leg_geometry(q, geom.P1, geom.P0, geom.U, geom.L)[4] != OK):
         raise ValueError(f"forward-kinematics guess {q} is not a reachable pose")
-    res = d_v - target
-    err = float(np.max(np.abs(res)))
-    it = 0
-    while err > tol and it < max_iter:
-        it += 1
-        J = pose_jacobian_kernel(q, r, d, du)
-        try:
-            step = np.linalg.solve(J, res)
-        except np.linalg.LinAlgError:
-            break
-        alpha = 1.0
-        while alpha > 1e-6:
-            trial = q - alpha * step
-            d_t, r_t, d_a, du_t, st = leg_geometry(trial, geom.P1, geom.P0, geom.U, geom.L)
-            if np.all(st == OK):
-                res_t = d_t - target
-                err_t = float(np.max(np.abs(res_t)))
-                if err_t < err or err_t <= tol:
-                    q, r, d, du, res, err = trial, r_t, d_a, du_t, res_t, err_t
-                    break
-            alpha *= 0.5
-        else:
-            break
-    return ForwardKinematicsResult(pose=q, iterations=it, residual=err, converged=err <= max(tol, 1e-15))
+    q, it, err = forward_kinematics_kernel(target, q, geom.P1, geom.P0, geom.U, geom.L, tol, max_iter)
+    return ForwardKinematicsResult(pose=q, iterations=int(it), residual=float(err), converged=err <= max(tol, 1e-15))
 
 
 def forward_kinematics(

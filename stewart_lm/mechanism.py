@@ -207,6 +207,20 @@ def _motor_forces(M, bias, Jt, kappa, dVdot, twist_dot, wext, m_c, B):
 
 
 @njit
+def actuator_inertia_kernel(pose, P1, P0, U, L, m, com, inertia, g, m_c, B):
+    """At rest at a pose: (M_a, the static forces [N], status): M_a = J_t^-T M_t J_t^-1 + m_c I [kg], the
+    actuator-space inertia (its diagonal the reduced masses m_red_j of eq. 35), and the motor forces that hold
+    the platform there (virtual work: J_t^T F = -W_g)."""
+    zeros = np.zeros(6)
+    M, bias, Jt, kappa, _, dVdot, status = chain_terms(pose, zeros, P1, P0, U, L, m, com, inertia, g)
+    Jinv = np.linalg.inv(Jt)
+    Ma = Jinv.T @ M @ Jinv
+    for j in range(6):
+        Ma[j, j] += m_c
+    return Ma, _motor_forces(M, bias, Jt, kappa, dVdot, zeros, zeros, m_c, B), status
+
+
+@njit
 def inverse_dynamics_kernel(pose, twist, twist_dot, wext, P1, P0, U, L, m, com, inertia, g, m_c, B):
     """Motor forces F (6,) that produce twist_dot at (pose, twist) under the external wrench ``wext``."""
     M, bias, Jt, kappa, _, dVdot, _ = chain_terms(pose, twist, P1, P0, U, L, m, com, inertia, g)
@@ -288,9 +302,8 @@ class Mechanism:
 
     def reduced_mass(self, pose) -> np.ndarray:
         """Actuator-space inertia M_a = J_t^-T M_t J_t^-1 + m_c I [kg]; diag(M_a) = m_red_j (eq. 35)."""
-        M, _, Jt, _, _ = self._terms(pose, None)
-        Jinv = np.linalg.inv(Jt)
-        return Jinv.T @ M @ Jinv + self.mass.m_c * np.eye(6)
+        self._terms(pose, None)  # raises on an unreachable pose
+        return actuator_inertia_kernel(np.asarray(pose, float), *self.args)[0]
 
     def energy(self, pose, twist) -> float:
         """Kinetic plus potential energy [J] of platform and carriages (gravity potential -m g.r_com)."""

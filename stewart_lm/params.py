@@ -1,8 +1,6 @@
 """Parameter dataclasses and their one loader: the ROS 2 parameter files in ``config/``.
-
 A file holds ``{node_or_/**: {ros__parameters: {section: {name: value}}}}``; ROS sees the nested keys as
-``section.name`` parameters, the core reads the same dictionaries into these dataclasses.
-"""
+``section.name`` parameters, the core reads the same dictionaries into these dataclasses."""
 
 from __future__ import annotations
 
@@ -17,10 +15,10 @@ from typing import Any
 import yaml
 
 FEEDFORWARD_MODES = ("none", "velocity", "static", "full")
-# Where the loops of the cascade run (the CiA 402 cyclic synchronous modes; docs/model.md, "Drive modes"): cst the
-# controller closes position and speed at the exchange rate and sends a force; csv it closes position and sends a
-# speed with offsets; csp it sends the position with velocity and force offsets, and the drive closes all three.
-DRIVE_MODES = ("cst", "csv", "csp")
+# Where the loops of the cascade run (CiA 402's cyclic synchronous modes; docs/model.md, "Drive modes"): cst the
+# controller closes position and speed and sends a force; csv it closes position and sends a speed with offsets;
+# csp it sends the position with offsets, the drive closes all three. The speed loop's mass: scheduling.py.
+DRIVE_MODES, SPEED_SCHEDULES = ("cst", "csv", "csp"), ("inertia", "fixed")
 # The aerodynamic coefficients of a wind-tunnel model (``AeroParams``; per radian, rate terms with c/2V, b/2V).
 AERO_COEFFICIENTS = ("CX_0", "CZ_0", "Cm_0", "CZ_alpha", "Cm_alpha", "Cm_q", "Cm_alpha_dot", "CY_beta", "Cl_beta",
                      "Cn_beta", "Cl_p", "Cl_r", "Cn_p", "Cn_r")
@@ -160,6 +158,7 @@ class ControlParams:
     position_bandwidth_factor: float = 2.0
     position_integral_ratio: float = 10.0
     tuning_mass: float = 0.0
+    speed_schedule: str = "fixed"
     feedforward: str = "full"
     command_delay: int = 1
     current_loop: str = "drive"
@@ -194,6 +193,7 @@ class ControlParams:
         _choice("control.command_delay", self.command_delay, (0, 1))
         _choice("control.feedforward", self.feedforward, FEEDFORWARD_MODES)
         _choice("control.drive_mode", self.drive_mode, DRIVE_MODES)
+        _choice("control.speed_schedule", self.speed_schedule, SPEED_SCHEDULES)
         if self.current_loop == "controller" and (self.drive_mode != "cst" or self.servo_steps_per_exchange != 1):
             raise ParameterError("parameter 'control.current_loop' = 'controller' needs drive_mode 'cst' at an "
                                  f"exchange_rate equal to the servo_rate; got {self.drive_mode!r} at "

@@ -11,10 +11,12 @@ import numpy as np
 
 from . import kinematics
 from .control import CascadeGains, tune_cascade
+from .drive_modes import SCHEDULE, schedule_inertia
 from .geometry import Geometry
 from .kinematics import raise_unreachable
+from .margins import MIN_PHASE_MARGIN, MarginTable, margin_table, pose_margins
 from .mechanism import MassModel, Mechanism, reference_kernel
-from .params import PlatformParams, config_dir, load_params
+from .params import SPEED_SCHEDULES, PlatformParams, config_dir, load_params
 from .simulation import MechanismResult, SimulationResult, simulate_closed_loop, simulate_mechanism
 
 
@@ -79,7 +81,18 @@ class Platform:
         return kinematics.conditioning(self.geometry, pose)
 
     def workspace_violations(self, pose) -> list[str]:
-        return kinematics.workspace_violations(self.geometry, pose)
+        """Every reason a pose is outside the usable workspace (``kinematics.workspace_violations``), and where the
+        loop would be marginal there: a mode's phase margin under ``margins.MIN_PHASE_MARGIN``."""
+        problems = kinematics.workspace_violations(self.geometry, pose)
+        if not problems:
+            m = pose_margins(self, pose)
+            if m.worst < MIN_PHASE_MARGIN:
+                i = int(np.argmin(m.phase_margin))
+                problems.append(f"the loop would be marginal: phase margin {m.worst:.1f} deg < {MIN_PHASE_MARGIN:g} "
+                                f"in a mode of {m.ratio[i]:.2f}x the mass its speed loop is scheduled for "
+                                f"({self.params.control.drive_mode}, speed_schedule "
+                                f"{self.params.control.speed_schedule})")
+        return problems
 
     # dynamics
     def static_forces(self, pose) -> np.ndarray:
@@ -107,6 +120,23 @@ class Platform:
         loop-gain ratio in its lightest and its heaviest mode (20.0 and 55.3 kg -> 33.2 kg by default)."""
         eig = np.linalg.eigvalsh(self.reduced_mass(self.home))
         return float(np.sqrt(eig[0] * eig[-1]))
+
+    def schedule(self, pose):
+        """The controller's speed-loop schedule (``drive_modes.SCHEDULE``) with its pose estimate at ``pose``."""
+        ctrl = self.params.control
+        return SCHEDULE(kind=SPEED_SCHEDULES.index(ctrl.speed_schedule), decentralized=int(ctrl.drive_mode != "cst"),
+                        fixed_mass=self.gains.tuning_mass, pose=np.asarray(pose, float))
+
+    def speed_inertia(self, pose) -> np.ndarray:
+        """The speed loops' inertia M_s (6, 6) [kg] at a pose (``scheduling.scheduled_inertia``): M_a there, its
+        decentralized diagonal where the drives close speed, or tuning_mass I (``control.speed_schedule``)."""
+        return schedule_inertia(self.schedule(pose), self.inverse_kinematics(pose, check_stroke=False),
+                                *self.mechanism.args)
+
+    @cached_property
+    def margins(self) -> MarginTable:
+        """Phase margin and bandwidth of one mode of the loop against its mass ratio (``margins.margin_table``)."""
+        return margin_table(self)
 
     @cached_property
     def gains(self) -> CascadeGains:

@@ -69,13 +69,14 @@ class SimulationResult:
 
 @njit
 def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, D_x, D_v, history, pending, stop,
-                 n_mech, n_c, m, delay, mode, bus_servo, drive_servo, lead, current_loop, guard, air, P1, P0, U, L,
-                 mass, com, inertia, g, m_c, B):
+                 n_mech, n_c, m, delay, mode, bus_servo, drive_servo, lead, current_loop, guard, schedule, air, P1, P0,
+                 U, L, mass, com, inertia, g, m_c, B):
     """The servo cycles of ``run_cascade`` (module docstring) on the bus-rate reference stream x_ref, v_ref, F_ff
-    (N_b + 1, 6): the controller's integrals I_x, I_v, the drives' D_x, D_v; the drives' history (3, 3, 6, set at
-    the first bus cycle from their first command: ``start_history``) and the command under way (3, 6: with a
-    command delay, ``start_command``). Returns (cycles done, pose, dV, dV', force, i_q reference, the drives' states
-    after each cycle, speed command, trip (cycle, actuator, error); -1s without)."""
+    (N_b + 1, 6): the controller's integrals I_x, I_v, the drives' D_x, D_v; the drives' history (3, 4, 6, set at
+    the first bus cycle from their first command: ``start_history``) and the command under way (4, 6: with a
+    command delay, ``start_command``); the controller's speed-loop ``schedule`` (``drive_modes.SCHEDULE``).
+    Returns (cycles done, pose, dV, dV', force, i_q reference, the drives' states after each cycle, speed command,
+    trip (cycle, actuator, error); -1s without)."""
     T_s, T_b, resolution = drive_servo[0].T_s, bus_servo[0].T_s, drive_servo[0].resolution
     N = (x_ref.shape[0] - 1) * m
     out_pose = np.empty((N + 1, 6))
@@ -111,7 +112,8 @@ def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, D_x, D_v, hi
         if i == 0:
             n = k // m
             since, command, v_bus, tripped = bus_command(mode, n, since, x_meas, x_bus, T_b, limited, x_ref[n],
-                                                         v_ref[n], F_ff[n], False, stop, guard, bus_servo, I_x, I_v)
+                                                         v_ref[n], F_ff[n], False, stop, guard, bus_servo, I_x, I_v,
+                                                         schedule, P1, P0, U, L, mass, com, inertia, g, m_c, B)
             if tripped >= 0:
                 trip = (k, tripped, x_meas[tripped] - x_ref[n, tripped])
             x_bus = x_meas
@@ -245,13 +247,13 @@ def run_cascade(plat, dV_ref: np.ndarray, v_ref: np.ndarray, F_ff: np.ndarray, p
     I_v = bumpless_speed_integral(F0, F_ff[0]) if I_v0 is None else np.array(I_v0, float)
     dV_ref, v_ref, F_ff = (np.ascontiguousarray(a, float) for a in (dV_ref, v_ref, F_ff))
     x0 = plat.inverse_kinematics(pose0, check_stroke=False)
-    pending = start_command(mode, x0, v0, np.asarray(F0, float), m * T_s)
+    pending = start_command(mode, x0, v0, np.asarray(F0, float), m * T_s, np.diag(plat.speed_inertia(pose0)))
     done, pose, dV, dVd, F, iq_ref, el, v_cmd, trip = _closed_loop(
         dV_ref, v_ref, F_ff, np.asarray(pose0, float).copy(), np.asarray(twist0, float).copy(), drives,
-        np.zeros(6), I_v, np.zeros(6), np.zeros(6), np.zeros((3, 3, 6)), pending, new_stop(),
+        np.zeros(6), I_v, np.zeros(6), np.zeros(6), np.zeros((3, 4, 6)), pending, new_stop(),
         int(mechanism_substeps),
         ctrl.current_steps_per_servo, m, ctrl.command_delay, mode, plat.bus_servo, plat.servo, plat.drive_lead,
-        current_loop, trip_guard(ctrl), air_record(plat.params.aero), *plat.mechanism.args)
+        current_loop, trip_guard(ctrl), plat.schedule(pose0), air_record(plat.params.aero), *plat.mechanism.args)
     t = np.arange(N + 1) * T_s
     if done <= N:
         raise SimulationError("the platform left the reachable workspace", float(t[done]))

@@ -90,8 +90,8 @@ def test_a_frame_carries_at_most_eight_bytes():
 
 
 def test_each_mode_maps_what_its_drive_loops_take_in_pdos_of_at_most_eight_bytes():
-    needs = {"csp": {c.TARGET_POSITION, c.VELOCITY_OFFSET, c.TORQUE_OFFSET},
-             "csv": {c.TARGET_VELOCITY, c.VELOCITY_OFFSET, c.TORQUE_OFFSET}, "cst": {c.TARGET_TORQUE}}
+    needs = {"csp": {c.TARGET_POSITION, c.VELOCITY_OFFSET, c.TORQUE_OFFSET, c.LOAD_MASS},
+             "csv": {c.TARGET_VELOCITY, c.VELOCITY_OFFSET, c.TORQUE_OFFSET, c.LOAD_MASS}, "cst": {c.TARGET_TORQUE}}
     for mode, mapping in canbus.PDO_MAPPING.items():
         for pdo in (*mapping["rpdo"], *mapping["tpdo"]):
             assert sum(bits for _, bits in pdo) <= 64 and all(bits % 8 == 0 for _, bits in pdo)
@@ -102,10 +102,10 @@ def test_each_mode_maps_what_its_drive_loops_take_in_pdos_of_at_most_eight_bytes
 
 
 def test_a_bus_cycle_is_one_sync_and_every_drive_s_pdos():
-    cycle = canbus.bus_cycle("csp", 6)  # per drive: RPDO 8 + 4 bytes, TPDO 8 bytes
+    cycle = canbus.bus_cycle("csp", 6)  # per drive: RPDO 8 + 6 bytes, TPDO 8 bytes
     assert cycle.frames == 1 + 6 * 3
-    assert cycle.bits == canbus.frame_bits(0) + 6 * (2 * canbus.frame_bits(8) + canbus.frame_bits(4))
-    assert cycle.bits_unstuffed == 47 + 6 * (2 * 111 + 79)
+    assert cycle.bits == canbus.frame_bits(0) + 6 * (2 * canbus.frame_bits(8) + canbus.frame_bits(6))
+    assert cycle.bits_unstuffed == 47 + 6 * (2 * 111 + 95)
     assert cycle.load(cycle.max_rate(1e6), 1e6) == pytest.approx(canbus.LOAD_LIMIT)
     two = canbus.bus_cycle("csp", 3)
     assert two.max_rate(1e6) > 1.9 * cycle.max_rate(1e6)  # two buses of three: about twice the rate

@@ -78,13 +78,13 @@ def test_the_master_sets_the_drive_up_and_walks_it_to_operation_enabled(rig):
     configure(remote, "csp", bus_cycle=0.002, heartbeat=0.01, master_id=MASTER, master_timeout=0.05)
     assert drive.node.nmt.state == "PRE-OPERATIONAL" and drive.device.state is State.SWITCH_ON_DISABLED
     assert [[var.index for var in pdo] for pdo in remote.rpdo.map.values() if pdo.enabled] == [
-        [c.CONTROLWORD, c.TARGET_POSITION, c.TORQUE_OFFSET], [c.VELOCITY_OFFSET]]
+        [c.CONTROLWORD, c.TARGET_POSITION, c.TORQUE_OFFSET], [c.VELOCITY_OFFSET, c.LOAD_MASS]]
     assert remote.sdo[0x6061].raw == c.Mode.CSP and (remote.sdo[0x60C2][1].raw, remote.sdo[0x60C2][2].raw) == (2, -3)
     assert until(lambda: remote.nmt.state == "PRE-OPERATIONAL")  # its heartbeat, every 10 ms
     remote.nmt.state = "OPERATIONAL"
     assert until(lambda: drive.operational)
     targets = {c.TARGET_POSITION: UNITS.position(0.2834567), c.VELOCITY_OFFSET: UNITS.velocity(0.01),
-               c.TORQUE_OFFSET: UNITS.force(-200.0)}
+               c.TORQUE_OFFSET: UNITS.force(-200.0), c.LOAD_MASS: UNITS.mass(41.27)}
     word, written, steps = cycle(master, remote, c.DISABLE_VOLTAGE), 0, 0
     while c.state_of(word) is not State.OPERATION_ENABLED:
         written = c.controlword_toward_operation(c.state_of(word), written)
@@ -92,7 +92,8 @@ def test_the_master_sets_the_drive_up_and_walks_it_to_operation_enabled(rig):
         steps += 1
         assert steps < 5, c.state_of(word)
     assert steps == 3 and drive.device.enabled  # shutdown, switch on, enable operation
-    assert drive.commands.keys() == {c.TARGET_POSITION, c.VELOCITY_OFFSET, c.TORQUE_OFFSET}
+    assert drive.commands.keys() == {c.TARGET_POSITION, c.VELOCITY_OFFSET, c.TORQUE_OFFSET, c.LOAD_MASS}
+    assert drive.commands[c.LOAD_MASS] == pytest.approx(41.3, abs=1e-9)  # the 0.1 kg grid
     assert drive.commands[c.TARGET_POSITION] == pytest.approx(0.2834567, abs=0.5e-7)  # the 0.1 um grid
     assert drive.commands[c.VELOCITY_OFFSET] == pytest.approx(0.01, abs=0.5e-7)
     assert drive.commands[c.TORQUE_OFFSET] == pytest.approx(-200.0, abs=UNITS.rated_force / 2000)  # 0.73 N grid

@@ -75,7 +75,8 @@ def test_a_late_cycle_reads_as_the_speed_it_is():
     x = x_prev + v * 2 * T_s
     F_ff = np.full(6, 120.0)
     for dt, braking in ((2 * T_s, 0.0), (T_s, (g.kp_v + g.ki_v * T_s) * v)):
-        iq, _ = servo_step(x, x_prev, dt, x, np.full(6, v), F_ff, np.zeros(6), np.zeros(6), PLAT.servo)
+        iq, _ = servo_step(x, x_prev, dt, x, np.full(6, v), F_ff, np.zeros(6), np.zeros(6), PLAT.servo,
+                           PLAT.gains.tuning_mass * np.eye(6))
         np.testing.assert_allclose(iq * PLAT.params.motor.K_F, F_ff - braking, rtol=1e-9)
 
 
@@ -170,9 +171,9 @@ def test_late_or_lost_commands_are_extrapolated_for_one_bus_cycle_then_held(mode
     x0 = plat.inverse_kinematics(plat.home)[0]  # carriage 1 at home
     x = [x0 + speed * (t0 - age * T_b) for age in range(3)]
     row0 = {"csp": x, "csv": [0.05] * 3, "cst": [210.0, 205.0, 200.0]}[mode]
-    history = np.zeros((3, 3, 1))
+    history = np.zeros((3, 4, 1))
     for age in range(3):
-        history[age, :, 0] = (row0[age], speed, 200.0 - age)
+        history[age, :, 0] = (row0[age], speed, 200.0 - age, plat.gains.tuning_mass)
     x_meas = np.array([x[0] + speed * tau_hold])  # where the path has gone by then
     x_prev = x_meas - speed * T_s
 
@@ -191,5 +192,5 @@ def test_late_or_lost_commands_are_extrapolated_for_one_bus_cycle_then_held(mode
         x_t, _, F_t = extrapolate(x[0], x[1], x[2], speed, speed, 200.0, 199.0, tau_hold, T_b, T_b, T_s,
                                   plat.drive_lead)
         want, _ = servo_step(x_meas, x_prev, T_s, np.array([x_t]), np.zeros(1), np.array([F_t]), np.zeros(1),
-                             np.zeros(1), plat.servo)
+                             np.zeros(1), plat.servo, np.array([[plat.gains.tuning_mass]]))
         assert held == pytest.approx(want[0], rel=1e-12)

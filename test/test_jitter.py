@@ -47,6 +47,7 @@ def wall_clock_run(late: np.ndarray, measured: bool) -> np.ndarray:
     I_x, I_v = np.zeros(6), bumpless_speed_integral(F0, F0)
     x_prev = quantize(PLAT.inverse_kinematics(pose), ctrl.encoder_resolution)
     since, stop, guard, limited = FOLLOWING, new_stop(), trip_guard(ctrl), np.zeros(6, bool)
+    schedule = PLAT.schedule(pose)
     force, applied, ns, ns_prev = np.zeros(6), F0.copy(), 0, None
     errors = []
     for k, extra in enumerate(late):
@@ -58,7 +59,8 @@ def wall_clock_run(late: np.ndarray, measured: bool) -> np.ndarray:
         errors.append(x - x_ref)
         dt = sample_period(ns, ns_prev, T, "wall_clock") if measured else T
         since, command, _, _ = bus_command(CST, k, since, x, x_prev, dt, limited, x_ref, v_ref,
-                                           PLAT.static_forces(ref_pose), False, stop, guard, servo, I_x, I_v)
+                                           PLAT.static_forces(ref_pose), False, stop, guard, servo, I_x, I_v,
+                                           schedule, *PLAT.mechanism.args)
         x_prev, ns_prev = x, ns
         period = T + extra
         v = carriage_velocities(PLAT, pose, twist)

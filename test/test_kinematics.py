@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from stewart_lm import ForwardKinematicsError, Platform, UnreachablePoseError
+from stewart_lm import ForwardKinematicsError, Platform, UnreachablePoseError, kinematics
 from stewart_lm.geometry import corner_joints, frame_joints, rail_directions, rotation_120, stroke_limits
 from stewart_lm.params import GeometryParams
 
@@ -422,7 +422,7 @@ def test_conditioning_range_and_ordering(plat):
         assert 0.0 < plat.conditioning(pose) <= 1.0
     tilted = plat.home
     tilted[3] = math.radians(30)
-    assert plat.workspace_violations(tilted) == []  # tilted, but still reachable and inside the stroke
+    assert kinematics.workspace_violations(plat.geometry, tilted) == []  # tilted, still reachable, in the stroke
     c_tilted = plat.conditioning(tilted)
     assert 0.0 < c_tilted < 0.5 * c_home
     print(f"conditioning: home {c_home:.4f}, 30 deg roll {c_tilted:.4f}")

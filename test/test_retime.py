@@ -52,7 +52,8 @@ def _flown(setpoint, seconds: float = 5.0):
     world, out = RigWorld(plat, plat.home), []
     for k in range(int(seconds / T)):
         x, v = setpoint(path(k * T - T), T, T)
-        world.step(np.array([x, v, plat.static_forces(pose(k * T))]), np.ones(6, bool))
+        world.step(np.array([x, v, plat.static_forces(pose(k * T)), np.full(6, plat.gains.tuning_mass)]),
+                   np.ones(6, bool))
         out.append((k * T + T, world.encoders[0], path(k * T + T)[0][0]))
     t, got, want = np.array(out)[int(2.5 / T):].T
     A = np.column_stack([np.sin(2 * np.pi * t), np.cos(2 * np.pi * t), np.ones(t.size)])

@@ -45,13 +45,16 @@ class Flight:
         self.I_x, self.I_v = np.zeros(6), bumpless_speed_integral(self.F0, self.F_ff[0])
         x0 = self.plat.inverse_kinematics(self.pose0)
         self.x_bus = quantize(x0, ctrl.encoder_resolution)
-        self.start = start_command(self.mode, x0, np.zeros(6), self.F0, self.T_b)  # the command before the first
+        self.start = start_command(self.mode, x0, np.zeros(6), self.F0, self.T_b,
+                                   np.diag(self.plat.speed_inertia(self.pose0)))  # the command before the first
+        self.schedule = self.plat.schedule(self.pose0)
 
     def command(self, n: int, x: np.ndarray, limited: np.ndarray) -> np.ndarray:
-        """Bus cycle n's command (3, 6) from the encoders x at t_n and the drives' limit flags; no trip."""
+        """Bus cycle n's command (4, 6) from the encoders x at t_n and the drives' limit flags; no trip."""
         self.since, command, _, tripped = bus_command(
             self.mode, n, self.since, x, self.x_bus, self.T_b, limited, self.x_ref[n], self.v_ref[n], self.F_ff[n],
-            False, self.stop, self.guard, self.plat.bus_servo, self.I_x, self.I_v)
+            False, self.stop, self.guard, self.plat.bus_servo, self.I_x, self.I_v, self.schedule,
+            *self.plat.mechanism.args)
         assert tripped < 0
         self.x_bus = x
         return command
@@ -78,9 +81,9 @@ def test_the_rig_s_world_flies_what_the_core_flies(mode):
 
 
 def _line_commands(plat, x0, F0, velocity, cycles):
-    """csp commands (3, 6) of a constant-velocity path of the carriages from x0, one per bus cycle."""
-    T_b = 1.0 / plat.params.control.exchange_rate
-    return [np.vstack([x0 + velocity * (n + 1) * T_b, np.full(6, velocity), F0]) for n in range(cycles)]
+    """csp commands (4, 6) of a constant-velocity path of the carriages from x0, one per bus cycle."""
+    T_b, m = 1.0 / plat.params.control.exchange_rate, np.full(6, plat.gains.tuning_mass)
+    return [np.vstack([x0 + velocity * (n + 1) * T_b, np.full(6, velocity), F0, m]) for n in range(cycles)]
 
 
 def test_linear_interpolation_is_the_quadratic_on_a_line_and_does_not_magnify_a_late_command():

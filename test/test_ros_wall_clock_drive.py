@@ -22,6 +22,7 @@ from stewart_lm.ros.linear_motor import LinearMotor  # noqa: E402
 PLAT = Platform.default()
 X0 = PLAT.inverse_kinematics(PLAT.home)
 F0 = PLAT.static_forces(PLAT.home)
+M0 = PLAT.gains.tuning_mass  # [kg] the scheduled mass in a csp command
 TIMEOUT = 1.0  # [s] the drive's command_timeout here
 
 
@@ -51,7 +52,7 @@ def run(drive, executor, seconds: float, commands: bool) -> None:
         ns = drive.get_clock().now().nanoseconds
         drive.on_carriages(ifc.CARRIAGES_CDR.encode(ns, [*map(float, X0), *[0.0] * 6]))
         if commands and k % 4 == 0:
-            drive.on_command(command_cdr.encode(ns, (float(X0[1]), 0.0, float(F0[1]))))
+            drive.on_command(command_cdr.encode(ns, (float(X0[1]), 0.0, float(F0[1]), M0)))
         executor.spin_once(timeout_sec=0.00025)
         k += 1
 
@@ -85,8 +86,8 @@ def test_a_wall_clock_command_not_newer_than_the_newest_is_rejected(drive):
     run(node, executor, 0.1, commands=True)
     newest = node.history_ns[0]
     command_cdr = ifc.command_cdr(2, "csp")
-    node.on_command(command_cdr.encode(newest, (float(X0[1]) + 0.01, 0.0, float(F0[1]))))
-    node.on_command(command_cdr.encode(newest - 1_000_000, (float(X0[1]) - 0.01, 0.0, float(F0[1]))))
+    node.on_command(command_cdr.encode(newest, (float(X0[1]) + 0.01, 0.0, float(F0[1]), M0)))
+    node.on_command(command_cdr.encode(newest - 1_000_000, (float(X0[1]) - 0.01, 0.0, float(F0[1]), M0)))
     assert node.diag.counts == {"command": 2} and node.history_ns[0] == newest
     assert node.history[0, 0, 0] == pytest.approx(X0[1], abs=1e-12) and node.state == "ENABLED"
     assert np.isfinite(node.force)

@@ -24,6 +24,7 @@ from ..canopen_drive import DRIVE_EDS
 from ..canopen_rig import COMMAND_ROWS, SYNC_OVERFLOW
 from ..cia402 import State
 from ..params import ParameterError
+from ..platform import Platform
 from .diagnostics import Diagnostics
 from .parameters import connect, declare, declare_can, declare_mode, declare_platform
 from .timing import wall_timer
@@ -39,6 +40,7 @@ class BusMaster(Node):
         if self.mode != "wall_clock":
             raise ParameterError("parameter 'mode' = 'lockstep': a CAN bus runs on the wall clock (wall_clock)")
         ctrl = self.params.control
+        self.hold_mass = Platform(self.params).gains.tuning_mass  # [kg] a drive's scheduled mass before a command
         if ctrl.drive_mode not in COMMAND_ROWS or ctrl.current_loop != "drive":
             raise ParameterError("a CiA 402 drive closes its current loop (control.current_loop: drive) in csp, csv "
                                  f"or cst (control.drive_mode); got {ctrl.drive_mode}, {ctrl.current_loop}")

@@ -206,7 +206,7 @@ class Cia402Drive(ManagedNode):
             m = self.master
             x, v = bus_setpoint(command[0], command[1], a, (sync_ns - ns) * 1e-9, m.T_b, m.delay, m.ride_through,
                                 m.interpolation == "linear", (m.delay + EXTRAPOLATION_LIMIT) * m.T_b, m.T_b)
-            command = (x, v, command[2])
+            command = (x, v, *command[2:])
         values = {c.CONTROLWORD: word}
         values.update(self._command_values(command))
         for pdo in self.node.rpdo.map.values():
@@ -219,7 +219,8 @@ class Cia402Drive(ManagedNode):
         """The command in the drive's units; none yet: hold where the drive stands."""
         if command is None:
             x = self.x_prev[1] if self.x_prev else 0.0
-            command = {"csp": (x, 0.0, 0.0), "csv": (0.0, 0.0, 0.0), "cst": (0.0,)}[self.drive_mode]
+            m = self.master.hold_mass
+            command = {"csp": (x, 0.0, 0.0, m), "csv": (0.0, 0.0, 0.0, m), "cst": (0.0,)}[self.drive_mode]
         values = {}
         for row, index in enumerate(self.rows):
             if index is not None:
@@ -262,7 +263,7 @@ class Cia402Drive(ManagedNode):
 
     # inputs
     def on_command(self, raw: bytes) -> None:
-        got = ifc.read_command(self.command_cdr, raw, self.j, self.command_fields)
+        got = ifc.read_command(self.command_cdr, raw, self.j, self.command_fields, mass=self.drive_mode != "cst")
         if isinstance(got, str):
             self.to_hold(got)
             return

@@ -30,7 +30,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from ..control import current_step
-from ..drive_modes import CST, EXTRAPOLATION_LIMIT, controller_loops, mode_index, start_command
+from ..drive_modes import CST, EXTRAPOLATION_LIMIT, controller_loops, mode_index, schedule_inertia, start_command
 from ..jit import fields
 from ..params import ParameterError
 from ..retime import along, rate_change
@@ -68,7 +68,9 @@ class Controller(ManagedNode):
         self.T_b = 1.0 / ctrl.exchange_rate
         self.F0 = self.plat.static_forces(initial_pose)  # holding forces before the first cycle
         self.start = start_command(self.drive_mode, self.plat.inverse_kinematics(initial_pose, False), np.zeros(6),
-                                   self.F0, self.T_b)  # the command of the cycles before the first feedback
+                                   self.F0, self.T_b, np.diag(self.plat.speed_inertia(initial_pose)))
+        # (the command of the cycles before the first feedback)
+        self.initial_pose = initial_pose
         self.guard = trip_guard(ctrl)
         self.limit, self.trip_time = ctrl.following_error_limit, fields(self.guard).cycles * self.T_b
         self.supervision = 0.02 if self.mode == "lockstep" else self.period_ns * 1e-9  # [s] the watchdog's period
@@ -88,7 +90,8 @@ class Controller(ManagedNode):
         self.I_x, self.I_v = np.zeros(6), None
         self.x_prev, self.ns_prev = None, None  # the positions the servo took last, and their stamp
         self.x_speed = None
-        self.command = self.start.copy()  # the newest command (3, 6): rows of drive_modes' command
+        self.command = self.start.copy()  # the newest command (4, 6): rows of drive_modes' command
+        self.schedule = self.plat.schedule(self.initial_pose)  # the speed loops' inertia, its pose estimate
         self.iq_ref = self.F0 / self.K_F
         self.I_dq = np.zeros((6, 2))
         self.refs: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
@@ -273,8 +276,9 @@ class Controller(ManagedNode):
             x_prev = x if self.x_prev is None else self.x_prev
             dt = sample_period(sampled, self.ns_prev, self.T_b, self.mode)  # measured on the wall clock
             xr, vr, Fr = self.guarded(n // self.servo_every, x, x_prev, dt, ref)
+            M = schedule_inertia(self.schedule, x, *self.plat.mechanism.args)
             self.command, _ = controller_loops(self.drive_mode, x, x_prev, dt, limited, xr, vr, Fr, self.servo,
-                                               self.I_x, self.I_v)
+                                               self.I_x, self.I_v, M)
             self.iq_ref = self.command[0] / self.K_F
             self.x_prev, self.ns_prev = x, sampled
         # stamped for the cycle it takes effect in; on the wall clock with its states' sample time (the drives
@@ -306,7 +310,7 @@ class Controller(ManagedNode):
         return x_t, (v_t if age <= limit else np.zeros_like(v_t)), F
 
     def publish_command(self, ns: int, command: np.ndarray) -> None:
-        """The six drives' commands (3, 6) of the drive mode (cst: the force; interface.command_cdr)."""
+        """The six drives' commands (4, 6) of the drive mode (cst: the force; interface.command_cdr)."""
         values = command[:1] if self.drive_mode == CST else command
         for j, column in enumerate(values.T.tolist()):
             self.pubs[j].publish(self.command_cdr[j].encode(ns, column))

@@ -103,8 +103,9 @@ def effort_cdr(j: int, n: int = 1) -> cdr.JointStateLayout:
     return cdr.JointStateLayout([RAILS[j - 1]], 0, 0, n)
 
 
-COMMAND_FIELDS = {"cst": "effort [force]", "csv": "velocity [speed, velocity offset], effort [force offset]",
-                  "csp": "position [position], velocity [velocity offset], effort [force offset]"}
+COMMAND_FIELDS = {"cst": "effort [force]",
+                  "csv": "velocity [speed, velocity offset], effort [force offset, scheduled mass]",
+                  "csp": "position [position], velocity [velocity offset], effort [force offset, scheduled mass]"}
 
 
 def command_cdr(j: int, drive_mode: str, voltage: bool = False) -> cdr.JointStateLayout:
@@ -113,7 +114,7 @@ def command_cdr(j: int, drive_mode: str, voltage: bool = False) -> cdr.JointStat
     loop."""
     if voltage or drive_mode == "cst":
         return effort_cdr(j, 2 if voltage else 1)
-    return cdr.JointStateLayout([RAILS[j - 1]], 0, 2, 1) if drive_mode == "csv" else state_cdr(j)  # csp: 1, 1, 1
+    return cdr.JointStateLayout([RAILS[j - 1]], *((0, 2, 2) if drive_mode == "csv" else (1, 1, 2)))
 
 
 def read(layout: cdr.JointStateLayout, data: bytes) -> tuple[int, tuple[float, ...]] | str:
@@ -130,13 +131,14 @@ def read(layout: cdr.JointStateLayout, data: bytes) -> tuple[int, tuple[float, .
             "{} positions, {} velocities, {} efforts".format(*layout.counts))
 
 
-def read_command(layout: cdr.JointStateLayout, data: bytes, j: int, fields: str) -> tuple[int, tuple] | str:
-    """(stamp [ns], values) of drive j's serialized command, or why it is rejected (not ``layout``, or not
-    finite; ``fields`` says what it must carry)."""
+def read_command(layout: cdr.JointStateLayout, data: bytes, j: int, fields: str,
+                 mass: bool = False) -> tuple[int, tuple] | str:
+    """(stamp [ns], values) of drive j's serialized command, or why it is rejected (not ``layout``, not finite, or
+    with ``mass`` its last value, the scheduled mass, not > 0; ``fields`` says what it must carry)."""
     got = read(layout, data)
-    if isinstance(got, str) or not all(math.isfinite(v) for v in got[1]):
-        return (f"command rejected: {RAILS[j - 1]} needs {fields} (finite), got "
-                f"{got if isinstance(got, str) else list(got[1])}")
+    if isinstance(got, str) or not all(math.isfinite(v) for v in got[1]) or (mass and not got[1][-1] > 0.0):
+        return (f"command rejected: {RAILS[j - 1]} needs {fields} (finite{', the mass > 0 kg' if mass else ''}), "
+                f"got {got if isinstance(got, str) else list(got[1])}")
     return got
 
 

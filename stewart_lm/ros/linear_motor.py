@@ -30,7 +30,7 @@ from std_srvs.srv import Trigger
 
 from ..control import quantize, servo_step
 from ..drive import MOTOR_VALUES, drive_cycle, initial_drive_state, voltage_period
-from ..drive_modes import CST, drive_servo_cycle, hold_after, mode_index, start_history
+from ..drive_modes import CST, MASS, drive_servo_cycle, hold_after, mode_index, start_history
 from ..faults import IN_PLATFORM
 from . import interface as ifc
 from .diagnostics import Diagnostics
@@ -103,7 +103,7 @@ class LinearMotor(ManagedNode):
     def _reset_cycle_state(self) -> None:
         self.el = None  # electrical state, set at the first cycle
         self.commands: dict[int, tuple[float, ...]] = {}  # lockstep: by cycle (the wall clock takes them on arrival)
-        self.history = None  # the newest three commands (3, 3, 1), newest first (drive_modes), and their stamps
+        self.history = None  # the newest three commands (3, 4, 1), newest first (drive_modes), and their stamps
         self.history_ns = [0, 0, 0]
         self.own = (np.zeros(1), np.zeros(1))  # the integrals of its own loops in csv, csp
         self.limited = False  # a limit held its loops in its last cycle (its state says so)
@@ -179,6 +179,12 @@ class LinearMotor(ManagedNode):
         self.x_last = x
         self.hold = (x, np.zeros(1), np.zeros(1), self.force)
 
+    def hold_inertia(self) -> np.ndarray:
+        """The mass its own loops hold with (1, 1) [kg]: the newest command's scheduled mass (csv, csp), else (cst,
+        before a command) the one-mass tuning (``control.tuning_mass``)."""
+        scheduled = self.history is not None and not self.voltage_mode and self.drive_mode != CST
+        return np.array([[self.history[0, MASS, 0] if scheduled else self.plat.gains.tuning_mass]])
+
     # inputs
     def on_carriages(self, raw: bytes) -> None:
         got = ifc.read(ifc.CARRIAGES_CDR, raw)
@@ -205,7 +211,8 @@ class LinearMotor(ManagedNode):
         self.try_run()
 
     def on_command(self, raw: bytes) -> None:
-        got = ifc.read_command(self.command_cdr, raw, self.j, self.command_fields)
+        got = ifc.read_command(self.command_cdr, raw, self.j, self.command_fields,
+                               mass=not self.voltage_mode and self.drive_mode != CST)
         if isinstance(got, str):
             self.to_hold(got)
             return
@@ -240,7 +247,7 @@ class LinearMotor(ManagedNode):
         if self.voltage_mode:
             self.history = np.array(values)
             return
-        command = np.zeros((3, 1))
+        command = np.zeros((4, 1))
         command[:len(values), 0] = values
         if self.history is None:
             self.history = start_history(self.drive_mode, command, self.T_b)
@@ -300,7 +307,7 @@ class LinearMotor(ManagedNode):
                 self._hold_here()
             target, I_x, I_v, F_ff = self.hold
             iq, _ = servo_step(np.array([x]), np.array([self.x_last]), dt, np.array([target]), np.zeros(1),
-                               np.array([F_ff]), I_x, I_v, self.servo)
+                               np.array([F_ff]), I_x, I_v, self.servo, self.hold_inertia())
             self.x_last = x
             self.force = drive_cycle(self.el, float(iq[0]), v, self.n_c, self.current_loop)
         if self.unpowered:  # a power drill: the power stage is gone

@@ -1,0 +1,89 @@
+"""Stability margins of the cascade at a pose: the modes of the scheduled loop (``scheduling``).
+
+The six loops share one controller per unit mass, so on the linearised plant M_a s^2 x = M_s u (``frequency.
+linear_response`` without feed-forward and air) they decouple into the modes of M_a w = r M_s w: mode i is the
+one-axis loop L(jw) / r_i, L = lag C_v (H C_x + D) / s^2 broken at the force (``frequency.loop_terms``). Its phase
+margin is the least of 180 deg + arg L / r_i over the gain crossings, its bandwidth the -3 dB frequency of its
+position response lag C_v H C_x / (r_i s^2 + lag C_v (H C_x + D)). A table over r (``MarginTable``) makes a pose's
+margins an eigenproblem and an interpolation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from .frequency import bandwidth, loop_terms
+
+MIN_PHASE_MARGIN = 10.0  # [deg] below it a pose is marginal: the workspace check refuses it (``workspace``)
+RATIOS = np.geomspace(0.02, 50.0, 241)  # the mode mass ratios r the table is computed for
+POINTS = 3000  # frequencies from 0.3 Hz to ``NYQUIST`` of the servo rate, geometric
+NYQUIST = 0.45  # [servo rate]: the sampled loops repeat above half of it
+
+
+@dataclass(frozen=True)
+class MarginTable:
+    """Phase margin [deg] and bandwidth [Hz] of one mode against its mass ratio r (``RATIOS``)."""
+
+    ratio: np.ndarray
+    phase_margin: np.ndarray
+    bandwidth: np.ndarray
+
+    def at(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(phase margin [deg], bandwidth [Hz]) of modes of ratio r, log-interpolated in r."""
+        lr = np.log(np.clip(np.asarray(r, float), self.ratio[0], self.ratio[-1]))
+        x = np.log(self.ratio)
+        return np.interp(lr, x, self.phase_margin), np.exp(np.interp(lr, x, np.log(self.bandwidth)))
+
+
+def frequencies(plat) -> np.ndarray:
+    """[Hz] the grid the margins are computed on (``POINTS``, ``NYQUIST``)."""
+    return np.geomspace(0.3, NYQUIST * plat.params.control.servo_rate, POINTS)
+
+
+def phase_margin(L: np.ndarray) -> float:
+    """The least phase margin [deg] over the gain crossings of an open loop sampled on a frequency grid (90 when
+    |L| never crosses 1: no crossing to lose); wrapped to (-180, 180]."""
+    mag = np.abs(L)
+    crossings = np.flatnonzero(np.diff(np.sign(mag - 1.0)))
+    if crossings.size == 0:
+        return 90.0
+    return float(min((np.degrees(np.angle(L[i])) + 360.0) % 360.0 - 180.0 for i in crossings))
+
+
+def margin_table(plat) -> MarginTable:
+    """``MarginTable`` of a platform's cascade (its drive mode and rates)."""
+    f = frequencies(plat)
+    terms = [loop_terms(plat, fk) for fk in f]
+    s2 = (2j * np.pi * f) ** 2
+    lag, Cv, Cx, D, bus = (np.array([t[k] for t in terms]) for k in range(5))
+    loop = lag * Cv * (bus * Cx + D) / s2
+    pm = np.array([phase_margin(loop / r) for r in RATIOS])
+    bw = np.array([bandwidth(f, lag * Cv * bus * Cx / (r * s2 + lag * Cv * (bus * Cx + D)))
+                   for r in RATIOS])
+    return MarginTable(RATIOS, pm, np.minimum(bw, f[-1]))
+
+
+def mode_ratios(plat, pose) -> np.ndarray:
+    """The mass ratios r (6,) of the scheduled loop's modes at a pose, lightest first: M_a w = r M_s w."""
+    return np.sort(scipy.linalg.eigh(plat.reduced_mass(pose), plat.speed_inertia(pose), eigvals_only=True))
+
+
+@dataclass(frozen=True)
+class PoseMargins:
+    ratio: np.ndarray  # (6,) the modes' mass ratios r
+    phase_margin: np.ndarray  # (6,) [deg]
+    bandwidth: np.ndarray  # (6,) [Hz] of each mode's position response
+
+    @property
+    def worst(self) -> float:
+        return float(self.phase_margin.min())
+
+
+def pose_margins(plat, pose, table: MarginTable | None = None) -> PoseMargins:
+    """Each mode's mass ratio, phase margin and bandwidth at a pose (``plat.margins``' table by default)."""
+    r = mode_ratios(plat, pose)
+    pm, bw = (plat.margins if table is None else table).at(r)
+    return PoseMargins(r, pm, bw)

@@ -1,0 +1,104 @@
+"""The speed loop scheduled with M_a(pose) (``scheduling``), the loop's margins at a pose (``margins``), and the
+poses of issue 22 where the one-mass tuning oscillates."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from stewart_lm import Platform, kinematics
+from stewart_lm.kinematics import twist_jacobian
+from stewart_lm.margins import MIN_PHASE_MARGIN, pose_margins
+from stewart_lm.mechanism import actuator_inertia_kernel
+from stewart_lm.scheduling import FIXED, INERTIA, decentralized_masses, scheduled_inertia
+
+PLAT = Platform.default()
+SCHEDULED = PLAT.with_control(speed_schedule="inertia")
+HIGH = np.array([0.0, 0.0, 0.58, 0.0, 0.0, 0.0])  # 13 cm above home: its lightest mode is 11.8 kg
+TILTED = np.array([0.02, -0.08, 0.60, -0.1, -0.2, 0.0])  # 5.6 kg, conditioning 0.14
+COUNT = PLAT.params.control.encoder_resolution
+
+
+def test_the_actuator_inertia_is_the_kinetic_energy_of_the_chain():
+    """0.5 dV'^T M_a dV' is the kinetic energy ``Mechanism.energy`` computes from the platform's twist and the
+    carriages' speeds (a second formula), at poses off home."""
+    rng = np.random.default_rng(3)
+    for pose in (PLAT.home, HIGH, TILTED):
+        twist = rng.normal(size=6) * 0.1
+        dVdot = twist_jacobian(PLAT.geometry, pose) @ twist
+        Ma = actuator_inertia_kernel(pose, *PLAT.mechanism.args)[0]
+        kinetic = PLAT.mechanism.energy(pose, twist) - PLAT.mechanism.energy(pose, np.zeros(6))
+        assert 0.5 * dVdot @ Ma @ dVdot == pytest.approx(kinetic, rel=1e-10)
+
+
+def test_the_schedule_tracks_the_pose_from_the_encoders():
+    """From last cycle's estimate 1 mm / 1 mrad off, the inertia is M_a at the true pose (Newton converges in the
+    cycle's few steps); ``fixed`` is tuning_mass I whatever the pose."""
+    x = PLAT.inverse_kinematics(TILTED)
+    guess = TILTED + np.array([1e-3, -1e-3, 1e-3, 1e-3, -1e-3, 1e-3])
+    M = scheduled_inertia(INERTIA, 0, 0.0, x, guess, *PLAT.mechanism.args)
+    np.testing.assert_allclose(guess, TILTED, atol=1e-9)
+    np.testing.assert_allclose(M, PLAT.reduced_mass(TILTED), rtol=1e-6)
+    assert np.array_equal(scheduled_inertia(FIXED, 0, 33.2, x, guess, *PLAT.mechanism.args), 33.2 * np.eye(6))
+
+
+@pytest.mark.parametrize("pose", [HIGH, TILTED], ids=["high", "tilted"])
+def test_decentralized_masses_centre_the_modes(pose):
+    """m_j = c M_a[j, j] with the modes r of M_a w = r diag(m) w geometrically centred on 1."""
+    Ma = PLAT.reduced_mass(pose)
+    m = decentralized_masses(Ma)
+    r = scipy.linalg.eigh(Ma, np.diag(m), eigvals_only=True)
+    assert r[0] * r[-1] == pytest.approx(1.0, rel=1e-9)
+    np.testing.assert_allclose(m / np.diag(Ma), m[0] / Ma[0, 0], rtol=1e-12)
+
+
+def test_with_the_matrix_schedule_every_mode_has_the_design_margin():
+    """cst, inertia: every mode's mass ratio is 1 at any pose, so its phase margin is the design's (22.6 deg)."""
+    rng = np.random.default_rng(5)
+    design = float(SCHEDULED.margins.at(np.array([1.0]))[0][0])
+    assert 20.0 < design < 25.0
+    tried = 0
+    while tried < 20:
+        pose = SCHEDULED.home + rng.uniform(-1, 1, 6) * np.array([0.15, 0.15, 0.2, 0.35, 0.35, 0.6])
+        if kinematics.workspace_violations(SCHEDULED.geometry, pose):
+            continue
+        margins = pose_margins(SCHEDULED, pose)
+        np.testing.assert_allclose(margins.ratio, 1.0, rtol=1e-6)
+        assert margins.worst == pytest.approx(design, abs=1e-6)
+        tried += 1
+
+
+def hold(plat, pose, seconds=3.0):
+    """Peak-to-peak of the carriages over the last second of holding ``pose`` [m], and the largest |i_q| [A]."""
+    res = plat.simulate(lambda t: pose, seconds)
+    last = res.t > seconds - 1.0
+    return float(np.ptp(res.dV[last], axis=0).max()), float(np.abs(res.i_q[last[1:]]).max())
+
+
+@pytest.mark.parametrize("pose", [HIGH, TILTED], ids=["high", "tilted"])
+def test_the_one_mass_tuning_oscillates_where_its_margin_is_gone_and_the_schedule_holds(pose):
+    """Issue 22's poses: with ``fixed`` the margins say the lightest mode has none (< 0 deg), the workspace check
+    names the pose marginal, and the hold oscillates at peak current (740 um, 1.87 mm peak-to-peak measured);
+    with the matrix schedule the margin is the design's and the hold is quiet: within 0.13 um peak-to-peak
+    measured (1.3 encoder counts), bound 5 counts; the current 1.3-1.9 A, bound 3 A."""
+    assert pose_margins(PLAT, pose).worst < 0.0
+    assert any("marginal" in problem for problem in PLAT.workspace_violations(pose))
+    swing, current = hold(PLAT, pose)
+    assert swing > 1e-4 and current > 14.0
+    assert pose_margins(SCHEDULED, pose).worst > MIN_PHASE_MARGIN
+    assert SCHEDULED.workspace_violations(pose) == []
+    swing, current = hold(SCHEDULED, pose)
+    assert swing <= 5 * COUNT and current < 3.0
+
+
+def test_decentralized_drives_are_refused_where_their_margin_is_gone():
+    """csp (the drives close speed, each with its own scheduled mass): at the tilted pose the axes' coupling leaves
+    a mode without margin, the workspace check refuses the pose and the hold oscillates (1.57 mm measured); at the
+    high pose the margin stays (11.8 deg) and the hold is quiet (0.19 um measured)."""
+    csp = SCHEDULED.with_control(drive_mode="csp", exchange_rate=1000.0)
+    assert pose_margins(csp, TILTED).worst < 0.0
+    assert any("marginal" in problem for problem in csp.workspace_violations(TILTED))
+    assert hold(csp, TILTED)[0] > 1e-4
+    assert pose_margins(csp, HIGH).worst > MIN_PHASE_MARGIN
+    assert hold(csp, HIGH)[0] <= 5 * COUNT
