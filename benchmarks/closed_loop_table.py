@@ -161,7 +161,7 @@ def feedforward_mismatch_run(plant: Platform, model: Platform, case: str):
     F_prev = np.vstack([2 * F_model[0] - F_model[1], F_model[:-1]])
     v_ref, F_ff = servo_feedforward("full", dV, dV_prev, F_model, F_prev, T_s, plant.feedforward_lead)
     F0 = plant.mechanism.inverse_dynamics(pose[0], twist[0], twist_dot[0])  # running on the reference
-    result = simulation.run_cascade(plant, dV, v_ref, F_ff, pose[0], twist[0], F0, I_v0=F0 - F_model[0])
+    result = simulation.run_cascade(plant, dV, v_ref, F_ff, pose[0], twist[0], F0, I_v0=F0 - F_model[0], model=model)
     result.pose_ref = pose
     return result, tracking_summary(result, f, amp)
 
@@ -244,15 +244,16 @@ def row(case: str) -> str:
 
 
 def stability_window() -> tuple[float, float]:
-    """The tuning-mass factors (of the nominal) where the bare feedback stops decaying, by bisection of
-    ``step_probe`` (decays: the 0.3-0.4 s window above the 0.5-0.6 s one)."""
+    """The tuning-mass factors (of the nominal) of the one-mass tuning (``speed_schedule: fixed``) where the bare
+    feedback stops decaying at home, by bisection of ``step_probe`` (decays: the 0.3-0.4 s window above the 0.5-0.6
+    s one)."""
     plat = default_platform()
     m0 = plat.gains.tuning_mass
     edges = []
     for lo, hi in ((0.30, 0.60), (1.80, 1.40)):  # (unstable, stable)
         for _ in range(14):
             mid = 0.5 * (lo + hi)
-            w = step_probe(variant(plat, control={"tuning_mass": mid * m0}))
+            w = step_probe(variant(plat, control={"tuning_mass": mid * m0, "speed_schedule": "fixed"}))
             lo, hi = (mid, hi) if w[5] > w[3] else (lo, mid)
         edges.append(hi)
     return edges[0], edges[1]
@@ -293,8 +294,9 @@ def paragraph() -> str:
     text = (f"The current limit ({m.i_peak:g} A) {'always binds first' if always else 'does not always bind first'}; "
             f"above it tracking collapses (1.1× the threshold: {sig(collapse * 1e3)} mm error at 5 Hz). With the "
             f"model's payload 20 % off, heave 5 Hz / 20 Hz errors grow to {sig(mismatch['heave 5 Hz'] * 1e6)} µm / "
-            f"{sig(mismatch['heave 20 Hz'] * 1e6)} µm. The speed loop (symmetrical optimum, a = 2, tuned for "
-            f"{plat.gains.tuning_mass:.1f} kg) is stable for tuning masses {lo:.2f}×-{hi:.2f}× nominal. Halving the "
+            f"{sig(mismatch['heave 20 Hz'] * 1e6)} µm. The speed loop (symmetrical optimum, a = 2) is scheduled with "
+            f"M_a at the pose; tuned instead for one mass at home ({plat.gains.tuning_mass:.1f} kg, speed_schedule "
+            f"fixed) it is stable there for tuning masses {lo:.2f}×-{hi:.2f}× nominal. Halving the "
             f"mechanism step (1, 2, 4 RK4 steps per cycle against 8) changes trajectories by ≤ {ideal:.0e} m with an "
             f"ideal encoder; with the 0.1 µm encoder a rounding difference can flip one count (RMS tracking errors "
             f"change ≤ {FLIP_STEP * math.ceil(100 * change / FLIP_STEP):g} %).")

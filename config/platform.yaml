@@ -37,12 +37,12 @@
       speed_so_a: 2.0         # symmetrical-optimum parameter a of the speed loop
       position_bandwidth_factor: 2.0   # K_v = 1 / (factor * T_speed_equivalent)
       position_integral_ratio: 10.0    # position-loop T_n = ratio / K_v (0 disables the integral)
-      speed_schedule: fixed   # the speed loop's mass: fixed (tuning_mass) | inertia (M_a at the measured pose, scheduling.py)
+      speed_schedule: inertia # the speed loop's mass: inertia (M_a at the measured pose, scheduling.py) | fixed (tuning_mass)
       tuning_mass: 0.0        # [kg] fixed's mass; 0 = sqrt(min * max eigenvalue of M_a at home)
       feedforward: full       # none | velocity | static | full
       command_delay: 1        # bus cycles between the drives' sample and their command taking effect (0 or 1)
       current_loop: drive     # where the current loop runs in the ROS graph: drive | controller
-      following_error_limit: 5.0e-4  # [m] |encoder - reference| that trips the controlled stop (200 x the largest
+      following_error_limit: 5.0e-4  # [m] |encoder - reference| that trips the controlled stop (180 x the largest
       following_error_time: 0.005    # [s]   of the shipped manoeuvres) once it lasts this long (20 servo cycles)
       stop_deceleration: 5.0         # [m/s^2] per actuator, the controlled stop after a trip
     motion:                   # limits of the smoothed pose reference (inverse_kinematics node)

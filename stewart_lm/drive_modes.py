@@ -42,9 +42,12 @@ CST, CSV, CSP = (DRIVE_MODES.index(name) for name in ("cst", "csv", "csp"))
 EXTRAPOLATION_LIMIT = 2  # [bus cycles] past the one the newest command is for: one lost or late cycle is bridged
 MASS = 3  # the command's row of the drive's scheduled mass (csv, csp)
 # The controller's speed-loop schedule (``scheduling.scheduled_inertia``): its kind, whether the drives close speed,
-# the fixed mass [kg], and the pose estimate it tracks (in place).
+# the fixed mass [kg], the pose estimate it tracks, the last inertia (row by row) and the pose it was computed at
+# (in place; NaN: none yet), and the controller's model of the masses (``mechanism.MassModel``: m, com, inertia row by
+# row, g, m_c), which need not be the plant's.
 SCHEDULE = KernelRecord("Schedule", ("kind", np.int64, 0), ("decentralized", np.int64, 0), "fixed_mass",
-                        ("pose", np.float64, 6))
+                        ("pose", np.float64, 6), ("at", np.float64, 6), ("M", np.float64, 36), "m",
+                        ("com", np.float64, 3), ("inertia", np.float64, 9), ("g", np.float64, 3), "m_c")
 
 
 @njit
@@ -93,23 +96,23 @@ def controller_loops(mode, x, x_prev, dt, limited, xr, vr, Fr, servo, I_x, I_v, 
 
 
 @njit
-def schedule_inertia(schedule, x, P1, P0, U, L, m, com, inertia, g, m_c, B):
-    """The speed loops' inertia for the encoder positions x of a SCHEDULE record (its pose estimate updated):
-    ``scheduling.scheduled_inertia``."""
+def schedule_inertia(schedule, x, P1, P0, U, L):
+    """The speed loops' inertia for the encoder positions x on the geometry P1, P0, U, L, from a SCHEDULE record (its
+    pose estimate updated): ``scheduling.scheduled_inertia``."""
     sc = schedule[0]
-    return scheduled_inertia(sc.kind, sc.decentralized, sc.fixed_mass, x, sc.pose, P1, P0, U, L, m, com, inertia, g,
-                             m_c, B)
+    return scheduled_inertia(sc.kind, sc.decentralized, sc.fixed_mass, x, sc.pose, sc.at, sc.M.reshape((6, 6)), P1,
+                             P0, U, L, sc.m, sc.com, sc.inertia.reshape((3, 3)), sc.g, sc.m_c)
 
 
 @njit
 def bus_command(mode, n, since, x, x_prev, dt, limited, x_ref, v_ref, F_ref, hold, stop, guard, servo, I_x, I_v,
-                schedule, P1, P0, U, L, m, com, inertia, g, m_c, B):
+                schedule, P1, P0, U, L):
     """The controller's part of bus cycle n, dt [s] after the one before: the supervision (``supervise``) on the
-    drives' encoder positions x, the speed loops' inertia there (``scheduling.scheduled_inertia``; ``schedule``: the
-    SCHEDULE record, its pose estimate updated; then the mechanism's arguments), then ``controller_loops``.
+    drives' encoder positions x, the speed loops' inertia there (``schedule_inertia``: the SCHEDULE record, its pose
+    estimate updated, on the geometry P1, P0, U, L), then ``controller_loops``.
     Returns (since, command, speed command, the actuator that tripped now or -1)."""
     since, xr, vr, Fr, tripped = supervise(n, since, x, x_prev, dt, x_ref, v_ref, F_ref, hold, stop, guard, servo)
-    M = schedule_inertia(schedule, x, P1, P0, U, L, m, com, inertia, g, m_c, B)
+    M = schedule_inertia(schedule, x, P1, P0, U, L)
     command, v_cmd = controller_loops(mode, x, x_prev, dt, limited, xr, vr, Fr, servo, I_x, I_v, M)
     return since, command, v_cmd, tripped
 

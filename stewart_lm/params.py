@@ -158,11 +158,11 @@ class ControlParams:
     position_bandwidth_factor: float = 2.0
     position_integral_ratio: float = 10.0
     tuning_mass: float = 0.0
-    speed_schedule: str = "fixed"
+    speed_schedule: str = "inertia"
     feedforward: str = "full"
     command_delay: int = 1
     current_loop: str = "drive"
-    following_error_limit: float = 5e-4  # [m] |encoder - reference| that trips (200 x the largest shipped: 2.4 um)
+    following_error_limit: float = 5e-4  # [m] |encoder - reference| that trips (180 x the largest shipped: 2.8 um)
     following_error_time: float = 0.005  # [s] the error must last this long (20 servo cycles)
     stop_deceleration: float = 5.0  # [m/s^2] per actuator, of the controlled stop after a trip
 

@@ -123,15 +123,17 @@ class Platform:
 
     def schedule(self, pose):
         """The controller's speed-loop schedule (``drive_modes.SCHEDULE``) with its pose estimate at ``pose``."""
-        ctrl = self.params.control
+        ctrl, mass = self.params.control, self.mechanism.mass
         return SCHEDULE(kind=SPEED_SCHEDULES.index(ctrl.speed_schedule), decentralized=int(ctrl.drive_mode != "cst"),
-                        fixed_mass=self.gains.tuning_mass, pose=np.asarray(pose, float))
+                        fixed_mass=self.gains.tuning_mass, pose=np.asarray(pose, float), at=np.nan, M=0.0,
+                        m=mass.m, com=mass.com,
+                        inertia=np.asarray(mass.inertia, float).ravel(), g=mass.g, m_c=mass.m_c)
 
     def speed_inertia(self, pose) -> np.ndarray:
         """The speed loops' inertia M_s (6, 6) [kg] at a pose (``scheduling.scheduled_inertia``): M_a there, its
         decentralized diagonal where the drives close speed, or tuning_mass I (``control.speed_schedule``)."""
         return schedule_inertia(self.schedule(pose), self.inverse_kinematics(pose, check_stroke=False),
-                                *self.mechanism.args)
+                                *self.mechanism.args[:4])
 
     @cached_property
     def margins(self) -> MarginTable:

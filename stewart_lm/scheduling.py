@@ -30,6 +30,9 @@ from .params import SPEED_SCHEDULES
 INERTIA, FIXED = (SPEED_SCHEDULES.index(name) for name in ("inertia", "fixed"))
 TRACK_TOLERANCE = 1e-9  # [m] the pose estimate's residual: the encoder's resolution is 1e-7 m
 TRACK_ITERATIONS = 4  # Newton steps a bus cycle at most (one or two from the last cycle's pose)
+# M_a is computed again once the pose estimate has moved this far [m, rad] (any coordinate) from where it last was:
+# M_a changes by ~0.1 % a millimetre near home, and computing it costs 4x the pose's tracking (8.7 against 2.0 us)
+RECOMPUTE_STEP = 1e-3
 
 
 @njit
@@ -45,16 +48,18 @@ def decentralized_masses(Ma):
 
 
 @njit
-def scheduled_inertia(schedule, decentralized, fixed_mass, x, pose, P1, P0, U, L, m, com, inertia, g, m_c, B):
+def scheduled_inertia(schedule, decentralized, fixed_mass, x, pose, at, Ms, P1, P0, U, L, m, com, inertia, g, m_c):
     """The speed loops' inertia M_s (6, 6) [kg] for the encoder positions x [m]: ``fixed`` fixed_mass I; ``inertia``
     M_a at the pose the forward kinematics finds from ``pose`` (the estimate of the cycle before, updated in place;
     where it does not converge, the pose it got to), its diagonal ``decentralized_masses`` when the drives close
-    speed (``decentralized``)."""
+    speed (``decentralized``). ``Ms`` (6, 6) holds the last one, computed at the pose ``at`` (both in place; NaN:
+    none yet), and is computed again once the pose has moved ``RECOMPUTE_STEP`` from there."""
     if schedule == FIXED:
         return fixed_mass * np.eye(6)
     q, _, _ = forward_kinematics_kernel(x, pose, P1, P0, U, L, TRACK_TOLERANCE, TRACK_ITERATIONS)
     pose[:] = q
-    Ma = actuator_inertia_kernel(q, P1, P0, U, L, m, com, inertia, g, m_c, B)[0]
-    if decentralized:
-        return np.diag(decentralized_masses(Ma))
-    return Ma
+    if not np.max(np.abs(q - at)) < RECOMPUTE_STEP:
+        Ma = actuator_inertia_kernel(q, P1, P0, U, L, m, com, inertia, g, m_c, 0.0)[0]
+        Ms[:] = np.diag(decentralized_masses(Ma)) if decentralized else Ma
+        at[:] = q
+    return Ms.copy()

@@ -113,7 +113,7 @@ def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, D_x, D_v, hi
             n = k // m
             since, command, v_bus, tripped = bus_command(mode, n, since, x_meas, x_bus, T_b, limited, x_ref[n],
                                                          v_ref[n], F_ff[n], False, stop, guard, bus_servo, I_x, I_v,
-                                                         schedule, P1, P0, U, L, mass, com, inertia, g, m_c, B)
+                                                         schedule, P1, P0, U, L)
             if tripped >= 0:
                 trip = (k, tripped, x_meas[tripped] - x_ref[n, tripped])
             x_bus = x_meas
@@ -174,12 +174,14 @@ def reference_motion(poses: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarr
 
 
 def simulate_closed_loop(plat, reference, t_end: float, *, feedforward: str | None = None,
-                         mechanism_substeps: int = 1, start_on_reference: bool = True) -> SimulationResult:
+                         mechanism_substeps: int = 1, start_on_reference: bool = True,
+                         model=None) -> SimulationResult:
     """Pose reference -> IK -> cascade -> drives -> mechanism; see the module docstring for the scheme.
 
     ``reference``: callable t -> pose, or an (N+1, 6) array on the servo instants t_k = k T_s, k = 0..N.
     ``start_on_reference``: the mechanism starts at the reference pose and velocity with the drives in
-    steady state and the speed integrals at the model error (zero); else at rest at the first pose.
+    steady state and the speed integrals at the model error (zero); else at rest at the first pose. ``model``: the
+    platform whose masses the speed loops are scheduled on (``run_cascade``; default ``plat``).
     """
     ctrl = plat.params.control
     mode = ctrl.feedforward if feedforward is None else feedforward
@@ -211,7 +213,7 @@ def simulate_closed_loop(plat, reference, t_end: float, *, feedforward: str | No
     F0 = plat.mechanism.inverse_dynamics(pose0, twist0, twist_dot_ref[0] if start_on_reference else None)
     try:
         result = run_cascade(plat, dV_ref[::m], v_ref, F_ff, pose0, twist0, F0, mechanism_substeps,
-                             I_v0=bumpless_speed_integral(F0, F_model[0]))
+                             I_v0=bumpless_speed_integral(F0, F_model[0]), model=model)
     except SimulationError as exc:
         raise SimulationError(f"the platform left the reachable workspace at t = {exc.args[1]:.4f} s") from exc
     result.pose_ref, result.dV_ref = pose_ref, dV_ref
@@ -230,13 +232,14 @@ def reference_stream(plat, feedforward: str, dV_ref: np.ndarray, F_model: np.nda
 
 def run_cascade(plat, dV_ref: np.ndarray, v_ref: np.ndarray, F_ff: np.ndarray, pose0: np.ndarray,
                 twist0: np.ndarray, F0: np.ndarray, mechanism_substeps: int = 1,
-                I_v0: np.ndarray | None = None) -> SimulationResult:
+                I_v0: np.ndarray | None = None, model=None) -> SimulationResult:
     """The closed loop on given actuator references sampled at the exchange instants (N_b + 1, 6) each: position
     [m], velocity feed-forward [m/s], force feed-forward [N]; the drives start in steady state at force F0, the
     controller's speed integrals (in csv and csp its force offset: ``drive_modes.controller_loops``) at I_v0
     (default: the bumpless start on F_ff[0], as the controller node starts); the drives' own integrals at zero,
-    their start command carrying F0. The result is on the servo instants; its v_ref and F_ff held between bus
-    cycles."""
+    their start command carrying F0; the speed loops scheduled on ``model``'s masses (a Platform of the same
+    geometry: the controller's belief; default ``plat``'s). The result is on the servo instants; its v_ref and F_ff
+    held between bus cycles."""
     ctrl = plat.params.control
     T_s, m = 1.0 / ctrl.servo_rate, ctrl.servo_steps_per_exchange
     mode = mode_index(ctrl.drive_mode)
@@ -247,13 +250,14 @@ def run_cascade(plat, dV_ref: np.ndarray, v_ref: np.ndarray, F_ff: np.ndarray, p
     I_v = bumpless_speed_integral(F0, F_ff[0]) if I_v0 is None else np.array(I_v0, float)
     dV_ref, v_ref, F_ff = (np.ascontiguousarray(a, float) for a in (dV_ref, v_ref, F_ff))
     x0 = plat.inverse_kinematics(pose0, check_stroke=False)
-    pending = start_command(mode, x0, v0, np.asarray(F0, float), m * T_s, np.diag(plat.speed_inertia(pose0)))
+    model = plat if model is None else model
+    pending = start_command(mode, x0, v0, np.asarray(F0, float), m * T_s, np.diag(model.speed_inertia(pose0)))
     done, pose, dV, dVd, F, iq_ref, el, v_cmd, trip = _closed_loop(
         dV_ref, v_ref, F_ff, np.asarray(pose0, float).copy(), np.asarray(twist0, float).copy(), drives,
         np.zeros(6), I_v, np.zeros(6), np.zeros(6), np.zeros((3, 4, 6)), pending, new_stop(),
         int(mechanism_substeps),
         ctrl.current_steps_per_servo, m, ctrl.command_delay, mode, plat.bus_servo, plat.servo, plat.drive_lead,
-        current_loop, trip_guard(ctrl), plat.schedule(pose0), air_record(plat.params.aero), *plat.mechanism.args)
+        current_loop, trip_guard(ctrl), model.schedule(pose0), air_record(plat.params.aero), *plat.mechanism.args)
     t = np.arange(N + 1) * T_s
     if done <= N:
         raise SimulationError("the platform left the reachable workspace", float(t[done]))

@@ -184,9 +184,9 @@ def test_no_feedforward_is_much_worse():
 # First limit to bind (sampled at every current period): the current reference reaches i_peak at these amplitudes,
 # the inverter voltage circle u_max and the speed-command clamp v_max higher (docstring table). Below: nothing
 # touched; above: clamped.
-CURRENT_THRESHOLD = {("z", 5.0): 0.04739, ("z", 20.0): 0.003472,
-                     ("theta", 5.0): math.radians(8.597), ("theta", 20.0): math.radians(0.6659)}
-# max |error| / amplitude at 0.95x the threshold (after the first period), measured 6.2e-6, 8.9e-4, 4.0e-6, 5.8e-4
+CURRENT_THRESHOLD = {("z", 5.0): 0.04727, ("z", 20.0): 0.003462,
+                     ("theta", 5.0): math.radians(8.580), ("theta", 20.0): math.radians(0.6680)}
+# max |error| / amplitude at 0.95x the threshold (after the first period), measured 1.9e-6, 1.7e-4, 1.4e-6, 1.6e-4
 BELOW_ERROR = {("z", 5.0): 1.2e-5, ("z", 20.0): 1.5e-3, ("theta", 5.0): 8e-6, ("theta", 20.0): 1e-3}
 
 
@@ -207,12 +207,13 @@ def test_current_clamped_above_threshold(dof, frequency):
     m = default_platform().params.motor
     amp = CURRENT_THRESHOLD[(dof, frequency)]
     below = limit_peaks(sine_run(dof, 0.95 * amp, frequency))
-    for scale, worse in ((1.1, 16.0), (1.5, 3000.0)):  # measured error ratios 33-8200 at 1.1x, 6000-9e5 at 1.5x
+    for scale, worse in ((1.1, 16.0), (1.5, 3000.0)):  # measured error ratios 164-2.4e4 at 1.1x, 2e4-2e6 at 1.5x
         pk = limit_peaks(sine_run(dof, scale * amp, frequency))
         assert pk["iq_ref"] == pytest.approx(m.i_peak, abs=1e-12)  # the clamp is reached and never exceeded
-        # the measured current overshoots the clamped reference by the current loop's overshoot (measured <= 0.044 %)
-        assert pk["iq"] < 1.0005 * m.i_peak
-        assert pk["F"] < 1.0002 * m.K_F * m.i_peak  # cycle-mean force, measured <= +0.010 %
+        # the measured current overshoots the clamped reference by the current loop's overshoot (measured <= 0.51 %:
+        # the scheduled inertia's coupling steps the clamped axis's reference; 0.044 % with one tuning mass)
+        assert pk["iq"] < 1.01 * m.i_peak
+        assert pk["F"] < 1.0025 * m.K_F * m.i_peak  # cycle-mean force, measured <= +0.20 %
         assert pk["u"] <= m.u_max * (1.0 + 1e-12)  # the voltage circle is never left
         assert pk["v_cmd"] <= m.v_max * (1.0 + 1e-12)
         assert pk["err"] > worse * below["err"]  # tracking degrades
@@ -233,7 +234,7 @@ def test_peaks_match_drive_replay(dof, frequency):
 
 def test_threshold_brackets():
     """The current clamp binds within +-1 % of the recorded thresholds (a regression moves it), and binds first: at
-    1.02x neither the voltage circle nor the speed clamp is reached (measured <= 0.69 u_max, 0.95 v_max). The
+    1.02x neither the voltage circle nor the speed clamp is reached (measured <= 0.75 u_max, 0.95 v_max). The
     threshold is itself fuzzy by up to 0.25 % (heave 20 Hz hits i_peak at 3.467 mm but not at 3.476 mm): near it the
     peak of the quantised, sampled loop is not monotonic in the amplitude."""
     m = default_platform().params.motor
@@ -262,9 +263,9 @@ def test_mechanism_substeps_ideal_encoder(case):
 @pytest.mark.parametrize("case", CONVERGENCE_CASES)
 def test_mechanism_substeps_default_encoder(case):
     """With the 0.1 um encoder a 1e-15 difference can flip one count and so one servo cycle's current (by ~10 N), so
-    single trajectories may differ by about a count (measured <= 4.7e-8 m, 1.6e-7 rad in 'all 1 Hz', <= 2e-13 in the
-    others); the RMS errors (0.01 um, far below a count, in 'all 1 Hz') change by <= 4.8 % (the README's closed-loop
-    paragraph, held there), the lag by <= 1.3e-6 deg."""
+    single trajectories may differ by about a count (measured <= 5.1e-8 m, 1.3e-7 rad in 'all 1 Hz', <= 2e-13 in the
+    others); the RMS errors (0.01 um, far below a count, in 'all 1 Hz') change by <= 5.4 % (the README's closed-loop
+    paragraph, held there), the lag by <= 3.0e-6 deg."""
     amp, f, _ = CASES[case]
     runs = substep_runs(case, None)
     ref = tracking_summary(runs[8], f, amp)
@@ -275,7 +276,7 @@ def test_mechanism_substeps_default_encoder(case):
         for k, name in enumerate(DOF_NAMES):
             if amp[k] != 0.0:
                 assert s[name]["rms"] == pytest.approx(ref[name]["rms"], rel=0.08), (n, name)
-                assert s[name]["lag_deg"] == pytest.approx(ref[name]["lag_deg"], abs=2.5e-6), (n, name)
+                assert s[name]["lag_deg"] == pytest.approx(ref[name]["lag_deg"], abs=5e-6), (n, name)
 
 
 @pytest.mark.parametrize("case", ["heave 5 Hz", "pitch 20 Hz"])
@@ -406,7 +407,8 @@ def test_tuning_mass_stable(factor):
     1.5x the nominal 33.2 kg: the error decays by >= 2000x from the window 0.1-0.2 s to 0.5-0.6 s (measured 3600-5100x;
     the slow mode is the position integral's). Measured stability window 0.404x..1.594x (13.4..53.0 kg)."""
     plat = default_platform()
-    windows = step_probe(variant(plat, control={"tuning_mass": factor * plat.gains.tuning_mass}))
+    windows = step_probe(variant(plat, control={"tuning_mass": factor * plat.gains.tuning_mass,
+                                                "speed_schedule": "fixed"}))
     assert windows[5] < 5e-4 * windows[1], windows
 
 
@@ -416,13 +418,14 @@ def test_tuning_mass_unstable_outside_window(factor):
     cycle (bounded by the current limit, and, since the position integral stands still while the force is
     saturated, at a few hundred times the step): the window has not moved."""
     plat = default_platform()
-    windows = step_probe(variant(plat, control={"tuning_mass": factor * plat.gains.tuning_mass}))
+    windows = step_probe(variant(plat, control={"tuning_mass": factor * plat.gains.tuning_mass,
+                                                "speed_schedule": "fixed"}))
     assert min(windows[3:]) > 5 * windows[0], windows
 
 
-def robustness_run(plat: Platform, feedforward: str):
+def robustness_run(plat: Platform, feedforward: str, model: Platform | None = None):
     amp, f, t_end = CASES["all 1 Hz"]
-    result = plat.simulate(sine_reference(plat.home, amp, f), t_end, feedforward=feedforward)
+    result = plat.simulate(sine_reference(plat.home, amp, f), t_end, feedforward=feedforward, model=model)
     err = np.abs(result.pose_error)
     first, second = err[result.t < 1.0], err[result.t >= 1.0]
     return result, first, second
@@ -433,7 +436,7 @@ def test_mistuned_speed_loop_tracks(factor):
     """tuning_mass 0.5x and 1.5x the nominal 33.2 kg, all six DOFs at 1 Hz: stable, tracking as nominal (second
     period, measured full FF <= 0.041 um, 0.25 urad; velocity FF <= 0.22 um, 0.48 urad)."""
     plat = default_platform()
-    mistuned = variant(plat, control={"tuning_mass": factor * plat.gains.tuning_mass})
+    mistuned = variant(plat, control={"tuning_mass": factor * plat.gains.tuning_mass, "speed_schedule": "fixed"})
     assert mistuned.gains.kp_v == pytest.approx(factor * plat.gains.kp_v)
     for ff, (lin, ang) in (("full", (8e-8, 5e-7)), ("velocity", (4e-7, 9e-7))):
         result, first, second = robustness_run(mistuned, ff)
@@ -449,7 +452,7 @@ def test_plant_mass_mismatch_velocity_feedforward(platform_mass):
     plat = default_platform()
     other = variant(plat, mass={"platform_mass": platform_mass}, control={"tuning_mass": plat.gains.tuning_mass})
     assert other.gains.kp_v == pytest.approx(plat.gains.kp_v)
-    result, first, second = robustness_run(other, "velocity")
+    result, first, second = robustness_run(other, "velocity", model=plat)  # scheduled on the nominal masses
     assert np.max(second[:, :3]) < 3e-7 and np.max(second[:, 3:]) < 7e-7
     assert np.max(np.abs(result.i_q_ref)) < 0.4 * plat.params.motor.i_peak  # measured 4.4 A at 225 kg
 
@@ -603,8 +606,9 @@ def test_braking_onto_the_soft_limits():
 def test_the_encoder_reads_on_its_grid_and_sets_the_hold_noise_floor():
     """The linear encoder (control.encoder_resolution, 0.1 um): every reading is a whole number of counts, at most
     half a count from the position; and holding a pose it is what limits the loop: the carriages dither about
-    their references with the RMS of uniform quantisation noise, resolution / sqrt(12) (measured 0.282 of a count
-    at 0.1 um and at 1 um alike, within 4 % of 0.289), where an ideal encoder (0) holds them to round-off."""
+    their references by a fixed share of a count, ten times more at 1 um than at 0.1 um (measured 0.226 and 0.230
+    of a count; 0.282 with one tuning mass; uniform quantisation noise would be 1 / sqrt(12) = 0.289), where an
+    ideal encoder (0) holds them to round-off."""
     from stewart_lm.control import quantize
 
     x = np.random.default_rng(3).uniform(-0.7, -0.03, 1000)
@@ -622,5 +626,6 @@ def test_the_encoder_reads_on_its_grid_and_sets_the_hold_noise_floor():
         rms[resolution] = float(np.sqrt(np.mean(e ** 2)))
     print("hold RMS per resolution:", rms)
     for resolution in (1e-7, 1e-6):
-        assert rms[resolution] / resolution == pytest.approx(1 / math.sqrt(12), rel=0.05)
+        assert rms[resolution] / resolution == pytest.approx(0.228, rel=0.05)
+    assert rms[1e-6] / rms[1e-7] == pytest.approx(10.0, rel=0.05)
     assert rms[0.0] < 1e-12

@@ -57,13 +57,18 @@ def test_linear_model_matches_the_nonlinear_sweep():
 
 
 def test_feedback_bandwidth_and_the_ratio_to_hydraulics():
+    """The speed loop scheduled with M_a: every DOF has the design's bandwidth (40.7 Hz, 8.1x the hydraulic
+    reference); with one tuning mass the translations, light modes of M_a, reach 98-107 Hz and the rotations,
+    heavy ones, 35-37 Hz (at less phase margin: ``margins``)."""
     f = np.logspace(0, 2.7, 400)
-    H = linear_response(PLAT, f, "none")
-    bw = [bandwidth(f, H[:, k]) for k in range(6)]
     hydraulic = bandwidth(f, reference_actuators()[0].response(f))
-    assert bw[0] == pytest.approx(bw[1]) and 90 < bw[0] < 110 and 95 < bw[2] < 120  # translations [Hz]
-    assert all(30 < b < 45 for b in bw[3:])  # rotations: the heavier modes of M_a
-    assert 6 < min(bw) / hydraulic and max(bw) / hydraulic > 18
+    bw = [bandwidth(f, linear_response(PLAT, f, "none")[:, k]) for k in range(6)]
+    np.testing.assert_allclose(bw, bw[0], rtol=1e-3)
+    assert 38 < bw[0] < 44 and 7.5 < bw[0] / hydraulic < 8.7
+    fixed = linear_response(PLAT.with_control(speed_schedule="fixed"), f, "none")
+    one = [bandwidth(f, fixed[:, k]) for k in range(6)]
+    assert one[0] == pytest.approx(one[1]) and 90 < one[0] < 110 and 95 < one[2] < 120  # translations [Hz]
+    assert all(30 < b < 45 for b in one[3:])  # rotations: the heavier modes of M_a
     # with full feed-forward the small-signal response stays within 3 dB beyond the feedback bandwidth, then
     # rises above it (the extrapolated force over-amplifies): the README's table holds the band edges
     Hf = linear_response(PLAT, f, "full")

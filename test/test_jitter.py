@@ -60,7 +60,7 @@ def wall_clock_run(late: np.ndarray, measured: bool) -> np.ndarray:
         dt = sample_period(ns, ns_prev, T, "wall_clock") if measured else T
         since, command, _, _ = bus_command(CST, k, since, x, x_prev, dt, limited, x_ref, v_ref,
                                            PLAT.static_forces(ref_pose), False, stop, guard, servo, I_x, I_v,
-                                           schedule, *PLAT.mechanism.args)
+                                           schedule, *PLAT.mechanism.args[:4])
         x_prev, ns_prev = x, ns
         period = T + extra
         v = carriage_velocities(PLAT, pose, twist)

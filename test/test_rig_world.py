@@ -54,7 +54,7 @@ class Flight:
         self.since, command, _, tripped = bus_command(
             self.mode, n, self.since, x, self.x_bus, self.T_b, limited, self.x_ref[n], self.v_ref[n], self.F_ff[n],
             False, self.stop, self.guard, self.plat.bus_servo, self.I_x, self.I_v, self.schedule,
-            *self.plat.mechanism.args)
+            *self.plat.mechanism.args[:4])
         assert tripped < 0
         self.x_bus = x
         return command

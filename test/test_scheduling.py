@@ -13,8 +13,8 @@ from stewart_lm.margins import MIN_PHASE_MARGIN, pose_margins
 from stewart_lm.mechanism import actuator_inertia_kernel
 from stewart_lm.scheduling import FIXED, INERTIA, decentralized_masses, scheduled_inertia
 
-PLAT = Platform.default()
-SCHEDULED = PLAT.with_control(speed_schedule="inertia")
+PLAT = SCHEDULED = Platform.default()  # speed_schedule: inertia, shipped
+ONE_MASS = PLAT.with_control(speed_schedule="fixed")
 HIGH = np.array([0.0, 0.0, 0.58, 0.0, 0.0, 0.0])  # 13 cm above home: its lightest mode is 11.8 kg
 TILTED = np.array([0.02, -0.08, 0.60, -0.1, -0.2, 0.0])  # 5.6 kg, conditioning 0.14
 COUNT = PLAT.params.control.encoder_resolution
@@ -37,10 +37,18 @@ def test_the_schedule_tracks_the_pose_from_the_encoders():
     cycle's few steps); ``fixed`` is tuning_mass I whatever the pose."""
     x = PLAT.inverse_kinematics(TILTED)
     guess = TILTED + np.array([1e-3, -1e-3, 1e-3, 1e-3, -1e-3, 1e-3])
-    M = scheduled_inertia(INERTIA, 0, 0.0, x, guess, *PLAT.mechanism.args)
+    args = (*PLAT.mechanism.args[:-1],)  # the friction B is not an inertia
+    at, Ms = np.full(6, np.nan), np.zeros((6, 6))
+    M = scheduled_inertia(INERTIA, 0, 0.0, x, guess, at, Ms, *args)
     np.testing.assert_allclose(guess, TILTED, atol=1e-9)
     np.testing.assert_allclose(M, PLAT.reduced_mass(TILTED), rtol=1e-6)
-    assert np.array_equal(scheduled_inertia(FIXED, 0, 33.2, x, guess, *PLAT.mechanism.args), 33.2 * np.eye(6))
+    assert np.array_equal(at, guess)
+    moved = PLAT.inverse_kinematics(TILTED + np.array([0, 0, 5e-4, 0, 0, 0]))  # within RECOMPUTE_STEP: M_s kept
+    assert np.array_equal(scheduled_inertia(INERTIA, 0, 0.0, moved, guess, at, Ms, *args), M)
+    moved = PLAT.inverse_kinematics(TILTED + np.array([0, 0, 2e-3, 0, 0, 0]))  # beyond it: M_a there
+    np.testing.assert_allclose(scheduled_inertia(INERTIA, 0, 0.0, moved, guess, at, Ms, *args),
+                               PLAT.reduced_mass(TILTED + np.array([0, 0, 2e-3, 0, 0, 0])), rtol=1e-6)
+    assert np.array_equal(scheduled_inertia(FIXED, 0, 33.2, x, guess, at, Ms, *args), 33.2 * np.eye(6))
 
 
 @pytest.mark.parametrize("pose", [HIGH, TILTED], ids=["high", "tilted"])
@@ -82,9 +90,10 @@ def test_the_one_mass_tuning_oscillates_where_its_margin_is_gone_and_the_schedul
     names the pose marginal, and the hold oscillates at peak current (740 um, 1.87 mm peak-to-peak measured);
     with the matrix schedule the margin is the design's and the hold is quiet: within 0.13 um peak-to-peak
     measured (1.3 encoder counts), bound 5 counts; the current 1.3-1.9 A, bound 3 A."""
-    assert pose_margins(PLAT, pose).worst < 0.0
-    assert any("marginal" in problem for problem in PLAT.workspace_violations(pose))
-    swing, current = hold(PLAT, pose)
+    assert SCHEDULED.params.control.speed_schedule == "inertia"
+    assert pose_margins(ONE_MASS, pose).worst < 0.0
+    assert any("marginal" in problem for problem in ONE_MASS.workspace_violations(pose))
+    swing, current = hold(ONE_MASS, pose)
     assert swing > 1e-4 and current > 14.0
     assert pose_margins(SCHEDULED, pose).worst > MIN_PHASE_MARGIN
     assert SCHEDULED.workspace_violations(pose) == []

@@ -38,8 +38,8 @@ def test_the_stop_reference_decelerates_every_actuator_together_to_rest_within_t
 
 
 def test_no_shipped_manoeuvre_trips():
-    """The default limit (0.5 mm for 5 ms) is more than 200x the largest following error of the shipped
-    manoeuvres, 2.4 um in the chirp sweep (docs/ros_interface.md, "the following-error trip"; measured 2.361 um,
+    """The default limit (0.5 mm for 5 ms) is more than 150x the largest following error of the shipped
+    manoeuvres, 2.8 um in the chirp sweep (docs/ros_interface.md, "the following-error trip"; measured 2.758 um,
     the others <= 0.1 um), every manoeuvre flown whole."""
     worst = {}
     for name in sorted(p.stem for p in (config_dir() / "manoeuvres").glob("*.yaml")):
@@ -48,8 +48,8 @@ def test_no_shipped_manoeuvre_trips():
         assert result.trip is None, (name, result.trip)
         worst[name] = float(np.abs(result.actuator_error).max())
     largest = max(worst, key=worst.get)
-    assert largest == "chirp_sweep" and f"{worst[largest] * 1e6:.1f}" == "2.4", worst
-    assert CTRL.following_error_limit > 200 * worst[largest]
+    assert largest == "chirp_sweep" and f"{worst[largest] * 1e6:.1f}" == "2.8", worst
+    assert CTRL.following_error_limit > 150 * worst[largest]
 
 
 def test_a_saturated_actuator_trips_stops_the_platform_and_holds():

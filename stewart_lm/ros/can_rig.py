@@ -67,7 +67,8 @@ class CanRig(Node):
                                                        "stopped", 0.0, 1e9, read_only=False)
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.finished = False
-        RigWorld(self.plat, pose0).step(np.zeros((3, 6)))  # the world's kernel compiled before the bus is joined
+        RigWorld(self.plat, pose0).step(np.vstack([np.zeros((3, 6)), np.diag(self.plat.speed_inertia(pose0))]))
+        # (the world's kernel compiled before the bus is joined)
         self.pub_pose = self.create_publisher(PoseStamped, ifc.POSE, ifc.WALL_STREAM_QOS)
         self.diag = Diagnostics(self, hardware_id="can_rig")
         self.network = canopen.Network()

@@ -276,7 +276,7 @@ class Controller(ManagedNode):
             x_prev = x if self.x_prev is None else self.x_prev
             dt = sample_period(sampled, self.ns_prev, self.T_b, self.mode)  # measured on the wall clock
             xr, vr, Fr = self.guarded(n // self.servo_every, x, x_prev, dt, ref)
-            M = schedule_inertia(self.schedule, x, *self.plat.mechanism.args)
+            M = schedule_inertia(self.schedule, x, *self.plat.mechanism.args[:4])
             self.command, _ = controller_loops(self.drive_mode, x, x_prev, dt, limited, xr, vr, Fr, self.servo,
                                                self.I_x, self.I_v, M)
             self.iq_ref = self.command[0] / self.K_F

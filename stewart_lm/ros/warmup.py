@@ -35,7 +35,7 @@ def warm_platform(params: PlatformParams) -> Platform:
     resolution = params.control.encoder_resolution
     quantize(zeros, resolution)
     quantize(0.0, resolution)
-    M = schedule_inertia(plat.schedule(home), plat.inverse_kinematics(home), *plat.mechanism.args)
+    M = schedule_inertia(plat.schedule(home), plat.inverse_kinematics(home), *plat.mechanism.args[:4])
     servo_step(zeros + 0.0, zeros + 0.0, 1e-3, zeros, zeros, zeros, zeros.copy(), zeros.copy(), plat.servo, M)
     supervise(0, FOLLOWING, zeros, zeros, 1e-3, zeros, zeros, zeros, False, new_stop(), trip_guard(params.control),
               plat.servo)
