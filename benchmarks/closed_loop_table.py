@@ -296,7 +296,7 @@ def paragraph() -> str:
             f"model's payload 20 % off, heave 5 Hz / 20 Hz errors grow to {sig(mismatch['heave 5 Hz'] * 1e6)} µm / "
             f"{sig(mismatch['heave 20 Hz'] * 1e6)} µm. The speed loop (symmetrical optimum, a = 2) is scheduled with "
             f"M_a at the pose; tuned instead for one mass at home ({plat.gains.tuning_mass:.1f} kg, speed_schedule "
-            f"fixed) it is stable there for tuning masses {lo:.2f}×-{hi:.2f}× nominal. Halving the "
+            f"fixed) it is stable for tuning masses {lo:.2f}×-{hi:.2f}× nominal there. Halving the "
             f"mechanism step (1, 2, 4 RK4 steps per cycle against 8) changes trajectories by ≤ {ideal:.0e} m with an "
             f"ideal encoder; with the 0.1 µm encoder a rounding difference can flip one count (RMS tracking errors "
             f"change ≤ {FLIP_STEP * math.ceil(100 * change / FLIP_STEP):g} %).")
