@@ -17,7 +17,10 @@ import scipy.linalg
 
 from .frequency import bandwidth, loop_terms
 
-MIN_PHASE_MARGIN = 10.0  # [deg] below it a pose is marginal: the workspace check refuses it (``workspace``)
+# [deg] below it a pose is marginal and the workspace check refuses it: kicked into the current limit (a 10 um step of
+# the pose without feed-forward, csp at 1 kHz), poses of the map with 9-12.5 deg settled into limit cycles at
+# i_peak, none at 13 deg or more (benchmarks/workspace_map.py's probe)
+MIN_PHASE_MARGIN = 15.0
 RATIOS = np.geomspace(0.02, 50.0, 241)  # the mode mass ratios r the table is computed for
 POINTS = 3000  # frequencies from 0.3 Hz to ``NYQUIST`` of the servo rate, geometric
 NYQUIST = 0.45  # [servo rate]: the sampled loops repeat above half of it
@@ -67,7 +70,11 @@ def margin_table(plat) -> MarginTable:
 
 
 def mode_ratios(plat, pose) -> np.ndarray:
-    """The mass ratios r (6,) of the scheduled loop's modes at a pose, lightest first: M_a w = r M_s w."""
+    """The mass ratios r (6,) of the scheduled loop's modes at a pose, lightest first: M_a w = r M_s w (all 1 where
+    the controller closes speed on M_s = M_a: ``speed_schedule`` inertia in cst)."""
+    ctrl = plat.params.control
+    if ctrl.speed_schedule == "inertia" and ctrl.drive_mode == "cst":
+        return np.ones(6)
     return np.sort(scipy.linalg.eigh(plat.reduced_mass(pose), plat.speed_inertia(pose), eigvals_only=True))
 
 
@@ -87,3 +94,40 @@ def pose_margins(plat, pose, table: MarginTable | None = None) -> PoseMargins:
     r = mode_ratios(plat, pose)
     pm, bw = (plat.margins if table is None else table).at(r)
     return PoseMargins(r, pm, bw)
+
+
+# The map's grid (``workspace_map``) about home: x, y [m], z [m] absolute, phi, theta, psi [rad]
+MAP_AXES = (np.linspace(-0.12, 0.12, 5), np.linspace(-0.12, 0.12, 5), np.linspace(0.32, 0.62, 7),
+            np.linspace(-0.3, 0.3, 5), np.linspace(-0.3, 0.3, 5), np.linspace(-0.5, 0.5, 5))
+
+
+@dataclass(frozen=True)
+class WorkspaceMap:
+    """The loop over the reachable poses of a grid: per pose the worst mode's phase margin [deg] and the least
+    bandwidth [Hz] of its modes, the largest holding current [A] of the six motors, and the conditioning."""
+
+    poses: np.ndarray  # (N, 6)
+    phase_margin: np.ndarray
+    bandwidth: np.ndarray
+    holding_current: np.ndarray
+    conditioning: np.ndarray
+
+    @property
+    def accepted(self) -> np.ndarray:
+        """The poses the workspace check accepts (the loop not marginal there)."""
+        return self.phase_margin >= MIN_PHASE_MARGIN
+
+
+def workspace_map(plat, axes=MAP_AXES) -> WorkspaceMap:
+    """``WorkspaceMap`` of the grid ``axes`` (one array per coordinate; home's x, y and angles added), its poses
+    those reachable, within the stroke and conditioned (``kinematics.workspace_violations``)."""
+    from . import kinematics
+
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 6)
+    grid[:, [0, 1, 3, 4, 5]] += plat.home[[0, 1, 3, 4, 5]]
+    poses = np.array([q for q in grid if not kinematics.workspace_violations(plat.geometry, q)])
+    margins = [pose_margins(plat, q) for q in poses]
+    K_F = plat.params.motor.K_F
+    return WorkspaceMap(poses, np.array([m.worst for m in margins]), np.array([m.bandwidth.min() for m in margins]),
+                        np.array([np.abs(plat.static_forces(q)).max() / K_F for q in poses]),
+                        np.array([plat.conditioning(q) for q in poses]))

@@ -80,11 +80,17 @@ class Platform:
     def conditioning(self, pose) -> float:
         return kinematics.conditioning(self.geometry, pose)
 
-    def workspace_violations(self, pose) -> list[str]:
-        """Every reason a pose is outside the usable workspace (``kinematics.workspace_violations``), and where the
-        loop would be marginal there: a mode's phase margin under ``margins.MIN_PHASE_MARGIN``."""
-        problems = kinematics.workspace_violations(self.geometry, pose)
+    def workspace_violations(self, pose, min_conditioning: float = 0.02) -> list[str]:
+        """Every reason a pose is outside the usable workspace (``kinematics.workspace_violations``), where a motor
+        cannot hold it (its static force above K_F i_peak), and where the loop would be marginal there: a mode's
+        phase margin under ``margins.MIN_PHASE_MARGIN``."""
+        problems = kinematics.workspace_violations(self.geometry, pose, min_conditioning)
         if not problems:
+            motor = self.params.motor
+            for j, F in enumerate(self.static_forces(pose)):
+                if abs(F) > motor.K_F * motor.i_peak:
+                    problems.append(f"actuator {j + 1}: holding the pose takes {abs(F) / motor.K_F:.1f} A, more than "
+                                    f"motor.i_peak {motor.i_peak:g} A")
             m = pose_margins(self, pose)
             if m.worst < MIN_PHASE_MARGIN:
                 i = int(np.argmin(m.phase_margin))

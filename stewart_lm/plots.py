@@ -1,5 +1,6 @@
 """Every figure the product draws (matplotlib, off screen): the in-process demo, the Bode plot, a recording's
-poses and actuators, the hysteresis loop of a forced oscillation, and the 3D animation of a recorded manoeuvre.
+poses and actuators, the hysteresis loop of a forced oscillation, the 3D animation of a recorded manoeuvre, and the
+loop's phase margin over a slice of the workspace.
 Each takes the numbers it draws and a path, writes the file and returns the path."""
 
 from __future__ import annotations
@@ -198,3 +199,19 @@ def animation(plat, rec: Recording, path: Path, fps: float = 20.0, exaggerate: f
     anim.save(path, writer=PillowWriter(fps=fps))
     plt.close(fig)
     return path
+
+
+def workspace_margins(z: np.ndarray, theta: np.ndarray, maps: dict[str, np.ndarray], marginal: float,
+                      path: Path) -> Path:
+    """The worst mode's phase margin [deg] over heave z [m] x pitch theta [rad] (``maps``: label -> (len(theta),
+    len(z)), NaN where the pose is unreachable), one panel each, the ``marginal`` contour drawn."""
+    fig, axes = plt.subplots(1, len(maps), figsize=(4.2 * len(maps), 3.8), sharey=True, squeeze=False)
+    for ax, (label, pm) in zip(axes[0], maps.items(), strict=True):
+        image = ax.pcolormesh(z, np.degrees(theta), pm, cmap="RdYlGn", vmin=-30.0, vmax=30.0, shading="nearest")
+        if np.nanmin(pm) < marginal < np.nanmax(pm):
+            ax.contour(z, np.degrees(theta), pm, levels=[marginal], colors="k", linewidths=1.0)
+        ax.set_title(label, fontsize=9)
+        ax.set_xlabel("z [m]")
+    axes[0, 0].set_ylabel("pitch theta [deg]")
+    fig.colorbar(image, ax=axes[0, -1], label="worst mode's phase margin [deg]")
+    return _save(fig, path)

@@ -4,7 +4,7 @@ Along the manoeuvre's pose reference (sampled at the servo rate) the inverse kin
 positions, the inverse dynamics of the closed chain the motor forces, F = K_F i_q (eq. 31) the currents, and
 the dq voltage equations (eq. 29-30, i_d = 0) the voltages the inverter must supply. This is the ideal
 (perfectly tracked) demand: the loop's own errors add little when the manoeuvre is inside the limits
-(`test_closed_loop.py`).
+(`test_closed_loop.py`); and the loop's stability margin along it (``margins``: the worst mode's phase margin).
 """
 
 from __future__ import annotations
@@ -16,9 +16,12 @@ import numpy as np
 from .aero import air_wrenches
 from .kinematics import OK, inverse_kinematics_batch
 from .manoeuvre import Manoeuvre
+from .margins import MIN_PHASE_MARGIN, pose_margins
 from .mechanism import inverse_dynamics_batch
 from .motor import dq_current_derivative, electrical_power, electrical_speed
 from .simulation import reference_motion
+
+MARGIN_SAMPLE = 0.01  # [s] between the poses whose loop margin a report checks
 
 
 @dataclass(frozen=True)
@@ -49,6 +52,7 @@ class SizingReport:
     power: np.ndarray  # electrical input power per motor [W] (eq. 25)
     limits: dict = field(default_factory=dict)
     violations: list[Violation] = field(default_factory=list)
+    phase_margin: tuple[float, float] = (float("nan"), 0.0)  # the loop's worst mode along it [deg], and when [s]
 
     def rows(self) -> list[tuple[str, str, np.ndarray, float | None]]:
         """(quantity, unit, per-actuator value, allowed) for the table."""
@@ -76,11 +80,13 @@ class SizingReport:
             limit = f"{allowed:>10.4g}" if allowed else f"{'':>10}"
             margin = f"{100 * (1 - worst / allowed):>8.1f}%" if allowed else ""
             lines.append(f"{name:<24}{unit:>7}" + "".join(f"{v:>10.4g}" for v in values) + limit + margin)
+        lines.append(f"loop stability: worst phase margin {self.phase_margin[0]:.1f} deg at t = "
+                     f"{self.phase_margin[1]:.3f} s (marginal below {MIN_PHASE_MARGIN:g} deg; margins.py)")
         if self.violations:
             lines.append("LIMITS BROKEN:")
             lines += [f"  - {v}" for v in self.violations]
         else:
-            lines.append("all limits kept (workspace, stroke, force, current, voltage, speed)")
+            lines.append("all limits kept (workspace, stroke, force, current, voltage, speed, loop margin)")
         return "\n".join(lines)
 
 
@@ -127,8 +133,15 @@ def manoeuvre_requirements(plat, manoeuvre: Manoeuvre) -> SizingReport:
         if over.any():
             k, j = np.argwhere(over)[0]
             violations.append(Violation(name + " limit", int(j) + 1, float(t[k]), float(values[k, j]), bound, unit))
+    every = max(1, int(round(MARGIN_SAMPLE / T_s)))
+    worst = [(pose_margins(plat, poses[k]).worst, float(t[k])) for k in range(0, t.size, every)]
+    phase_margin = min(worst)
+    if phase_margin[0] < MIN_PHASE_MARGIN:
+        violations.append(Violation("loop stability margin (the worst mode's phase margin)", None, phase_margin[1],
+                                    phase_margin[0], MIN_PHASE_MARGIN, "deg"))
     rms_i = np.sqrt(np.mean(i_q ** 2, axis=0))
     for j in np.flatnonzero(rms_i > limits["current_continuous"]):
         violations.append(Violation("continuous (thermal) current", int(j) + 1, float(t[-1]), float(rms_i[j]),
                                     limits["current_continuous"], "A rms over the manoeuvre"))
-    return SizingReport(manoeuvre.name, t, dV, velocity, acceleration, force, i_q, u_dq, power, limits, violations)
+    return SizingReport(manoeuvre.name, t, dV, velocity, acceleration, force, i_q, u_dq, power, limits, violations,
+                        phase_margin)

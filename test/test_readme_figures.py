@@ -8,6 +8,7 @@ import closed_loop_table  # benchmarks/ (conftest puts it on the path)
 import frequency_table
 import pytest
 import results
+import workspace_map
 from readme import ROOT, prose, readme_table
 
 
@@ -77,3 +78,7 @@ def test_the_docs_tuning_figures_are_the_code_s():
     assert f"= {plat.feedforward_lead:.2f} cycles ahead" in docs
     window = docs.split("Measured stability window of the speed loop: ")[1].split(" the nominal")[0]
     assert f"stable for tuning masses {window} nominal" in readme, window
+
+
+def test_the_workspace_map_table_is_what_the_code_computes():
+    assert readme_table(workspace_map.HEADER) == workspace_map.table()

@@ -9,7 +9,7 @@ import scipy.linalg
 
 from stewart_lm import Platform, kinematics
 from stewart_lm.kinematics import twist_jacobian
-from stewart_lm.margins import MIN_PHASE_MARGIN, pose_margins
+from stewart_lm.margins import MIN_PHASE_MARGIN, pose_margins, workspace_map
 from stewart_lm.mechanism import actuator_inertia_kernel
 from stewart_lm.scheduling import FIXED, INERTIA, decentralized_masses, scheduled_inertia
 
@@ -103,11 +103,70 @@ def test_the_one_mass_tuning_oscillates_where_its_margin_is_gone_and_the_schedul
 
 def test_decentralized_drives_are_refused_where_their_margin_is_gone():
     """csp (the drives close speed, each with its own scheduled mass): at the tilted pose the axes' coupling leaves
-    a mode without margin, the workspace check refuses the pose and the hold oscillates (1.57 mm measured); at the
-    high pose the margin stays (11.8 deg) and the hold is quiet (0.19 um measured)."""
+    a mode without margin, the workspace check refuses the pose and the hold oscillates (1.57 mm measured). At the
+    high pose (11.8 deg) the linear loop is stable and a quiet hold shows it (0.19 um measured), but the check
+    refuses it too: under 15 deg a kick into the current limit can end in a limit cycle (``MIN_PHASE_MARGIN``).
+    Home keeps 18.3 deg."""
     csp = SCHEDULED.with_control(drive_mode="csp", exchange_rate=1000.0)
     assert pose_margins(csp, TILTED).worst < 0.0
     assert any("marginal" in problem for problem in csp.workspace_violations(TILTED))
     assert hold(csp, TILTED)[0] > 1e-4
-    assert pose_margins(csp, HIGH).worst > MIN_PHASE_MARGIN
+    assert 0.0 < pose_margins(csp, HIGH).worst < MIN_PHASE_MARGIN
+    assert any("marginal" in problem for problem in csp.workspace_violations(HIGH))
     assert hold(csp, HIGH)[0] <= 5 * COUNT
+    assert pose_margins(csp, csp.home).worst == pytest.approx(18.3, abs=0.05)
+    assert csp.workspace_violations(csp.home) == []
+
+
+def test_sizing_names_a_manoeuvre_that_takes_the_loop_where_it_is_marginal():
+    """A pitch oscillation about the tilted pose: on the drives' own loops (csp) sizing reports the worst mode's
+    phase margin under 10 deg as a broken limit, with when; on the controller's scheduled loop (cst) 22.6 deg."""
+    from stewart_lm.manoeuvre import Manoeuvre
+    from stewart_lm.sizing import manoeuvre_requirements
+
+    man = Manoeuvre("tilted_pitch", "sine", np.array([0, 0, 0, 0, 0.02, 0]), 2.0, 1.0, 0.25,
+                    offset=TILTED - PLAT.home)
+    csp = SCHEDULED.with_control(drive_mode="csp", exchange_rate=1000.0)
+    broken = [v for v in manoeuvre_requirements(csp, man).violations if v.limit.startswith("loop stability")]
+    assert len(broken) == 1 and broken[0].value < MIN_PHASE_MARGIN and broken[0].allowed == MIN_PHASE_MARGIN
+    report = manoeuvre_requirements(SCHEDULED, man)
+    assert report.phase_margin[0] == pytest.approx(22.6, abs=0.05)
+    assert not [v for v in report.violations if v.limit.startswith("loop stability")]
+    assert "worst phase margin 22.6 deg" in report.format()
+
+
+def smooth_step(pose, t0=0.2, rise=0.01, size=1e-5):
+    """The pose, then a raised-cosine step of ``size`` in every coordinate (m, rad; mixed signs) over ``rise`` s."""
+    step = np.array([1.0, -0.7, 0.5, 0.8, -0.6, 0.9]) * size
+
+    def ref(t):
+        s = np.clip((np.asarray(t, float) - t0) / rise, 0.0, 1.0)
+        return pose + (0.5 - 0.5 * np.cos(np.pi * s))[..., None] * step
+    return ref
+
+
+def worst_poses(plat) -> dict[str, np.ndarray]:
+    """The map's hardest poses that the workspace check accepts (``margins.workspace_map``)."""
+    m = workspace_map(plat)
+    ok = m.accepted & (m.holding_current <= plat.params.motor.i_peak)
+    poses = m.poses[ok]
+    spread = [np.linalg.cond(plat.reduced_mass(q)) for q in poses]
+    return {"least conditioned": poses[np.argmin(m.conditioning[ok])],
+            "most holding current": poses[np.argmax(m.holding_current[ok])],
+            "widest inertia": poses[int(np.argmax(spread))], "least margin": poses[np.argmin(m.phase_margin[ok])]}
+
+
+@pytest.mark.parametrize("loop", ["cst", "csp"])
+def test_the_worst_poses_of_the_map_hold_and_step_without_oscillation(loop):
+    """At the hardest poses of the map the check accepts (the least conditioned; the one that takes the most current
+    to hold, 12 A of 15 in cst; the widest spread of M_a; the least margin: 22.6 deg in cst, 15 deg in csp at 1 kHz),
+    holding then a 10 um / 10 urad step of every coordinate (raised-cosine over 10 ms, as the smoother delivers a
+    step): no trip, and over the last 0.2 s the carriages within 8 encoder counts peak-to-peak (measured <= 3.8, at
+    the 12 A pose) and 5 counts of their references (measured <= 2.5)."""
+    plat = SCHEDULED if loop == "cst" else SCHEDULED.with_control(drive_mode="csp", exchange_rate=1000.0)
+    for name, pose in worst_poses(plat).items():
+        res = plat.simulate(smooth_step(pose), 0.8, feedforward="none")
+        last = res.t > 0.6
+        assert res.trip is None, (name, pose, res.trip)
+        assert np.ptp(res.dV[last], axis=0).max() <= 8 * COUNT, (name, pose)
+        assert np.abs(res.dV - res.dV_ref)[last].max() <= 5 * COUNT, (name, pose)

@@ -27,7 +27,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from .. import kinematics, topics
+from .. import topics
 from ..control import servo_feedforward
 from ..kinematics import UnreachablePoseError
 from ..trajectory import MotionLimits, SetpointPreview, SetpointSmoother
@@ -114,7 +114,7 @@ class InverseKinematics(Node):
                 return f"stale: stamped {age:.3f} s ago (max_setpoint_age {self.max_age} s)"
             if -age > self.max_future:
                 return f"stamped {-age:.3f} s in the future (max_setpoint_future {self.max_future} s)"
-        problems = kinematics.workspace_violations(self.plat.geometry, ifc.pose_from_msg(msg), self.min_cond)
+        problems = self.plat.workspace_violations(ifc.pose_from_msg(msg), self.min_cond)
         if problems:
             return "outside the workspace: " + "; ".join(problems)
         return None
