@@ -28,6 +28,10 @@
       i_peak: 15.0            # [A] peak phase-current amplitude (about 1 s)
       i_continuous: 5.0       # [A] continuous phase-current amplitude (thermal)
       v_max: 2.0              # [m/s] speed limit of the drive
+      winding_limit: 80.0     # [K] winding rise over the ambient that i_continuous settles at (thermal.py)
+      thermal_time_constant: 150.0  # [s] of the winding (docs/model.md, "Heat")
+      thermal_protection: foldback  # foldback: the current limit falls to i_continuous as the winding heats | trip
+      foldback_from: 0.8      # [of winding_limit] where the foldback begins
     control:
       current_rate: 16000.0   # [Hz] current loop (and PWM) rate of the drive
       servo_rate: 4000.0      # [Hz] speed and position loop rate (one servo cycle)

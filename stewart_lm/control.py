@@ -27,6 +27,7 @@ import numpy as np
 from .jit import KernelRecord, njit
 from .motor import electrical_speed
 from .params import ControlParams, MotorParams
+from .thermal import foldback_start, thermal_resistance
 
 
 @njit
@@ -66,7 +67,8 @@ BRAKE_SHARE = 0.25
 SERVO = KernelRecord("Servo", "kp_x", "ki_x", "kp_a", "ki_a", "T_s", "v_max", "F_max", "K_F", "soft_lo",
                      "soft_hi", "resolution", "T_ev")
 CURRENT_LOOP = KernelRecord("CurrentLoop", "kp", "ki_dt", "T_c", "R_s", "L_s", "psi_M", "pole_pitch", "u_max",
-                            "emf_feedforward", "i_peak", "K_F")
+                            "emf_feedforward", "i_peak", "K_F", "i_continuous", "R_th", "tau_th", "theta_max",
+                            "theta_fold")  # the last five: the winding's heat and the drive's I²t limit (thermal.py)
 
 
 @dataclass(frozen=True)
@@ -101,7 +103,10 @@ class CascadeGains:
         """The CURRENT_LOOP record (back-EMF and cross-coupling feed-forward on or off)."""
         return CURRENT_LOOP(kp=self.kp_i, ki_dt=self.ki_i * self.T_c, T_c=self.T_c, R_s=motor.R_s, L_s=motor.L_s,
                             psi_M=motor.psi_M, pole_pitch=motor.pole_pitch, u_max=motor.u_max,
-                            emf_feedforward=1.0 if emf_feedforward else 0.0, i_peak=motor.i_peak, K_F=motor.K_F)
+                            emf_feedforward=1.0 if emf_feedforward else 0.0, i_peak=motor.i_peak, K_F=motor.K_F,
+                            i_continuous=motor.i_continuous, R_th=thermal_resistance(motor),
+                            tau_th=motor.thermal_time_constant, theta_max=motor.winding_limit,
+                            theta_fold=foldback_start(motor))
 
 
 def tune_current_loop(motor: MotorParams, T_c: float) -> tuple[float, float, float]:
@@ -205,20 +210,62 @@ def speed_loops(v, x_meas, v_meas, F_ff, I_v, dt, s, M):
     each command ``v`` toward a stroke end held to the braking curve of the distance left (``braking_speed``:
     ``BRAKE_SHARE`` F_max / M[j, j] after the speed loop's lag T_ev), then F = F_ff + M (kp_a e) + I_v with
     I_v += M (ki_a dt e), e the speed errors, each force within +-F_max (``pi_step``'s anti-windup on each row).
+    Where some forces are clamped (the set S), no integral takes S's speed errors (no integral winds up on a
+    coupling the clamped axes do not follow), and the others (U) carry the coupling of the accelerations the
+    clamped axes get, not of those they were asked for (``couple_clamped``).
     Returns (speed commands [m/s], forces [N]); I_v in place."""
     n = v.shape[0]
-    v_cmd, e, F = np.empty(n), np.empty(n), np.empty(n)
+    v_cmd, e, F, wanted = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     for j in range(n):
         a_stop = BRAKE_SHARE * s.F_max / M[j, j]
         v_cmd[j] = max(min(v[j], braking_speed(s.soft_hi - x_meas[j], a_stop, s.T_ev)),
                        -braking_speed(x_meas[j] - s.soft_lo, a_stop, s.T_ev))
         e[j] = v_cmd[j] - v_meas[j]
+    Me = np.zeros(n)
     for j in range(n):
-        Me = 0.0
         for k in range(n):
-            Me += M[j, k] * e[k]
-        F[j], I_v[j] = pi_step(Me, I_v[j], s.kp_a, s.ki_a * dt, F_ff[j], -s.F_max, s.F_max)
+            Me[j] += M[j, k] * e[k]
+    for j in range(n):
+        wanted[j] = F_ff[j] + s.kp_a * Me[j] + I_v[j] + s.ki_a * dt * Me[j]
+    clamped = np.abs(wanted) > s.F_max
+    any_clamped = clamped.any()
+    Me_free = M @ np.where(clamped, 0.0, e) if any_clamped else Me  # the integrals take no clamped axis's error
+    for j in range(n):  # pi_step's anti-windup on row j, its integral fed by the free axes' errors only
+        gain = s.ki_a * dt
+        if any_clamped:
+            gain = gain * Me_free[j] / Me[j] if Me[j] != 0.0 else 0.0
+        F[j], I_v[j] = pi_step(Me[j], I_v[j], s.kp_a, gain, F_ff[j], -s.F_max, s.F_max)
+        wanted[j] = F_ff[j] + s.kp_a * Me[j] + I_v[j]
+    clamped = np.abs(wanted) > s.F_max
+    if clamped.any() and not clamped.all():
+        couple_clamped(F, wanted, F_ff, M, clamped, s.F_max)
     return v_cmd, F
+
+
+@njit
+def couple_clamped(F, wanted, F_ff, M, clamped, F_max):
+    """The forces F (in place) of the axes U that are not clamped, when those of S are: the feedback accelerations
+    a = M^-1 (wanted - F_ff) were asked for; the clamped axes get a_S = M_SS^-1 (F_S - F_ff_S - M_SU a_U), so U's
+    forces are F_ff_U + M_US a_S + M_UU a_U (each within +-F_max). With a diagonal M (a drive's own loop) nothing
+    changes."""
+    S, U = np.flatnonzero(clamped), np.flatnonzero(~clamped)
+    a = np.linalg.solve(M, wanted - F_ff)
+    rhs = F[S] - F_ff[S]
+    for i in range(S.size):
+        for k in range(U.size):
+            rhs[i] -= M[S[i], U[k]] * a[U[k]]
+    M_SS = np.empty((S.size, S.size))
+    for i in range(S.size):
+        for k in range(S.size):
+            M_SS[i, k] = M[S[i], S[k]]
+    a_S = np.linalg.solve(M_SS, rhs)
+    for i in range(U.size):
+        f = F_ff[U[i]]
+        for k in range(S.size):
+            f += M[U[i], S[k]] * a_S[k]
+        for k in range(U.size):
+            f += M[U[i], U[k]] * a[U[k]]
+        F[U[i]] = min(max(f, -F_max), F_max)
 
 
 @njit

@@ -17,29 +17,34 @@ import numpy as np
 from .control import current_step
 from .jit import njit
 from .motor import dq_zoh_step, electrical_speed, force
+from .thermal import allowed_current, winding_step
 
 # A drive's state, one float array the kernels update in place, by slot: i_d, i_q [A]; u_d, u_q [V] (applied in
 # the next period); the integrals of the d and q current PI [V]; peak |i_q| [A] and peak |u_dq| [V] over the last
-# cycle. The first four and the peaks are the motor values a drive publishes (``MOTOR_VALUES``).
-I_D, I_Q, U_D, U_Q, INTEGRAL_D, INTEGRAL_Q, I_Q_PEAK, U_PEAK = range(8)
-STATE_SIZE = 8
-MOTOR_VALUES = (I_D, I_Q, U_D, U_Q, I_Q_PEAK, U_PEAK)  # in the order of topics.MOTOR_FIELDS
+# cycle; the winding's rise over the ambient [K] (``thermal``). The first four, the peaks and the winding are the
+# motor values a drive publishes (``MOTOR_VALUES``).
+I_D, I_Q, U_D, U_Q, INTEGRAL_D, INTEGRAL_Q, I_Q_PEAK, U_PEAK, WINDING = range(9)
+STATE_SIZE = 9
+MOTOR_VALUES = (I_D, I_Q, U_D, U_Q, I_Q_PEAK, U_PEAK, WINDING)  # in the order of topics.MOTOR_FIELDS
 
 
 @njit
 def drive_cycle(state, iq_ref, v, n_c, current_loop):
     """Advance one drive by n_c current periods; returns the mean force over the cycle [N].
 
-    ``state`` (8,) is updated in place; current_loop: the CURRENT_LOOP record (``CascadeGains.current_loop``).
-    The drive clamps its current reference to +-i_peak whatever it is sent.
+    ``state`` (9,) is updated in place; current_loop: the CURRENT_LOOP record (``CascadeGains.current_loop``).
+    The drive clamps its current reference to what its winding allows (``thermal.allowed_current``: +-i_peak, folded
+    back as it heats) whatever it is sent; the winding heats by the cycle's mean i_d^2 + i_q^2.
     """
     c = current_loop[0]
-    ref = min(max(iq_ref, -c.i_peak), c.i_peak)
+    limit = allowed_current(state[WINDING], c.theta_fold, c.theta_max, c.i_peak, c.i_continuous)
+    ref = min(max(iq_ref, -limit), limit)
     w = electrical_speed(v, c.pole_pitch)
-    total = 0.0
+    total, i_sq = 0.0, 0.0
     state[I_Q_PEAK] = 0.0
     state[U_PEAK] = 0.0
     for _ in range(n_c):
+        before = state[I_D] ** 2 + state[I_Q] ** 2
         u_d, u_q, state[INTEGRAL_D], state[INTEGRAL_Q] = current_step(state[I_D], state[I_Q], ref, v,
                                                                       state[INTEGRAL_D], state[INTEGRAL_Q],
                                                                       current_loop)
@@ -52,6 +57,8 @@ def drive_cycle(state, iq_ref, v, n_c, current_loop):
         state[U_Q] = u_q
         state[I_Q_PEAK] = max(state[I_Q_PEAK], abs(i_q))
         total += force(mean_iq, c.K_F)
+        i_sq += 0.5 * (before + i_d * i_d + i_q * i_q)  # over the period, trapezoidal
+    state[WINDING] = winding_step(state[WINDING], i_sq / n_c, n_c * c.T_c, c.R_s, c.R_th, c.tau_th)
     return total / n_c
 
 
@@ -68,6 +75,7 @@ def initial_drive_state(i_q, v, current_loop):
     state[I_D], state[I_Q], state[U_D], state[U_Q] = 0.0, i_q, u_d, u_q
     state[INTEGRAL_D], state[INTEGRAL_Q] = u_d - ff_d, u_q - ff_q
     state[I_Q_PEAK], state[U_PEAK] = abs(i_q), math.hypot(u_d, u_q)
+    state[WINDING] = 0.0  # cold
     return state
 
 
@@ -79,8 +87,11 @@ def voltage_period(state, u_d, u_q, v, current_loop):
     scale = min(1.0, c.u_max / max(1e-300, (u_d * u_d + u_q * u_q) ** 0.5))
     u_d *= scale
     u_q *= scale
+    before = state[I_D] ** 2 + state[I_Q] ** 2
     i_d, i_q, mean_iq = dq_zoh_step(state[I_D], state[I_Q], u_d, u_q, electrical_speed(v, c.pole_pitch), c.T_c,
                                     c.R_s, c.L_s, c.psi_M)
+    state[WINDING] = winding_step(state[WINDING], 0.5 * (before + i_d * i_d + i_q * i_q), c.T_c, c.R_s, c.R_th,
+                                  c.tau_th)
     state[I_D] = i_d
     state[I_Q] = i_q
     state[U_D] = u_d

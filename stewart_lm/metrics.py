@@ -68,11 +68,16 @@ def actuator_metrics(rec: Recording) -> dict:
             if "u_peak" in mo.columns:
                 entry["peak_i_q_within_cycles_A"] = float(mo["i_q_peak"].max())
                 entry["peak_u_dq_within_cycles_V"] = float(mo["u_peak"].max())
+            if "winding_rise" in mo.columns:  # the drive's thermal model (thermal.py)
+                entry["winding_rise_K"] = {"start": float(mo["winding_rise"][0]), "end": float(mo["winding_rise"][-1]),
+                                           "peak": float(mo["winding_rise"].max())}
             if p is not None:
                 m = p.motor
                 entry["limits"] = {"i_peak_A": m.i_peak, "i_continuous_A": m.i_continuous, "u_max_V": m.u_max,
                                    "v_max_m_s": m.v_max, "F_peak_N": m.K_F * m.i_peak}
                 entry["thermal_use"] = entry["rms_i_q_A"] / m.i_continuous
+                if "winding_rise_K" in entry:
+                    entry["limits"]["winding_limit_K"] = m.winding_limit
                 entry["peak_current_use"] = entry["peak_i_q_A"] / m.i_peak
         if entry:
             result[f"actuator_{j}"] = entry

@@ -1,6 +1,5 @@
-"""Parameter dataclasses and their one loader: the ROS 2 parameter files in ``config/``.
-A file holds ``{node_or_/**: {ros__parameters: {section: {name: value}}}}``; ROS sees the nested keys as
-``section.name`` parameters, the core reads the same dictionaries into these dataclasses."""
+"""Parameter dataclasses and their one loader: the ROS 2 parameter files in ``config/`` (``{node_or_/**:
+{ros__parameters: {section: {name: value}}}}``: ROS's ``section.name`` parameters, the core's dataclasses)."""
 
 from __future__ import annotations
 
@@ -123,6 +122,10 @@ class MotorParams:
     i_peak: float = 15.0
     i_continuous: float = 5.0
     v_max: float = 2.0
+    winding_limit: float = 80.0  # [K] the winding's rise over the ambient that i_continuous settles at (thermal)
+    thermal_time_constant: float = 150.0  # [s] of the winding
+    thermal_protection: str = "foldback"  # foldback (the current limit falls to i_continuous, thermal.py) | trip
+    foldback_from: float = 0.8  # [of winding_limit] where the foldback begins (it ends at 0.95: thermal.FOLDED)
 
     @property
     def psi_M(self) -> float:
@@ -135,14 +138,12 @@ class MotorParams:
         return self.dc_bus_voltage / math.sqrt(3.0)
 
     def validate(self) -> None:
-        _check("motor.R_s", self.R_s, 0.0, 1e3, low_open=True)
-        _check("motor.L_s", self.L_s, 0.0, 10.0, low_open=True)
-        _check("motor.K_F", self.K_F, 0.0, 1e5, low_open=True)
-        _check("motor.pole_pitch", self.pole_pitch, 0.0, 1.0, low_open=True)
-        _check("motor.dc_bus_voltage", self.dc_bus_voltage, 0.0, 1e4, low_open=True)
-        _check("motor.i_peak", self.i_peak, 0.0, 1e4, low_open=True)
-        _check("motor.i_continuous", self.i_continuous, 0.0, self.i_peak, low_open=True)
-        _check("motor.v_max", self.v_max, 0.0, 100.0, low_open=True)
+        for name, high in (("R_s", 1e3), ("L_s", 10.0), ("K_F", 1e5), ("pole_pitch", 1.0), ("dc_bus_voltage", 1e4),
+                           ("i_peak", 1e4), ("i_continuous", self.i_peak), ("v_max", 100.0), ("winding_limit", 500.0),
+                           ("thermal_time_constant", 1e5)):
+            _check(f"motor.{name}", getattr(self, name), 0.0, high, low_open=True)
+        _check("motor.foldback_from", self.foldback_from, 0.0, 0.9)
+        _choice("motor.thermal_protection", self.thermal_protection, ("foldback", "trip"))
 
 
 @dataclass(frozen=True)

@@ -137,11 +137,14 @@ def report_lines(folder, metrics: dict, figures: list[Path]) -> list[str]:
         lines.append("")
     if metrics["actuators"]:
         lines += ["## Actuators", "", "| actuator | stroke used [m] | peak F [N] | peak i_q [A] | thermal use | "
-                  "peak u_dq [V] | energy [J] |", "| --- | --- | --- | --- | --- | --- | --- |"]
+                  "peak u_dq [V] | energy [J] | winding rise, end (peak) [K] |",
+                  "| --- | --- | --- | --- | --- | --- | --- | --- |"]
         for name, e in metrics["actuators"].items():
             cells = [_cell(e, k, f) for k, f in (("stroke_used_m", ".4f"), ("peak_force_N", ".1f"),
                                                   ("peak_i_q_A", ".2f"), ("thermal_use", ".2f"),
                                                   ("peak_u_dq_V", ".1f"), ("energy_J", ".1f"))]
+            w = e.get("winding_rise_K")
+            cells.append(f"{w['end']:.3f} ({w['peak']:.3f})" if w else "—")
             lines.append(f"| {name} | " + " | ".join(cells) + " |")
         lines.append("")
     lines += [f"![{p.stem}]({p.name})" for p in figures] + [""]

@@ -21,7 +21,7 @@ import numpy as np
 
 from .aero import air_record, air_step
 from .control import quantize, servo_feedforward
-from .drive import I_D, I_Q, I_Q_PEAK, STATE_SIZE, U_D, U_PEAK, U_Q, drive_cycle, initial_drive_state
+from .drive import I_D, I_Q, I_Q_PEAK, STATE_SIZE, U_D, U_PEAK, U_Q, WINDING, drive_cycle, initial_drive_state
 from .drive_modes import CST, bus_command, drive_loops, hold_after, mode_index, start_command, start_history
 from .geometry import angular_velocity_map
 from .jit import njit
@@ -56,7 +56,9 @@ class SimulationResult:
     i_q_peak: np.ndarray  # (N, 6) largest |i_q| within each cycle [A]
     u_peak: np.ndarray  # (N, 6) largest applied |u_dq| within each cycle [V]
     v_cmd: np.ndarray  # (N, 6) speed command [m/s]
+    winding_rise: np.ndarray  # (N, 6) the winding's rise over the ambient [K] (thermal.py)
     trip: dict | None = None  # a following-error trip: t [s], actuator (1-6), error and limit [m]
+    thermal_trip: dict | None = None  # a winding at its limit: t [s], actuator (1-6), rise and limit [K]
 
     @property
     def pose_error(self) -> np.ndarray:
@@ -76,7 +78,8 @@ def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, D_x, D_v, hi
     the first bus cycle from their first command: ``start_history``) and the command under way (4, 6: with a
     command delay, ``start_command``); the controller's speed-loop ``schedule`` (``drive_modes.SCHEDULE``).
     Returns (cycles done, pose, dV, dV', force, i_q reference, the drives' states after each cycle, speed command,
-    trip (cycle, actuator, error); -1s without)."""
+    trip (cycle, actuator, error), thermal trip (cycle, actuator); -1s without). A winding at its limit stops the
+    platform as a following-error trip does (the controlled stop from where it is)."""
     T_s, T_b, resolution = drive_servo[0].T_s, bus_servo[0].T_s, drive_servo[0].resolution
     N = (x_ref.shape[0] - 1) * m
     out_pose = np.empty((N + 1, 6))
@@ -97,10 +100,12 @@ def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, D_x, D_v, hi
     alpha = math.nan
     since = FOLLOWING
     trip = (-1, -1, 0.0)  # cycle, actuator (0-based), error [m] of a following-error trip
+    heat = (-1, -1)  # cycle, actuator (0-based) of a winding at its thermal limit: the controlled stop from there
+    theta_max = current_loop[0].theta_max
     for k in range(N + 1):
         dV, r, d, du, st = leg_geometry(pose, P1, P0, U, L)
         if np.any(st != OK):
-            return k, out_pose, out_dV, out_dVd, out_F, out_iq_ref, out_drives, out_vcmd, trip
+            return k, out_pose, out_dV, out_dVd, out_F, out_iq_ref, out_drives, out_vcmd, trip, heat
         dVd = twist_jacobian_kernel(r, d, du) @ twist
         out_pose[k] = pose
         out_dV[k] = dV
@@ -112,7 +117,8 @@ def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, D_x, D_v, hi
         if i == 0:
             n = k // m
             since, command, v_bus, tripped = bus_command(mode, n, since, x_meas, x_bus, T_b, limited, x_ref[n],
-                                                         v_ref[n], F_ff[n], False, stop, guard, bus_servo, I_x, I_v,
+                                                         v_ref[n], F_ff[n], heat[0] >= 0, stop, guard, bus_servo,
+                                                         I_x, I_v,
                                                          schedule, P1, P0, U, L)
             if tripped >= 0:
                 trip = (k, tripped, x_meas[tripped] - x_ref[n, tripped])
@@ -130,13 +136,15 @@ def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, D_x, D_v, hi
         x_prev = x_meas
         for j in range(6):
             F[j] = drive_cycle(drives[j], iq_ref[j], dVd[j], n_c, current_loop)
+            if heat[0] < 0 and drives[j, WINDING] >= theta_max:
+                heat = (k, j)
         out_F[k] = F
         out_iq_ref[k] = iq_ref
         out_drives[k] = drives
         out_vcmd[k] = v_bus if mode == CST else v_cmd
         wext, _, alpha = air_step(pose, twist, alpha, T_s, air)
         pose, twist = mechanism_step(pose, twist, F, wext, T_s, n_mech, P1, P0, U, L, mass, com, inertia, g, m_c, B)
-    return N + 1, out_pose, out_dV, out_dVd, out_F, out_iq_ref, out_drives, out_vcmd, trip
+    return N + 1, out_pose, out_dV, out_dVd, out_F, out_iq_ref, out_drives, out_vcmd, trip, heat
 
 
 def evaluate_reference(reference: Callable[[np.ndarray], np.ndarray] | np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -252,7 +260,7 @@ def run_cascade(plat, dV_ref: np.ndarray, v_ref: np.ndarray, F_ff: np.ndarray, p
     x0 = plat.inverse_kinematics(pose0, check_stroke=False)
     model = plat if model is None else model
     pending = start_command(mode, x0, v0, np.asarray(F0, float), m * T_s, np.diag(model.speed_inertia(pose0)))
-    done, pose, dV, dVd, F, iq_ref, el, v_cmd, trip = _closed_loop(
+    done, pose, dV, dVd, F, iq_ref, el, v_cmd, trip, heat = _closed_loop(
         dV_ref, v_ref, F_ff, np.asarray(pose0, float).copy(), np.asarray(twist0, float).copy(), drives,
         np.zeros(6), I_v, np.zeros(6), np.zeros(6), np.zeros((3, 4, 6)), pending, new_stop(),
         int(mechanism_substeps),
@@ -266,7 +274,16 @@ def run_cascade(plat, dV_ref: np.ndarray, v_ref: np.ndarray, F_ff: np.ndarray, p
                                            "error_m": float(trip_error), "limit_m": ctrl.following_error_limit}
     held = [np.repeat(a, m, axis=0)[:N + 1] for a in (dV_ref, v_ref, F_ff)]
     return SimulationResult(t, pose, None, dV, dVd, *held, F, iq_ref, el[:, :, I_D], el[:, :, I_Q],
-                            el[:, :, U_D], el[:, :, U_Q], el[:, :, I_Q_PEAK], el[:, :, U_PEAK], v_cmd, tripped)
+                            el[:, :, U_D], el[:, :, U_Q], el[:, :, I_Q_PEAK], el[:, :, U_PEAK], v_cmd,
+                            el[:, :, WINDING], tripped, thermal_trip(heat, el, T_s, plat.params.motor.winding_limit))
+
+
+def thermal_trip(heat: tuple[int, int], el: np.ndarray, T_s: float, limit: float) -> dict | None:
+    """``SimulationResult.thermal_trip`` of ``_closed_loop``'s (cycle, actuator), or None."""
+    k, j = heat
+    if k < 0:
+        return None
+    return {"t": float((k + 1) * T_s), "actuator": int(j) + 1, "rise_K": float(el[k, j, WINDING]), "limit_K": limit}
 
 
 def carriage_velocities(plat, pose: np.ndarray, twist: np.ndarray) -> np.ndarray:

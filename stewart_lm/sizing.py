@@ -9,6 +9,7 @@ the dq voltage equations (eq. 29-30, i_d = 0) the voltages the inverter must sup
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -20,6 +21,7 @@ from .margins import MIN_PHASE_MARGIN, pose_margins
 from .mechanism import inverse_dynamics_batch
 from .motor import dq_current_derivative, electrical_power, electrical_speed
 from .simulation import reference_motion
+from .thermal import repeats_to_limit
 
 MARGIN_SAMPLE = 0.01  # [s] between the poses whose loop margin a report checks
 
@@ -53,6 +55,8 @@ class SizingReport:
     limits: dict = field(default_factory=dict)
     violations: list[Violation] = field(default_factory=list)
     phase_margin: tuple[float, float] = (float("nan"), 0.0)  # the loop's worst mode along it [deg], and when [s]
+    winding: tuple[np.ndarray, np.ndarray, float] | None = None  # (peak rise of one flight from cold, of flights
+    # back to back once settled [K] per motor, whole flights before one reaches the winding limit: thermal.py)
 
     def rows(self) -> list[tuple[str, str, np.ndarray, float | None]]:
         """(quantity, unit, per-actuator value, allowed) for the table."""
@@ -69,6 +73,8 @@ class SizingReport:
             ("peak electrical power", "W", self.power.max(axis=0), None),
             ("mean electrical power", "W", self.power.mean(axis=0), None),
             ("stroke used", "m", self.dV.max(axis=0) - self.dV.min(axis=0), L["stroke"]),
+            *([("winding rise, one flight", "K", self.winding[0], L["winding"]),
+               ("winding rise, repeated", "K", self.winding[1], L["winding"])] if self.winding else []),
         ]
 
     def format(self) -> str:
@@ -80,6 +86,11 @@ class SizingReport:
             limit = f"{allowed:>10.4g}" if allowed else f"{'':>10}"
             margin = f"{100 * (1 - worst / allowed):>8.1f}%" if allowed else ""
             lines.append(f"{name:<24}{unit:>7}" + "".join(f"{v:>10.4g}" for v in values) + limit + margin)
+        if self.winding:
+            n = self.winding[2]
+            lines.append("flown back to back: " + ("the windings settle below their limit, any number of times"
+                                                   if math.isinf(n) else f"{n:.0f} flights before a winding reaches "
+                                                                         f"its limit ({self.limits['winding']:g} K)"))
         lines.append(f"loop stability: worst phase margin {self.phase_margin[0]:.1f} deg at t = "
                      f"{self.phase_margin[1]:.3f} s (marginal below {MIN_PHASE_MARGIN:g} deg; margins.py)")
         if self.violations:
@@ -99,7 +110,7 @@ def manoeuvre_requirements(plat, manoeuvre: Manoeuvre) -> SizingReport:
     dV, status = inverse_kinematics_batch(poses, g.P1, g.P0, g.U, g.L)
     limits = {"force": motor.K_F * motor.i_peak, "force_continuous": motor.K_F * motor.i_continuous,
               "velocity": motor.v_max, "current": motor.i_peak, "current_continuous": motor.i_continuous,
-              "voltage": motor.u_max, "stroke": g.stroke[1] - g.stroke[0]}
+              "voltage": motor.u_max, "stroke": g.stroke[1] - g.stroke[0], "winding": motor.winding_limit}
     violations: list[Violation] = []
     bad = status != OK
     if bad.any():
@@ -139,9 +150,13 @@ def manoeuvre_requirements(plat, manoeuvre: Manoeuvre) -> SizingReport:
     if phase_margin[0] < MIN_PHASE_MARGIN:
         violations.append(Violation("loop stability margin (the worst mode's phase margin)", None, phase_margin[1],
                                     phase_margin[0], MIN_PHASE_MARGIN, "deg"))
+    winding = repeats_to_limit(motor, i_q ** 2, T_s)
+    if winding[2] == 0:
+        violations.append(Violation("winding (thermal) limit in one flight", int(np.argmax(winding[0])) + 1,
+                                    float(t[-1]), float(winding[0].max()), motor.winding_limit, "K rise"))
     rms_i = np.sqrt(np.mean(i_q ** 2, axis=0))
     for j in np.flatnonzero(rms_i > limits["current_continuous"]):
         violations.append(Violation("continuous (thermal) current", int(j) + 1, float(t[-1]), float(rms_i[j]),
                                     limits["current_continuous"], "A rms over the manoeuvre"))
     return SizingReport(manoeuvre.name, t, dV, velocity, acceleration, force, i_q, u_dq, power, limits, violations,
-                        phase_margin)
+                        phase_margin, winding)

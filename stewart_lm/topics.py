@@ -12,7 +12,8 @@ from __future__ import annotations
 FIXED_FRAME = "world"
 BALANCE_FRAME = "balance"  # body axes of the model (x forward, y right, z down) at its moment reference
 RAILS = tuple(f"rail_{j}" for j in range(1, 7))  # the joint names of the actuators' JointStates
-MOTOR_FIELDS = ("i_d", "i_q", "u_d", "u_q", "i_q_peak", "u_peak")  # a drive's motor values [A, A, V, V, A, V]
+MOTOR_FIELDS = ("i_d", "i_q", "u_d", "u_q", "i_q_peak", "u_peak", "winding_rise")  # a drive's motor values [A, A,
+# V, V, A, V, K: the winding's rise over the ambient, thermal.py]
 
 # topics
 POSE_SETPOINT = "platform/pose_setpoint"  # PoseStamped: what the user asks for

@@ -19,7 +19,7 @@ from stewart_lm.ros import interface as ifc  # noqa: E402
 NS = 123_456_789_012  # 123 s 456789012 ns
 LAYOUTS = {  # every layout the graph uses, and two edge cases
     "carriages": (ifc.RAILS, (6, 6, 0)), "reference": (ifc.RAILS, (6, 6, 6)), "state": (["rail_3"], (1, 1, 1)),
-    "force": (["rail_3"], (0, 0, 1)), "voltage": (["rail_3"], (0, 0, 2)), "motor": (ifc.MOTOR_FIELDS, (0, 0, 6)),
+    "force": (["rail_3"], (0, 0, 1)), "voltage": (["rail_3"], (0, 0, 2)), "motor": (ifc.MOTOR_FIELDS, (0, 0, 7)),
     "empty": ([], (0, 0, 0)), "odd name": (["a", "abcd", "abcdefgh"], (3, 0, 1)),
 }
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)

@@ -8,7 +8,7 @@ import pytest
 
 from stewart_lm.cli import main
 
-PITCH_MAX_ERROR = 6.322727e-6  # [rad] true against reference, the 0.4 s pitch sine below (measured, lockstep)
+PITCH_MAX_ERROR = 7.751727e-6  # [rad] true against reference, the 0.4 s pitch sine below (measured, lockstep)
 
 
 def test_demo_writes_plots_and_metrics(tmp_path, capsys):

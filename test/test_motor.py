@@ -15,7 +15,7 @@ from scipy.integrate import quad, solve_ivp
 from scipy.linalg import expm
 
 from stewart_lm.control import current_step, pi_step, tune_current_loop
-from stewart_lm.drive import I_Q, U_D, U_Q, drive_cycle, initial_drive_state, voltage_period
+from stewart_lm.drive import I_Q, U_D, U_Q, WINDING, drive_cycle, initial_drive_state, voltage_period
 from stewart_lm.jit import fields, replaced
 from stewart_lm.mechanism import actuator_state_space, linearised_reduced_mass, reduced_mass_acceleration
 from stewart_lm.motor import (
@@ -486,7 +486,9 @@ def test_current_step_2A_default_drive(cg):
 
 
 def test_drive_cycle_force_and_multi_period(cg):
-    """drive_cycle returns K_F times the mean i_q over its n_c periods; n_c = 4 equals four single steps."""
+    """drive_cycle returns K_F times the mean i_q over its n_c periods; n_c = 4 equals four single steps (the
+    winding, heated once by the mean over the four, to 1e-6 of its rise: the losses held over 250 us against a 150 s
+    time constant)."""
     v = 0.8
     s1 = initial_drive_state(1.0, v, cg)
     s4 = s1.copy()
@@ -498,7 +500,8 @@ def test_drive_cycle_force_and_multi_period(cg):
         assert F == pytest.approx(K_F * mean_q, rel=1e-14)
         forces.append(F)
     F4 = drive_cycle(s4, 3.0, v, 4, cg)
-    np.testing.assert_allclose(s4, s1, rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(s4[:WINDING], s1[:WINDING], rtol=1e-13, atol=1e-12)
+    assert s4[WINDING] == pytest.approx(s1[WINDING], rel=1e-6) and s1[WINDING] > 0.0
     assert F4 == pytest.approx(np.mean(forces), rel=1e-13)
 
 

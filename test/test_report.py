@@ -53,7 +53,7 @@ def synthetic_bag(tmp_path):
         bag.write(ifc.join("/", ifc.actuator_topic(1, "state")), ns, serialize_message(
             ifc.joint_state(ns, ["rail_1"], [x[k]], [0.0], [145.5 * i_q[k]])))
         bag.write(ifc.join("/", ifc.actuator_topic(1, "motor")), ns, serialize_message(
-            ifc.joint_state(ns, ifc.MOTOR_FIELDS, effort=[0.0, i_q[k], 0.0, u_q[k], i_q[k], u_q[k]])))
+            ifc.joint_state(ns, ifc.MOTOR_FIELDS, effort=[0.0, i_q[k], 0.0, u_q[k], i_q[k], u_q[k], 1.0 + tk])))
     bag.close()
     return tmp_path / "rec", t, i_q, u_q, x
 
@@ -78,6 +78,7 @@ def test_tracking_and_actuator_numbers_match_the_construction(tmp_path):
     # power 3/2 u_q i_q (eq. 25): mean of 3/2 (2 + 1.5 s)(50 + 20 c) = 150 over whole periods
     assert a1["mean_power_W"] == pytest.approx(150.0, rel=2e-3)
     assert a1["energy_J"] == pytest.approx(np.trapezoid(1.5 * u_q * i_q, t), rel=1e-9)
+    assert a1["winding_rise_K"] == {"start": 1.0 + t[0], "end": 1.0 + t[-1], "peak": 1.0 + t[-1]}  # the drive's
     assert a1["limits"]["u_max_V"] == pytest.approx(600 / np.sqrt(3))
     c = m["completeness"]
     assert (c["cycles_recorded"], c["cycles_missing"]) == (len(t) - 3, 3)

@@ -11,10 +11,12 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
+from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
 from stewart_lm import Platform  # noqa: E402
+from stewart_lm.drive import WINDING  # noqa: E402
 from stewart_lm.ros import graph  # noqa: E402
 from stewart_lm.ros import interface as ifc  # noqa: E402
 from stewart_lm.ros.linear_motor import LinearMotor  # noqa: E402
@@ -91,3 +93,29 @@ def test_a_wall_clock_command_not_newer_than_the_newest_is_rejected(drive):
     assert node.diag.counts == {"command": 2} and node.history_ns[0] == newest
     assert node.history[0, 0, 0] == pytest.approx(X0[1], abs=1e-12) and node.state == "ENABLED"
     assert np.isfinite(node.force)
+
+
+def test_a_winding_at_its_thermal_limit_puts_the_drive_into_hold_with_error():
+    """A drive whose winding reaches its limit within a second of holding the platform (a 0.1 s time constant and a
+    0.5 A continuous rating against the 2 A it holds, no foldback) enters HOLD, latched, its diagnostics at ERROR
+    naming the winding and its limit; its motor values carry the winding's rise."""
+    rclpy.init(args=["test", *graph.ros_args(graph.param_files(), {})])
+    node = LinearMotor(namespace="/wcd/actuator_2", parameter_overrides=[
+        Parameter("mode", value="wall_clock"), Parameter("use_sim_time", value=False),
+        Parameter("command_timeout", value=TIMEOUT), Parameter("control.drive_mode", value="csp"),
+        Parameter("control.exchange_rate", value=1000.0), Parameter("motor.thermal_time_constant", value=0.1),
+        Parameter("motor.i_continuous", value=0.5), Parameter("motor.thermal_protection", value="trip")])
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        node.trigger_configure()
+        node.trigger_activate()
+        run(node, executor, 1.5, commands=True)
+        assert node.state == "HOLD" and "winding at its thermal limit" in node.latched, (node.state, node.latched)
+        assert "motor.winding_limit 80 K" in node.latched
+        assert node.diag.level == DiagnosticStatus.ERROR
+        assert node.el[WINDING] >= 80.0 * 0.99
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()

@@ -88,7 +88,7 @@ PROGRESS_EVERY = 10  # cycles between a recorder's progress reports (platform_si
 CARRIAGES_CDR = cdr.JointStateLayout(RAILS, 6, 6, 0)  # position, velocity
 REFERENCE_CDR = cdr.JointStateLayout(RAILS, 6, 6, 6)  # position, velocity feed-forward, force feed-forward
 ACTUATORS_STATE_CDR = cdr.JointStateLayout(RAILS, 6, 6, 6)  # encoder position, speed, force
-MOTOR_CDR = cdr.JointStateLayout(MOTOR_FIELDS, 0, 0, 6)
+MOTOR_CDR = cdr.JointStateLayout(MOTOR_FIELDS, 0, 0, len(MOTOR_FIELDS))
 POSE_CDR = cdr.PoseStampedLayout(FIXED_FRAME)
 
 

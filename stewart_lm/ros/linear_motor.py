@@ -14,11 +14,9 @@ this actuator's state) -> inactive (encoder read and published; the drive's own 
 hold the carriage where it is, commands are not followed) -> activate (power stage on: ENABLED, commands
 followed) -> deactivate (a controlled stop where the carriage is, then held: inactive). While active, HOLD is
 the safe state (the drive's own loops hold the carriage): entered when commands stop for ``command_timeout``
-s, a command is invalid or a second drive claims the same actuator; left only by ``reset``. A cycle runs when
-the drive has the carriage state and its commands: in lockstep at a bus instant the command stamped for that
-cycle, else and on the wall clock the newest ones, applied on arrival (as a fieldbus drive applies the command
-of each bus cycle).
-"""
+s, a command is invalid, a second drive claims the same actuator or its winding reaches its thermal limit
+(``thermal``; ERROR); left only by ``reset``. A cycle runs when the drive has the carriage state and its commands:
+in lockstep at a bus instant the command stamped for that cycle, else the newest ones, on arrival."""
 
 from __future__ import annotations
 
@@ -29,7 +27,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from ..control import quantize, servo_step
-from ..drive import MOTOR_VALUES, drive_cycle, initial_drive_state, voltage_period
+from ..drive import MOTOR_VALUES, WINDING, drive_cycle, initial_drive_state, voltage_period
 from ..drive_modes import CST, MASS, drive_servo_cycle, hold_after, mode_index, start_history
 from ..faults import IN_PLATFORM
 from . import interface as ifc
@@ -78,7 +76,7 @@ class LinearMotor(ManagedNode):
         # the drive's own position and speed loops (csv, csp; inactive, HOLD) run every cycle
         self.servo = self.plat.gains.servo(self.plat.params.motor, self.plat.stroke, ctrl.encoder_resolution,
                                            period=self.period_ns * 1e-9)
-        self.K_F = self.plat.params.motor.K_F
+        self.K_F, self.winding_limit = self.plat.params.motor.K_F, self.plat.params.motor.winding_limit
         self.state = UNCONFIGURED
         self.latched: str | None = None  # the reason of a HOLD, until reset
         self.awake = AwakeClock(0.01)  # the watchdog's time (timing.AwakeClock)
@@ -180,8 +178,7 @@ class LinearMotor(ManagedNode):
         self.hold = (x, np.zeros(1), np.zeros(1), self.force)
 
     def hold_inertia(self) -> np.ndarray:
-        """The mass its own loops hold with (1, 1) [kg]: the newest command's scheduled mass (csv, csp), else (cst,
-        before a command) the one-mass tuning (``control.tuning_mass``)."""
+        """(1, 1) [kg] its own loops hold with: the newest command's mass (csv, csp), else the one-mass tuning."""
         scheduled = self.history is not None and not self.voltage_mode and self.drive_mode != CST
         return np.array([[self.history[0, MASS, 0] if scheduled else self.plat.gains.tuning_mass]])
 
@@ -312,6 +309,9 @@ class LinearMotor(ManagedNode):
             self.force = drive_cycle(self.el, float(iq[0]), v, self.n_c, self.current_loop)
         if self.unpowered:  # a power drill: the power stage is gone
             self.force = 0.0
+        if self.el[WINDING] >= self.winding_limit and self.state == ENABLED:  # its current stays folded back
+            self.to_hold(f"winding at its thermal limit: {self.el[WINDING]:.1f} K over the ambient (motor."
+                         f"winding_limit {self.winding_limit:g} K)")
         ns = k * self.period_ns if self.mode == "lockstep" else self.get_clock().now().nanoseconds
         self.pub_force.publish(self.force_cdr.encode(ns, (self.force,)))
         n = k if self.mode == "lockstep" else self.runs
