@@ -231,6 +231,9 @@ def test_a_graph_run_records_its_profile_with_the_expected_counts_and_stamps(tmp
     metrics = analyse(out)[0]  # what `stewart-lm analyze` reports of it
     c = metrics["completeness"]
     assert sorted(metrics["actuators"]) == [f"actuator_{j}" for j in range(1, 7)]
+    for j in range(1, 7):  # the drives' windings on /actuator_j/motor, heating while they hold the platform
+        rise = metrics["actuators"][f"actuator_{j}"]["winding_rise_K"]
+        assert 0.0 <= rise["start"] < rise["end"] <= rise["peak"] < 1.0, rise
     if profile == "analysis":  # the cycles seen on /clock: every fourth
         assert (c["cycles_recorded"], c["cycles_missing"], c["cycle_s"]) == (observed, 0, 1e-3)
         return
