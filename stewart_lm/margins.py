@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from . import kinematics
 from .frequency import bandwidth, loop_terms
 
 # [deg] below it a pose is marginal and the workspace check refuses it: kicked into the current limit (a 10 um step of
@@ -121,8 +122,6 @@ class WorkspaceMap:
 def workspace_map(plat, axes=MAP_AXES) -> WorkspaceMap:
     """``WorkspaceMap`` of the grid ``axes`` (one array per coordinate; home's x, y and angles added), its poses
     those reachable, within the stroke and conditioned (``kinematics.workspace_violations``)."""
-    from . import kinematics
-
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 6)
     grid[:, [0, 1, 3, 4, 5]] += plat.home[[0, 1, 3, 4, 5]]
     poses = np.array([q for q in grid if not kinematics.workspace_violations(plat.geometry, q)])

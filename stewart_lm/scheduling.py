@@ -3,7 +3,7 @@
 The speed PI (``control.speed_loops``) is tuned per unit mass: the acceleration it asks for becomes a force
 through the scheduled inertia M_s, F = F_ff + M_s (kp_a e) + I with the integral I [N] growing by M_s (ki_a dt e).
 The six loops on the plant M_a dV'' = F then have the modes of the generalized eigenproblem M_a w = r M_s w: each
-mode behaves as the one-mass loop tuned for 1 / r of its mass (``frequency.mode_margins``).
+mode behaves as the one-mass loop tuned for 1 / r of its mass (``margins.pose_margins``).
 
 - ``inertia`` where the controller closes speed (cst): M_s = M_a(p), the full matrix at the pose p the forward
   kinematics finds from the six encoder positions (Newton from the pose of the cycle before): r = 1 in every mode,
@@ -12,7 +12,7 @@ mode behaves as the one-mass loop tuned for 1 / r of its mass (``frequency.mode_
   m_j = c M_a[j, j] (the reduced mass of eq. 35 scaled), c = sqrt(mu_min mu_max) of the Jacobi-scaled
   D^-1/2 M_a D^-1/2 (D = diag M_a): its modes r = mu / c lie geometrically centred on 1 (r_min r_max = 1). The
   controller sends m_j with every command; what remains off 1 is the coupling between the axes, which a
-  decentralized loop cannot take out (``frequency.mode_margins`` says where it leaves the loop marginal).
+  decentralized loop cannot take out (``margins.pose_margins`` says where it leaves the loop marginal).
 - ``fixed``: M_s = tuning_mass I, the one-mass tuning at home (its modes 0.60-1.66 there).
 """
 

@@ -64,15 +64,20 @@ def foldback_start(motor: MotorParams) -> float:
     return motor.foldback_from * motor.winding_limit if motor.thermal_protection == "foldback" else math.inf
 
 
+def settled_rise(motor: MotorParams, i: float) -> float:
+    """theta_inf [K]: where a constant current amplitude i [A] takes the winding, R_th P_cu(i)."""
+    return thermal_resistance(motor) * copper_loss(i, 0.0, motor.R_s)
+
+
 def rise_at(motor: MotorParams, i: float, t, theta_0: float = 0.0):
     """The closed form: the rise [K] after t [s] at a constant current amplitude i [A] from theta_0 [K]."""
-    theta_inf = thermal_resistance(motor) * copper_loss(i, 0.0, motor.R_s)
+    theta_inf = settled_rise(motor, i)
     return theta_inf + (theta_0 - theta_inf) * np.exp(-np.asarray(t, float) / motor.thermal_time_constant)
 
 
 def time_to_limit(motor: MotorParams, i: float, theta_0: float = 0.0) -> float:
     """[s] at a constant current i [A] from theta_0 [K] to the winding limit (inf if it never gets there)."""
-    theta_inf = thermal_resistance(motor) * copper_loss(i, 0.0, motor.R_s)
+    theta_inf = settled_rise(motor, i)
     if theta_inf <= motor.winding_limit:
         return math.inf
     return motor.thermal_time_constant * math.log((theta_inf - theta_0) / (theta_inf - motor.winding_limit))
@@ -84,7 +89,7 @@ def rise_along(motor: MotorParams, i_sq: np.ndarray, dt: float, theta_0=0.0) -> 
     from scipy.signal import lfilter
 
     a = math.exp(-dt / motor.thermal_time_constant)
-    gain = thermal_resistance(motor) * 1.5 * motor.R_s * (1.0 - a)
+    gain = settled_rise(motor, 1.0) * (1.0 - a)  # per A^2
     cold = lfilter([gain], [1.0, -a], np.asarray(i_sq, float), axis=0)
     decay = a ** np.arange(1, cold.shape[0] + 1)
     return cold + np.outer(decay, np.broadcast_to(np.asarray(theta_0, float), cold.shape[1:]))
