@@ -1,14 +1,14 @@
-"""Braking onto the soft limits from the map's accepted poses: where issue 22's braking point stands (open).
+"""Braking onto the soft limits from the map's accepted poses, with a rogue reference.
 
     python benchmarks/braking_probe.py [--poses N] [--trip]        # ~15 s for 30 poses
 
-From N poses drawn (seeded) from the reachable workspace map's accepted poses (``margins.workspace_map``; the hold
-current within i_peak), each carriage in turn is put 6 mm from a stroke end at rest, or 12 mm from it at 0.25 m/s
-toward it, and its reference is sent 100 mm beyond that end (a rogue reference; the following-error trip off unless
-``--trip``). Prints, per run that leaves the stroke, the pose's conditioning, how far past the soft limit the
-carriage went and the condition number of M_a there; then the worst overshoot per end and the count of runs that
-left the stroke. Measured 2026-12-22 (30 poses, trip off): 18 runs left the stroke, overshoots up to 100 mm, all
-at conditioning <= 0.18 (docs/model.md, "Stroke limits").
+From N poses drawn (seeded) from the poses of the reachable workspace map that the workspace check accepts
+(``margins.workspace_map``: the loop's margin, each holding force within K_F i_continuous), each carriage in turn is
+put 6 mm from a stroke end at rest, or 12 mm from it at 0.25 m/s toward it, and its reference is sent 100 mm beyond
+that end (the following-error trip off unless ``--trip``). Prints, per run that leaves the stroke, the pose's
+conditioning, how far past the soft limit the carriage went and the condition number of M_a there; then the worst
+overshoot per end, the count of runs that left the stroke and the least braking room of the map
+(``margins.braking_room``). test_closed_loop.test_braking_from_the_map_stays_in_the_stroke runs it on 12 poses.
 """
 
 from __future__ import annotations
@@ -18,19 +18,27 @@ import argparse
 import numpy as np
 
 from stewart_lm import Platform
-from stewart_lm.control import SOFT_LIMIT_MARGIN
+from stewart_lm.control import BRAKE_SHARE, SOFT_LIMIT_MARGIN
 from stewart_lm.kinematics import ForwardKinematicsError, twist_jacobian
-from stewart_lm.margins import workspace_map
+from stewart_lm.margins import WorkspaceMap, workspace_map
 from stewart_lm.simulation import SimulationError, run_cascade
 
 CASES = ((0.012, 0.25), (0.006, 0.0))  # (gap to the stroke end [m], speed toward it [m/s])
 SECONDS = 0.3
 
 
+def sample(m: WorkspaceMap, n: int) -> np.ndarray:
+    """n of the map's accepted poses, drawn with seed 0."""
+    accepted = m.poses[m.accepted]
+    return accepted[np.random.default_rng(0).choice(len(accepted), min(n, len(accepted)), replace=False)]
+
+
 def probe(plat: Platform, poses: np.ndarray) -> tuple[dict, list[str]]:
+    """(the worst overshoot past the soft limit [m] per end, negative: short of it; a line per run that left the
+    stroke)."""
     lo, hi = plat.stroke
     N = int(round(SECONDS * plat.params.control.exchange_rate))
-    worst, outside = {"lower": 0.0, "upper": 0.0}, []
+    worst, outside = {"lower": -np.inf, "upper": -np.inf}, []
     for base in poses:
         x0 = plat.inverse_kinematics(base)
         for end, s, e in (("lower", -1.0, lo), ("upper", 1.0, hi)):
@@ -72,9 +80,8 @@ if __name__ == "__main__":
     if not args.trip:
         plat = plat.with_control(following_error_limit=1.0)
     m = workspace_map(plat)
-    accepted = m.poses[m.accepted & (m.holding_current <= plat.params.motor.i_peak)]
-    poses = accepted[np.random.default_rng(0).choice(len(accepted), min(args.poses, len(accepted)), replace=False)]
-    worst, outside = probe(plat, poses)
+    worst, outside = probe(plat, sample(m, args.poses))
     print("\n".join(outside))
     print(f"worst overshoot past the soft limit: lower {worst['lower'] * 1e3:.1f} mm, upper "
-          f"{worst['upper'] * 1e3:.1f} mm; {len(outside)} runs left the stroke")
+          f"{worst['upper'] * 1e3:.1f} mm; {len(outside)} runs left the stroke; least braking room of the map's "
+          f"accepted poses {m.braking_room[m.accepted].min():.2f} (BRAKE_SHARE {BRAKE_SHARE})")

@@ -6,7 +6,8 @@ workspace, for the shipped loop and the others, and the plot of a slice (docs/wo
 The grid is ``margins.MAP_AXES`` (x, y +-12 cm, z 0.32-0.62 m, roll and pitch +-0.3 rad, yaw +-0.5 rad, 21 875
 poses), of which those the geometric check accepts (reach, stroke, conditioning); each pose's margins are its
 modes' (``margins.pose_margins``: phase margin of the linearised loop broken at the force, the -3 dB bandwidth of
-the mode's position response), its holding current the largest |static force| / K_F. `test/test_readme_figures.py`
+the mode's position response), its holding current the largest |static force| / K_F, its braking room
+``margins.braking_room`` (the braking curve plans with ``control.BRAKE_SHARE`` = 0.25). `test/test_readme_figures.py`
 holds the README's table to this output cell by cell; `test/test_scheduling.py` holds and steps the worst poses.
 """
 
@@ -25,8 +26,9 @@ LOOPS = (("cst at 4 kHz, speed_schedule inertia (shipped)", {}),
          ("cst at 4 kHz, speed_schedule fixed (one tuning mass)", {"speed_schedule": "fixed"}),
          ("csv at 1 kHz, inertia (each drive its own mass)", {"drive_mode": "csv", "exchange_rate": 1000.0}),
          ("csp at 1 kHz, inertia (each drive its own mass)", {"drive_mode": "csp", "exchange_rate": 1000.0}))
-HEADER = (f"| loop | reachable grid poses | phase margin under {MIN_PHASE_MARGIN:g}° (refused) | worst phase margin | "
-          "bandwidth, worst mode (accepted poses) | holding current | beyond i_peak (refused) |")
+HEADER = (f"| loop | reachable grid poses | phase margin under {MIN_PHASE_MARGIN:g}° (refused) | held beyond "
+          "i_continuous (refused) | worst phase margin | bandwidth, worst mode (accepted poses) | holding current "
+          "| least braking room (accepted) |")
 
 
 def platform(changes: dict) -> Platform:
@@ -34,15 +36,15 @@ def platform(changes: dict) -> Platform:
 
 
 def table() -> list[str]:
-    rows = [HEADER, "| --- | --- | --- | --- | --- | --- | --- |"]
+    rows = [HEADER, "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for label, changes in LOOPS:
         plat = platform(changes)
         m = workspace_map(plat)
         ok = m.accepted
-        beyond = int(np.sum(m.holding_current > plat.params.motor.i_peak))
-        rows.append(f"| {label} | {len(m.poses)} | {100 * np.mean(~ok):.1f} % | {m.phase_margin.min():.1f}° | "
+        rows.append(f"| {label} | {len(m.poses)} | {100 * np.mean(m.phase_margin < MIN_PHASE_MARGIN):.1f} % | "
+                    f"{100 * np.mean(m.holding_current > m.hold_limit):.1f} % | {m.phase_margin.min():.1f}° | "
                     f"{m.bandwidth[ok].min():.0f}-{m.bandwidth[ok].max():.0f} Hz | {m.holding_current.min():.1f}-"
-                    f"{m.holding_current.max():.1f} A | {beyond} |")
+                    f"{m.holding_current.max():.1f} A | {m.braking_room[ok].min():.2f} |")
     return rows
 
 

@@ -54,11 +54,11 @@ def pi_step(error, integral, kp, ki_dt, feedforward, low, high):
 # the stroke (itself 10 mm from contact) from every pose the workspace check accepts
 # (test_closed_loop.test_braking_onto_the_soft_limits).
 SOFT_LIMIT_MARGIN = 0.003
-# Braking toward a stroke end plans with this share of the peak force over the scheduled mass M_s[j, j]: with the
-# one-mass tuning (33.2 kg) 16.4 m/s^2, below what the lower end (the corner, where the arms flatten) leaves a
-# carriage, (F_peak - its gravity load) / M_a[j, j]: 0.41 F_peak / tuning_mass with the others at home (M_a[j, j]
-# 1.85x the tuning mass, gravity 0.23 F_peak), down to 0.24 with them 80 mm / 0.15 rad off home (2.9x, 0.30). The
-# curve allows for the speed loop's lag T_ev (braking_speed).
+# Braking toward a stroke end plans with this share of the peak force over the scheduled mass M_s[j, j] (M_a[j, j]
+# at the pose in cst), after the speed loop's lag T_ev (braking_speed). Gravity and the coupling to the other axes
+# leave at least 0.61 of it at every pose the workspace check accepts (``margins.braking_room``, the map's least;
+# the check keeps each holding force within K_F i_continuous = F_peak / 3); benchmarks/braking_probe.py brakes
+# from the map's poses.
 BRAKE_SHARE = 0.25
 
 # What the kernels read (``jit.KernelRecord``): the servo's constants of one period, and the current loop's with

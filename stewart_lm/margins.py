@@ -112,11 +112,13 @@ class WorkspaceMap:
     bandwidth: np.ndarray
     holding_current: np.ndarray
     conditioning: np.ndarray
+    braking_room: np.ndarray  # ``braking_room`` of each pose
+    hold_limit: float  # [A] the most current the check lets a pose take to hold (motor.i_continuous)
 
     @property
     def accepted(self) -> np.ndarray:
-        """The poses the workspace check accepts (the loop not marginal there)."""
-        return self.phase_margin >= MIN_PHASE_MARGIN
+        """The poses the workspace check accepts: the loop not marginal there, and held within ``hold_limit``."""
+        return (self.phase_margin >= MIN_PHASE_MARGIN) & (self.holding_current <= self.hold_limit)
 
 
 def workspace_map(plat, axes=MAP_AXES) -> WorkspaceMap:
@@ -129,4 +131,17 @@ def workspace_map(plat, axes=MAP_AXES) -> WorkspaceMap:
     K_F = plat.params.motor.K_F
     return WorkspaceMap(poses, np.array([m.worst for m in margins]), np.array([m.bandwidth.min() for m in margins]),
                         np.array([np.abs(plat.static_forces(q)).max() / K_F for q in poses]),
-                        np.array([plat.conditioning(q) for q in poses]))
+                        np.array([plat.conditioning(q) for q in poses]),
+                        np.array([braking_room(plat, q) for q in poses]), plat.params.motor.i_continuous)
+
+
+def braking_room(plat, pose) -> float:
+    """The deceleration left to brake a carriage alone at the pose, as a share of F_peak / M_a[j, j], the least
+    over the six: min_j min_k (F_peak - |G_k|) / |M_a[k, j]| M_a[j, j] / F_peak, G the static forces (gravity) and
+    M_a the actuator-space inertia there. The braking curve plans with ``control.BRAKE_SHARE`` of F_peak / M_s[j, j]
+    (M_s = M_a in cst): under this share gravity and the coupling leave it."""
+    motor = plat.params.motor
+    F_peak = motor.K_F * motor.i_peak
+    M, G = plat.reduced_mass(pose), np.abs(plat.static_forces(pose))
+    return float(min(min((F_peak - G[k]) / abs(M[k, j]) for k in range(6) if M[k, j] != 0.0) * M[j, j] / F_peak
+                     for j in range(6)))

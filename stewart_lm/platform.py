@@ -82,15 +82,17 @@ class Platform:
 
     def workspace_violations(self, pose, min_conditioning: float = 0.02) -> list[str]:
         """Every reason a pose is outside the usable workspace (``kinematics.workspace_violations``), where a motor
-        cannot hold it (its static force above K_F i_peak), and where the loop would be marginal there: a mode's
-        phase margin under ``margins.MIN_PHASE_MARGIN``."""
+        cannot hold it for as long as a setpoint may stay (its static force above K_F i_continuous: that also leaves
+        2/3 of the peak force to control and brake with, ``margins.braking_room``), and where the loop would be
+        marginal there: a mode's phase margin under ``margins.MIN_PHASE_MARGIN``."""
         problems = kinematics.workspace_violations(self.geometry, pose, min_conditioning)
         if not problems:
             motor = self.params.motor
             for j, F in enumerate(self.static_forces(pose)):
-                if abs(F) > motor.K_F * motor.i_peak:
+                if abs(F) > motor.K_F * motor.i_continuous:
                     problems.append(f"actuator {j + 1}: holding the pose takes {abs(F) / motor.K_F:.1f} A, more than "
-                                    f"motor.i_peak {motor.i_peak:g} A")
+                                    f"motor.i_continuous {motor.i_continuous:g} A (it could not be held for long, "
+                                    "nor braked from)")
             m = pose_margins(self, pose)
             if m.worst < MIN_PHASE_MARGIN:
                 i = int(np.argmin(m.phase_margin))

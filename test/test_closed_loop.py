@@ -603,6 +603,28 @@ def test_braking_onto_the_soft_limits():
     assert worst["lo"] < 1.5e-3 and worst["hi"] < 1.35e-3, worst
 
 
+def test_braking_from_the_map_stays_in_the_stroke():
+    """Braking with a rogue reference from 12 of the map's accepted poses (benchmarks/braking_probe.py: each
+    carriage 6 mm from each end at rest, 12 mm at 0.25 m/s, its reference 100 mm beyond; trip off): every carriage
+    stays inside the stroke and settles on the soft limit, the worst overshoot past it 0.12 um (about an encoder
+    count; bound 10 counts; on 30 poses the probe measures 0.3 mm).
+    Before the check refused poses held beyond i_continuous (it refused beyond i_peak) 18 runs from 30 poses left
+    the stroke, by up to 100 mm. The braking curve's share of F_peak / M_s[j, j] is under the least the map's
+    accepted poses leave (gravity and coupling: ``margins.braking_room``, measured 0.61)."""
+    import braking_probe
+
+    from stewart_lm.control import BRAKE_SHARE
+    from stewart_lm.margins import workspace_map
+
+    plat = default_platform()
+    m = workspace_map(plat)
+    worst, outside = braking_probe.probe(plat, braking_probe.sample(m, 12))
+    assert not outside, outside
+    assert max(worst.values()) < 1e-6, worst
+    assert m.braking_room[m.accepted].min() == pytest.approx(0.61, abs=0.005)
+    assert m.braking_room[m.accepted].min() > 2 * BRAKE_SHARE
+
+
 def test_the_encoder_reads_on_its_grid_and_sets_the_hold_noise_floor():
     """The linear encoder (control.encoder_resolution, 0.1 um): every reading is a whole number of counts, at most
     half a count from the position; and holding a pose it is what limits the loop: the carriages dither about

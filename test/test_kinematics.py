@@ -362,6 +362,17 @@ def test_fk_never_returns_a_silent_wrong_pose(plat):
     assert n_ok < len(targets)  # the sample must exercise the failure path
 
 
+def test_fk_through_a_singularity_of_the_legs_reports_not_converged(plat):
+    """Newton's path from this guess runs onto a leg singularity (a non-finite Jacobian): the solver stops there
+    with its failure flag, where numba's solve raised LinAlgError (the braking probe found it)."""
+    dV = [-0.415213689631315, -0.14132251851450645, -0.08870805280045244, -0.036, -0.5321216960298089,
+          -0.5661187682423755]
+    result = plat.forward_kinematics_solve(dV, guess=[0.06, 0.12, 0.57, -0.3, 0.15, 0.0])
+    assert not result.converged and result.residual == pytest.approx(0.0455, abs=1e-4)
+    with pytest.raises(ForwardKinematicsError, match="did not converge"):
+        plat.forward_kinematics(dV, [0.06, 0.12, 0.57, -0.3, 0.15, 0.0])
+
+
 @pytest.mark.parametrize("dV", [np.full(6, np.nan), [-0.5] * 5 + [np.inf], [-0.5] * 5, np.zeros((2, 6))])
 def test_fk_rejects_bad_input(plat, dV):
     with pytest.raises(ValueError, match="finite") as info:

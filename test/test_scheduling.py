@@ -148,7 +148,7 @@ def smooth_step(pose, t0=0.2, rise=0.01, size=1e-5):
 def worst_poses(plat) -> dict[str, np.ndarray]:
     """The map's hardest poses that the workspace check accepts (``margins.workspace_map``)."""
     m = workspace_map(plat)
-    ok = m.accepted & (m.holding_current <= plat.params.motor.i_peak)
+    ok = m.accepted
     poses = m.poses[ok]
     spread = [np.linalg.cond(plat.reduced_mass(q)) for q in poses]
     return {"least conditioned": poses[np.argmin(m.conditioning[ok])],
@@ -159,14 +159,15 @@ def worst_poses(plat) -> dict[str, np.ndarray]:
 @pytest.mark.parametrize("loop", ["cst", "csp"])
 def test_the_worst_poses_of_the_map_hold_and_step_without_oscillation(loop):
     """At the hardest poses of the map the check accepts (the least conditioned; the one that takes the most current
-    to hold, 12 A of 15 in cst; the widest spread of M_a; the least margin: 22.6 deg in cst, 15 deg in csp at 1 kHz),
-    holding then a 10 um / 10 urad step of every coordinate (raised-cosine over 10 ms, as the smoother delivers a
-    step): no trip, and over the last 0.2 s the carriages within 8 encoder counts peak-to-peak (measured <= 3.8, at
-    the 12 A pose) and 5 counts of their references (measured <= 2.5)."""
+    to hold, 5.0 A of the 5 A allowed in cst; the widest spread of M_a; the least margin: 22.6 deg in cst, 15 deg in
+    csp at 1 kHz), holding then a 10 um / 10 urad step of every coordinate (raised-cosine over 10 ms, as the
+    smoother delivers a step): no trip, and over the last 0.2 s the carriages within 4 encoder counts peak-to-peak
+    (measured <= 1.93, csp's widest inertia) and 2.5 counts of their references (measured <= 1.07). With the check
+    at i_peak (a 12 A pose accepted) they were 3.8 and 2.5."""
     plat = SCHEDULED if loop == "cst" else SCHEDULED.with_control(drive_mode="csp", exchange_rate=1000.0)
     for name, pose in worst_poses(plat).items():
         res = plat.simulate(smooth_step(pose), 0.8, feedforward="none")
         last = res.t > 0.6
         assert res.trip is None, (name, pose, res.trip)
-        assert np.ptp(res.dV[last], axis=0).max() <= 8 * COUNT, (name, pose)
-        assert np.abs(res.dV - res.dV_ref)[last].max() <= 5 * COUNT, (name, pose)
+        assert np.ptp(res.dV[last], axis=0).max() <= 4 * COUNT, (name, pose)
+        assert np.abs(res.dV - res.dV_ref)[last].max() <= 2.5 * COUNT, (name, pose)
