@@ -17,6 +17,7 @@ setup(
         ("share/" + package_name + "/config/manoeuvres", glob("config/manoeuvres/*.yaml")),
         ("share/" + package_name + "/config/aero", glob("config/aero/*.yaml")),
         ("share/" + package_name + "/config/drives", glob("config/drives/*.yaml") + glob("config/drives/*.eds")),
+        ("share/" + package_name + "/config/motors", glob("config/motors/*.yaml")),
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
     ],
     # Only what a ROS 2 install also provides as system packages: console scripts check these at start-up.

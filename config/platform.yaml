@@ -32,6 +32,10 @@
       thermal_time_constant: 150.0  # [s] of the winding (docs/model.md, "Heat")
       thermal_protection: foldback  # foldback: the current limit falls to i_continuous as the winding heats | trip
       foldback_from: 0.8      # [of winding_limit] where the foldback begins
+      cogging_force: 0.0      # [N] force ripple (motor.thrust), 0 turns each off: slot cogging amplitude,
+      cogging_periods: 3      #     its periods per pole pitch; end_force [N] the primary's end effect (one period
+      end_force: 0.0          #     per pole pitch); force_constant_ripple K_F's 6th-harmonic ripple [of K_F].
+      force_constant_ripple: 0.0  # The paper's ideal motor here; typical values: config/motors/iron_core_ripple.yaml
     control:
       current_rate: 16000.0   # [Hz] current loop (and PWM) rate of the drive
       servo_rate: 4000.0      # [Hz] speed and position loop rate (one servo cycle)
@@ -49,6 +53,7 @@
       following_error_limit: 5.0e-4  # [m] |encoder - reference| that trips the controlled stop (180 x the largest
       following_error_time: 0.005    # [s]   of the shipped manoeuvres) once it lasts this long (20 servo cycles)
       stop_deceleration: 5.0         # [m/s^2] per actuator, the controlled stop after a trip
+      anti_cogging: true      # the drives cancel the motor's known ripple (a feed-forward current) | false
     motion:                   # limits of the smoothed pose reference (inverse_kinematics node)
       velocity: [0.5, 0.5, 0.5, 1.0, 1.0, 1.0]               # [m/s, rad/s] x y z phi theta psi
       acceleration: [10.0, 10.0, 10.0, 20.0, 20.0, 20.0]     # [m/s^2, rad/s^2]

@@ -68,7 +68,8 @@ SERVO = KernelRecord("Servo", "kp_x", "ki_x", "kp_a", "ki_a", "T_s", "v_max", "F
                      "soft_hi", "resolution", "T_ev")
 CURRENT_LOOP = KernelRecord("CurrentLoop", "kp", "ki_dt", "T_c", "R_s", "L_s", "psi_M", "pole_pitch", "u_max",
                             "emf_feedforward", "i_peak", "K_F", "i_continuous", "R_th", "tau_th", "theta_max",
-                            "theta_fold")  # the last five: the winding's heat and the drive's I²t limit (thermal.py)
+                            "theta_fold",  # these five: the winding's heat and the drive's I²t limit (thermal.py)
+                            "kf_ripple", "cogging_force", "cogging_periods", "end_force", "anti_cogging")  # ripple
 
 
 @dataclass(frozen=True)
@@ -99,14 +100,23 @@ class CascadeGains:
                      K_F=motor.K_F, soft_lo=stroke[0] + SOFT_LIMIT_MARGIN, soft_hi=stroke[1] - SOFT_LIMIT_MARGIN,
                      resolution=resolution, T_ev=self.T_ev)
 
-    def current_loop(self, motor: MotorParams, emf_feedforward: bool = True):
-        """The CURRENT_LOOP record (back-EMF and cross-coupling feed-forward on or off)."""
+    def current_loop(self, motor: MotorParams, emf_feedforward: bool = True, anti_cogging: bool = False):
+        """The CURRENT_LOOP record (back-EMF and cross-coupling feed-forward, the anti-cogging compensation on or
+        off)."""
         return CURRENT_LOOP(kp=self.kp_i, ki_dt=self.ki_i * self.T_c, T_c=self.T_c, R_s=motor.R_s, L_s=motor.L_s,
                             psi_M=motor.psi_M, pole_pitch=motor.pole_pitch, u_max=motor.u_max,
                             emf_feedforward=1.0 if emf_feedforward else 0.0, i_peak=motor.i_peak, K_F=motor.K_F,
                             i_continuous=motor.i_continuous, R_th=thermal_resistance(motor),
                             tau_th=motor.thermal_time_constant, theta_max=motor.winding_limit,
-                            theta_fold=foldback_start(motor))
+                            theta_fold=foldback_start(motor), kf_ripple=motor.force_constant_ripple,
+                            cogging_force=motor.cogging_force, cogging_periods=float(motor.cogging_periods),
+                            end_force=motor.end_force,
+                            anti_cogging=1.0 if anti_cogging and has_ripple(motor) else 0.0)
+
+
+def has_ripple(motor: MotorParams) -> bool:
+    """Whether the motor has any force ripple (``motor.thrust``); without, the anti-cogging has nothing to do."""
+    return bool(motor.cogging_force or motor.end_force or motor.force_constant_ripple)
 
 
 def tune_current_loop(motor: MotorParams, T_c: float) -> tuple[float, float, float]:

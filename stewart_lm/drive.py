@@ -16,7 +16,7 @@ import numpy as np
 
 from .control import current_step
 from .jit import njit
-from .motor import dq_zoh_step, electrical_speed, force
+from .motor import anti_cogging_current, dq_zoh_step, electrical_speed, thrust
 from .thermal import allowed_current, winding_step
 
 # A drive's state, one float array the kernels update in place, by slot: i_d, i_q [A]; u_d, u_q [V] (applied in
@@ -28,13 +28,21 @@ STATE_SIZE = 9
 MOTOR_VALUES = (I_D, I_Q, U_D, U_Q, I_Q_PEAK, U_PEAK, WINDING)  # in the order of topics.MOTOR_FIELDS
 
 
+# The anti-cogging compensation looks this many current periods ahead: the closed current loop's lag 2 T_sigma_i
+# (``control.tune_current_loop``), so the compensating current arrives where the ripple is.
+ANTI_COGGING_LEAD = 3.0
+
+
 @njit
-def drive_cycle(state, iq_ref, v, n_c, current_loop):
-    """Advance one drive by n_c current periods; returns the mean force over the cycle [N].
+def drive_cycle(state, iq_ref, x, v, n_c, current_loop):
+    """Advance one drive by n_c current periods from its carriage at x [m] moving at v [m/s]; returns the mean
+    force over the cycle [N] (``motor.thrust``: with the motor's force ripple at each period's mid-position).
 
     ``state`` (9,) is updated in place; current_loop: the CURRENT_LOOP record (``CascadeGains.current_loop``).
     The drive clamps its current reference to what its winding allows (``thermal.allowed_current``: +-i_peak, folded
-    back as it heats) whatever it is sent; the winding heats by the cycle's mean i_d^2 + i_q^2.
+    back as it heats) whatever it is sent; with ``anti_cogging`` it adds, every current period, the current that
+    cancels the known ripple ``ANTI_COGGING_LEAD`` periods ahead (``motor.anti_cogging_current``); the winding heats
+    by the cycle's mean i_d^2 + i_q^2.
     """
     c = current_loop[0]
     limit = allowed_current(state[WINDING], c.theta_fold, c.theta_max, c.i_peak, c.i_continuous)
@@ -43,9 +51,14 @@ def drive_cycle(state, iq_ref, v, n_c, current_loop):
     total, i_sq = 0.0, 0.0
     state[I_Q_PEAK] = 0.0
     state[U_PEAK] = 0.0
-    for _ in range(n_c):
+    for p in range(n_c):
+        ref_p = ref
+        if c.anti_cogging:
+            ref_p = anti_cogging_current(ref, x + v * (p + ANTI_COGGING_LEAD) * c.T_c, c.K_F, c.pole_pitch,
+                                         c.kf_ripple, c.cogging_force, c.cogging_periods, c.end_force)
+            ref_p = min(max(ref_p, -limit), limit)
         before = state[I_D] ** 2 + state[I_Q] ** 2
-        u_d, u_q, state[INTEGRAL_D], state[INTEGRAL_Q] = current_step(state[I_D], state[I_Q], ref, v,
+        u_d, u_q, state[INTEGRAL_D], state[INTEGRAL_Q] = current_step(state[I_D], state[I_Q], ref_p, v,
                                                                       state[INTEGRAL_D], state[INTEGRAL_Q],
                                                                       current_loop)
         state[U_PEAK] = max(state[U_PEAK], (state[U_D] ** 2 + state[U_Q] ** 2) ** 0.5)  # applied this period
@@ -56,7 +69,8 @@ def drive_cycle(state, iq_ref, v, n_c, current_loop):
         state[U_D] = u_d
         state[U_Q] = u_q
         state[I_Q_PEAK] = max(state[I_Q_PEAK], abs(i_q))
-        total += force(mean_iq, c.K_F)
+        total += thrust(mean_iq, x + v * (p + 0.5) * c.T_c, c.K_F, c.pole_pitch, c.kf_ripple, c.cogging_force,
+                        c.cogging_periods, c.end_force)
         i_sq += 0.5 * (before + i_d * i_d + i_q * i_q)  # over the period, trapezoidal
     state[WINDING] = winding_step(state[WINDING], i_sq / n_c, n_c * c.T_c, c.R_s, c.R_th, c.tau_th)
     return total / n_c
@@ -80,9 +94,10 @@ def initial_drive_state(i_q, v, current_loop):
 
 
 @njit
-def voltage_period(state, u_d, u_q, v, current_loop):
+def voltage_period(state, u_d, u_q, x, v, current_loop):
     """One current period of a drive commanded in voltage (the controller runs the current loop): the
-    inverter applies the commanded voltage, limited to the circle |u_dq| <= u_max; returns the mean force."""
+    inverter applies the commanded voltage, limited to the circle |u_dq| <= u_max; returns the mean force with
+    the ripple at the period's mid-position (the carriage at x [m], v [m/s])."""
     c = current_loop[0]
     scale = min(1.0, c.u_max / max(1e-300, (u_d * u_d + u_q * u_q) ** 0.5))
     u_d *= scale
@@ -98,4 +113,5 @@ def voltage_period(state, u_d, u_q, v, current_loop):
     state[U_Q] = u_q
     state[I_Q_PEAK] = abs(i_q)
     state[U_PEAK] = (u_d * u_d + u_q * u_q) ** 0.5
-    return force(mean_iq, c.K_F)
+    return thrust(mean_iq, x + 0.5 * v * c.T_c, c.K_F, c.pole_pitch, c.kf_ripple, c.cogging_force,
+                  c.cogging_periods, c.end_force)

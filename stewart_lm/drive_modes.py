@@ -169,7 +169,7 @@ def drive_servo_cycle(mode, x, x_before, dt, tau, history, h1, h2, I_x, I_v, ser
     periods (``drive.drive_cycle``). Returns (the mean force [N], whether a limit held its loops)."""
     iq, _, limited = drive_loops(mode, np.array([x]), np.array([x_before]), dt, tau, history, h1, h2, I_x, I_v,
                                  servo, lead, tau_hold)
-    return drive_cycle(el, iq[0], v, n_c, current_loop), limited[0]
+    return drive_cycle(el, iq[0], x, v, n_c, current_loop), limited[0]
 
 
 def mode_index(name: str) -> int:

@@ -90,6 +90,40 @@ def force(i_q, K_F):
     return K_F * i_q
 
 
+# Force ripple of a real motor (not in the paper; issue 22): what x is a carriage's position dV on its rail [m],
+# the magnet track's origin at dV = 0 on every rail.
+@njit
+def detent_force(x, pole_pitch, cogging_force, cogging_periods, end_force):
+    """The detent force [N] at x [m], independent of the current: the slots' cogging, cogging_periods periods
+    per pole pitch tau, F_cog sin(2 pi n x / tau), and the finite primary's end effect, one period per pole pitch,
+    F_end sin(2 pi x / tau + pi / 4). Conservative: each term's mean over its period is zero."""
+    k = 2.0 * math.pi / pole_pitch
+    return cogging_force * math.sin(k * cogging_periods * x) + end_force * math.sin(k * x + 0.25 * math.pi)
+
+
+@njit
+def force_constant_at(x, K_F, pole_pitch, ripple):
+    """The force constant [N/A] at x [m]: K_F (1 + ripple cos 6 theta_e), theta_e = pi x / tau (eq. 27's
+    integral); the sixth harmonic is what the back-EMF's fifth and seventh harmonics leave in a three-phase motor's
+    force."""
+    return K_F * (1.0 + ripple * math.cos(6.0 * math.pi * x / pole_pitch))
+
+
+@njit
+def thrust(i_q, x, K_F, pole_pitch, ripple, cogging_force, cogging_periods, end_force):
+    """Eq. 31 with the ripple: F = K_F(x) i_q + F_det(x) [N] (``force_constant_at``, ``detent_force``)."""
+    return (force(i_q, force_constant_at(x, K_F, pole_pitch, ripple))
+            + detent_force(x, pole_pitch, cogging_force, cogging_periods, end_force))
+
+
+@njit
+def anti_cogging_current(i_q, x, K_F, pole_pitch, ripple, cogging_force, cogging_periods, end_force):
+    """The current [A] that makes ``thrust`` at x the force K_F i_q asked for: (K_F i_q - F_det(x)) / K_F(x), the
+    drive's compensation from the motor's known ripple profile."""
+    return ((K_F * i_q - detent_force(x, pole_pitch, cogging_force, cogging_periods, end_force))
+            / force_constant_at(x, K_F, pole_pitch, ripple))
+
+
 def rotary_torque(psi_M: float, p: int, i_q: float) -> float:
     """Eq. 26: M = 3/2 psi_M p i_q."""
     return 1.5 * psi_M * p * i_q

@@ -14,9 +14,8 @@ from typing import Any
 import yaml
 
 FEEDFORWARD_MODES = ("none", "velocity", "static", "full")
-# Where the loops of the cascade run (CiA 402's cyclic synchronous modes; docs/model.md, "Drive modes"): cst the
-# controller closes position and speed and sends a force; csv it closes position and sends a speed with offsets;
-# csp it sends the position with offsets, the drive closes all three. The speed loop's mass: scheduling.py.
+# Where the loops run (CiA 402's cyclic synchronous modes, docs/model.md "Drive modes"): cst the controller closes
+# position and speed, csv position (the drive speed), csp none (the drive all three); the speed's mass: scheduling.
 DRIVE_MODES, SPEED_SCHEDULES = ("cst", "csv", "csp"), ("inertia", "fixed")
 # The aerodynamic coefficients of a wind-tunnel model (``AeroParams``; per radian, rate terms with c/2V, b/2V).
 AERO_COEFFICIENTS = ("CX_0", "CZ_0", "Cm_0", "CZ_alpha", "Cm_alpha", "Cm_q", "Cm_alpha_dot", "CY_beta", "Cl_beta",
@@ -57,8 +56,8 @@ class GeometryParams:
             _check(f"geometry.{name}", getattr(self, name), 0.0, 100.0, low_open=True)
         _check("geometry.f0", self.f0, 0.0, math.sqrt(3.0) * self.r0, low_open=True)
         _check("geometry.f1", self.f1, 0.0, math.sqrt(3.0) * self.r1, low_open=True)
-        _check("geometry.carriage_length", self.carriage_length, 0.0, 10.0)
-        _check("geometry.stroke_clearance", self.stroke_clearance, 0.0, 10.0)
+        for name in ("carriage_length", "stroke_clearance"):
+            _check(f"geometry.{name}", getattr(self, name), 0.0, 10.0)
         _check("geometry.home_z", self.home_z, 0.0, self.arm_length, low_open=True)
         try:
             stroke_limits(self)
@@ -68,13 +67,7 @@ class GeometryParams:
 
 
 def stroke_limits(p: GeometryParams) -> tuple[float, float]:
-    """Rail travel (dV_min, dV_max) of every carriage.
-
-    The three rail lines (eq. 4) lie at distance a = r0 - sqrt(3)/2 f0 from the centre and form a triangle
-    whose corners are sqrt(3) a from each rail's midpoint. Carriage j (length c) keeps to its half of its
-    rail, so it cannot hit its pair partner (dV <= (f0 - c - clearance)/2), and keeps c/2 + clearance from
-    the corner, so it cannot run onto the neighbouring rail (dV >= f0/2 - sqrt(3) a + c/2 + clearance).
-    """
+    """Rail travel (dV_min, dV_max) of every carriage (docs/model.md, "Stroke limits")."""
     a = p.r0 - math.sqrt(3.0) / 2.0 * p.f0
     c, clr = p.carriage_length, p.stroke_clearance
     dv_max = (p.f0 - c - clr) / 2.0
@@ -104,10 +97,8 @@ class MassParams:
             _check(f"mass.platform_inertia[{k}]", value, 0.0, 1e5, low_open=True)
         for k, value in enumerate(self.com_offset):
             _check(f"mass.com_offset[{k}]", value, -10.0, 10.0)
-        _check("mass.carriage_mass", self.carriage_mass, 0.0, 1e4, low_open=True)
-        _check("mass.arm_mass", self.arm_mass, 0.0, 1e4)
-        _check("mass.viscous_friction", self.viscous_friction, 0.0, 1e6)
-        _check("mass.gravity", self.gravity, 0.0, 100.0)
+        for name, high in (("carriage_mass", 1e4), ("arm_mass", 1e4), ("viscous_friction", 1e6), ("gravity", 100.0)):
+            _check(f"mass.{name}", getattr(self, name), 0.0, high, low_open=name == "carriage_mass")
 
 
 @dataclass(frozen=True)
@@ -126,6 +117,10 @@ class MotorParams:
     thermal_time_constant: float = 150.0  # [s] of the winding
     thermal_protection: str = "foldback"  # foldback (the current limit falls to i_continuous, thermal.py) | trip
     foldback_from: float = 0.8  # [of winding_limit] where the foldback begins (it ends at 0.95: thermal.FOLDED)
+    cogging_force: float = 0.0  # [N] force ripple (motor.thrust; 0: none): the slots' cogging amplitude,
+    cogging_periods: int = 3  # its periods per pole pitch,
+    end_force: float = 0.0  # [N] the end effect's amplitude (one period per pole pitch),
+    force_constant_ripple: float = 0.0  # and K_F's sixth-harmonic ripple [of K_F]
 
     @property
     def psi_M(self) -> float:
@@ -143,6 +138,10 @@ class MotorParams:
                            ("thermal_time_constant", 1e5)):
             _check(f"motor.{name}", getattr(self, name), 0.0, high, low_open=True)
         _check("motor.foldback_from", self.foldback_from, 0.0, 0.9)
+        half = 0.5 * self.K_F * self.i_continuous  # [N] a ripple of half the continuous force is no motor's
+        for name, high in (("cogging_force", half), ("end_force", half), ("force_constant_ripple", 0.2)):
+            _check(f"motor.{name}", getattr(self, name), 0.0, high)
+        _choice("motor.cogging_periods", self.cogging_periods, tuple(range(1, 25)))
         _choice("motor.thermal_protection", self.thermal_protection, ("foldback", "trip"))
 
 
@@ -166,6 +165,7 @@ class ControlParams:
     following_error_limit: float = 5e-4  # [m] |encoder - reference| that trips (180 x the largest shipped: 2.8 um)
     following_error_time: float = 0.005  # [s] the error must last this long (20 servo cycles)
     stop_deceleration: float = 5.0  # [m/s^2] per actuator, of the controlled stop after a trip
+    anti_cogging: bool = True  # the drives cancel the motor's known force ripple (drive.drive_cycle)
 
     @property
     def current_steps_per_servo(self) -> int:
@@ -195,6 +195,7 @@ class ControlParams:
         _choice("control.feedforward", self.feedforward, FEEDFORWARD_MODES)
         _choice("control.drive_mode", self.drive_mode, DRIVE_MODES)
         _choice("control.speed_schedule", self.speed_schedule, SPEED_SCHEDULES)
+        _choice("control.anti_cogging", self.anti_cogging, (True, False))
         if self.current_loop == "controller" and (self.drive_mode != "cst" or self.servo_steps_per_exchange != 1):
             raise ParameterError("parameter 'control.current_loop' = 'controller' needs drive_mode 'cst' at an "
                                  f"exchange_rate equal to the servo_rate; got {self.drive_mode!r} at "
@@ -261,10 +262,9 @@ class AeroParams:
             _check(f"aero.{name}", getattr(self, name), 0.0, 1e4)
         if len(self.moment_reference) != 3 or len(self.model_inertia) != 3:
             raise ParameterError("parameters 'aero.moment_reference' and 'aero.model_inertia' need 3 values each")
-        for k, value in enumerate(self.moment_reference):
-            _check(f"aero.moment_reference[{k}]", value, -10.0, 10.0)
-        for k, value in enumerate(self.model_inertia):
-            _check(f"aero.model_inertia[{k}]", value, 0.0, 1e4)
+        for name, low, high in (("moment_reference", -10.0, 10.0), ("model_inertia", 0.0, 1e4)):
+            for k, value in enumerate(getattr(self, name)):
+                _check(f"aero.{name}[{k}]", value, low, high)
         for name in AERO_COEFFICIENTS:
             _check(f"aero.{name}", getattr(self, name), -1e3, 1e3)
         if self.airspeed > 0.0 and min(self.reference_area, self.reference_chord, self.reference_span) <= 0.0:
@@ -312,12 +312,13 @@ def _build_section(name: str, cls: type, values: dict[str, Any]) -> Any:
             raise ParameterError(f"unknown parameter '{name}.{key}'; allowed: {', '.join(sorted(known))}")
         default = known[key].default
         try:
-            if isinstance(value, bool) or (isinstance(default, tuple) and isinstance(value, (str, bytes))):
+            if isinstance(default, bool) != isinstance(value, bool) or (isinstance(default, tuple)
+                                                                       and isinstance(value, (str, bytes))):
                 raise TypeError
             if isinstance(default, tuple):
                 kwargs[key] = tuple(float(v) for v in value)
-            elif isinstance(default, str):
-                kwargs[key] = str(value)
+            elif isinstance(default, (str, bool)):
+                kwargs[key] = value if isinstance(default, bool) else str(value)
             elif isinstance(default, int):
                 if float(value) != int(value):
                     raise ValueError
@@ -365,8 +366,7 @@ def load_params(path: str | os.PathLike[str], *more: str | os.PathLike[str],
                 node_files: Sequence[str | os.PathLike[str]] = ()) -> PlatformParams:
     """Parameters of one file, or of several read in order (a later file's values win, as ROS merges
     ``--params-file`` arguments), e.g. config/platform.yaml then config/aero/generic_transport.yaml; then the
-    platform's sections of the ``/**`` blocks of ``node_files`` (parameter files for the nodes, which may have
-    none, and which hold the nodes' own parameters too: ``mode``, ``can``, ...)."""
+    platform's sections of the ``/**`` blocks of ``node_files`` (the nodes' files, which may have none)."""
     merged: dict[str, Any] = {}
     sources = [(source, True) for source in (path, *more)] + [(source, False) for source in node_files]
     for source, platform_file in sources:

@@ -185,7 +185,7 @@ class Platform:
     @cached_property
     def current_loop(self):
         """The current loop's record for the kernels (``control.CURRENT_LOOP``), back-EMF feed-forward on."""
-        return self.gains.current_loop(self.params.motor)
+        return self.gains.current_loop(self.params.motor, anti_cogging=self.params.control.anti_cogging)
 
     # simulation
     def simulate_mechanism(self, forces: Callable, t_end: float, pose0=None, dt: float = 1e-4,

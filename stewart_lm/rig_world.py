@@ -45,7 +45,7 @@ def world_bus_cycle(mode, m, delay, age, state, history, h1, h2, drives, D_x, D_
                                          lead, tau_hold)
         x_prev[:] = x_meas
         for j in range(6):
-            F[j] = drive_cycle(drives[j], iq_ref[j], dVd[j], n_c, current_loop)
+            F[j] = drive_cycle(drives[j], iq_ref[j], dV[j], dVd[j], n_c, current_loop)
         wext, _, alpha = air_step(pose, twist, alpha, T_s, air)
         pose, twist = mechanism_step(pose, twist, F, wext, T_s, n_mech, P1, P0, U, L, mass, com, inertia, g, m_c, B)
     state[0], state[1], state[2, 0] = pose, twist, alpha

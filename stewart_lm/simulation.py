@@ -135,7 +135,7 @@ def _closed_loop(x_ref, v_ref, F_ff, pose, twist, drives, I_x, I_v, D_x, D_v, hi
                                              D_x, D_v, drive_servo, lead, tau_hold)
         x_prev = x_meas
         for j in range(6):
-            F[j] = drive_cycle(drives[j], iq_ref[j], dVd[j], n_c, current_loop)
+            F[j] = drive_cycle(drives[j], iq_ref[j], dV[j], dVd[j], n_c, current_loop)
             if heat[0] < 0 and drives[j, WINDING] >= theta_max:
                 heat = (k, j)
         out_F[k] = F

@@ -66,7 +66,7 @@ def constant_reference(pose: np.ndarray):
 def drive_replay(plat: Platform, result):
     """Re-run the six drives one current period at a time from the recorded i_q references and carriage speeds.
 
-    ``drive_cycle(state, ref, v, n_c)`` is n_c calls of the one-period update, so n_c calls with n_c = 1 are the
+    ``drive_cycle(state, ref, x, v, n_c)`` is n_c calls of the one-period update, so n_c calls with n_c = 1 are the
     same arithmetic; this exposes the current and voltage *inside* each servo cycle, an independent check of the
     result's per-cycle peaks (i_q_peak, u_peak). The drives start in steady state at the initial force; with the
     default command_delay = 1 the first applied i_q reference *is* that initial current (the pending command), and
@@ -76,6 +76,7 @@ def drive_replay(plat: Platform, result):
     assert plat.params.control.command_delay == 1, "the replay takes the initial current from the pending command"
     cg = plat.current_loop
     n_c = plat.params.control.current_steps_per_servo
+    T_c = 1.0 / plat.params.control.current_rate
     N = result.F.shape[0]
     iq, u, F = np.empty((N, n_c, 6)), np.empty((N, n_c, 6)), np.empty((N, 6))
     for j in range(6):
@@ -84,7 +85,8 @@ def drive_replay(plat: Platform, result):
             total = 0.0
             for m in range(n_c):
                 u[k, m, j] = math.hypot(state[U_D], state[U_Q])  # applied in this period (computed in the previous)
-                total += drive_cycle(state, result.i_q_ref[k, j], result.dV_dot[k, j], 1, cg)
+                total += drive_cycle(state, result.i_q_ref[k, j], result.dV[k, j] + m * T_c * result.dV_dot[k, j],
+                                     result.dV_dot[k, j], 1, cg)
                 iq[k, m, j] = state[I_Q]
             F[k, j] = total / n_c
     return iq, u, F

@@ -65,7 +65,8 @@ def wall_clock_run(late: np.ndarray, measured: bool) -> np.ndarray:
         period = T + extra
         v = carriage_velocities(PLAT, pose, twist)
         for j in range(6):  # the command of the cycle before (command_delay 1), the current loop on its own clock
-            force[j] = drive_cycle(drives[j], applied[j] / motor.K_F, v[j], int(round(period / T_c)), current_loop)
+            force[j] = drive_cycle(drives[j], applied[j] / motor.K_F, x[j], v[j], int(round(period / T_c)),
+                                  current_loop)
         applied = command[0].copy()
         pose, twist = mechanism_step(pose, twist, force, np.zeros(6), period, 1, *margs)
         ns += int(round(period * 1e9))

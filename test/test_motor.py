@@ -391,7 +391,7 @@ def _step_response(cg, ref, n, v=0.0):
     i_q = [state[I_Q]]
     u = []
     for _ in range(n):
-        drive_cycle(state, ref, v, 1, cg)
+        drive_cycle(state, ref, 0.0, v, 1, cg)
         i_q.append(state[I_Q])
         u.append((state[U_D], state[U_Q]))
     return np.array(i_q), np.array(u)
@@ -495,11 +495,11 @@ def test_drive_cycle_force_and_multi_period(cg):
     forces = []
     for _ in range(4):
         before = s1.copy()
-        F = drive_cycle(s1, 3.0, v, 1, cg)
+        F = drive_cycle(s1, 3.0, 0.0, v, 1, cg)
         _, _, mean_q = dq_zoh_step(before[0], before[1], before[2], before[3], omega(v), T_C, R_S, L_S, PSI_M)
         assert F == pytest.approx(K_F * mean_q, rel=1e-14)
         forces.append(F)
-    F4 = drive_cycle(s4, 3.0, v, 4, cg)
+    F4 = drive_cycle(s4, 3.0, 0.0, v, 4, cg)
     np.testing.assert_allclose(s4[:WINDING], s1[:WINDING], rtol=1e-13, atol=1e-12)
     assert s4[WINDING] == pytest.approx(s1[WINDING], rel=1e-6) and s1[WINDING] > 0.0
     assert F4 == pytest.approx(np.mean(forces), rel=1e-13)
@@ -509,7 +509,7 @@ def test_initial_drive_state_is_steady(cg):
     for i_q0, v in [(0.0, 0.0), (2.0, 0.0), (-3.0, 1.5), (4.0, -2.0)]:
         state = initial_drive_state(i_q0, v, cg)
         for _ in range(200):
-            F = drive_cycle(state, i_q0, v, 1, cg)
+            F = drive_cycle(state, i_q0, 0.0, v, 1, cg)
         np.testing.assert_allclose(state[:2], [0.0, i_q0], atol=1e-9)
         assert F == pytest.approx(K_F * i_q0, abs=1e-7)
 
@@ -576,7 +576,7 @@ def test_whole_current_step_response_against_the_closed_form_of_the_loop(cg, v, 
     state = initial_drive_state(0.0, v, cg_lin)
     drive, forces = [state[:6].copy()], []
     for _ in range(cycles):
-        forces.append(drive_cycle(state, ref, v, n_c, cg_lin))
+        forces.append(drive_cycle(state, ref, 0.0, v, n_c, cg_lin))
         drive.append(state[:6].copy())
     drive = np.array(drive)
     np.testing.assert_allclose(drive[:, :2], closed[::n_c, :2], rtol=0.0, atol=1e-12)  # currents [A]
@@ -607,7 +607,7 @@ def test_a_drive_commanded_in_voltage_follows_the_closed_form_of_eq29_30(cg, v):
     n = 2000
     got, want = [], []
     for k in range(1, n + 1):
-        voltage_period(state, u_d, u_q, v, cg)
+        voltage_period(state, u_d, u_q, 0.0, v, cg)
         t = k * T_C
         rot = np.array([[math.cos(w * t), math.sin(w * t)], [-math.sin(w * t), math.cos(w * t)]])
         got.append(state[:2].copy())
@@ -628,8 +628,8 @@ def test_drive_cycle_clamps_current_reference(cg, sign):
     a = initial_drive_state(0.0, 0.0, cg)
     b = a.copy()
     for _ in range(1500):
-        drive_cycle(a, sign * 1e4, 0.0, 1, cg)
-        drive_cycle(b, sign * i_peak, 0.0, 1, cg)
+        drive_cycle(a, sign * 1e4, 0.0, 0.0, 1, cg)
+        drive_cycle(b, sign * i_peak, 0.0, 0.0, 1, cg)
         np.testing.assert_array_equal(a, b)
     assert a[1] == pytest.approx(sign * i_peak, abs=1e-6), f"i_q settled at {a[1]:.6f} A"
 
@@ -641,7 +641,7 @@ def test_voltage_stays_in_circle_at_high_speed(cg, v, ref):
     state = initial_drive_state(0.0, v, cg)
     mags = []
     for _ in range(800):
-        drive_cycle(state, ref, v, 1, cg)
+        drive_cycle(state, ref, 0.0, v, 1, cg)
         assert np.all(np.isfinite(state))
         mags.append(math.hypot(state[U_D], state[U_Q]))
     mags = np.array(mags)

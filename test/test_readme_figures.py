@@ -8,6 +8,7 @@ import closed_loop_table  # benchmarks/ (conftest puts it on the path)
 import frequency_table
 import pytest
 import results
+import ripple_table
 import workspace_map
 from readme import ROOT, prose, readme_table
 
@@ -82,3 +83,7 @@ def test_the_docs_tuning_figures_are_the_code_s():
 
 def test_the_workspace_map_table_is_what_the_code_computes():
     assert readme_table(workspace_map.HEADER) == workspace_map.table()
+
+
+def test_the_ripple_table_is_what_the_code_computes():
+    assert readme_table(ripple_table.HEADER) == ripple_table.table()

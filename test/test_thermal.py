@@ -37,7 +37,7 @@ def heat(plat: Platform, i_q: float, seconds: float, n_c: int = 4000):
     period = n_c / plat.params.control.current_rate
     t, rise, current = [], [], []
     for k in range(int(round(seconds / period))):
-        drive_cycle(state, i_q, 0.0, n_c, loop)
+        drive_cycle(state, i_q, 0.0, 0.0, n_c, loop)
         t.append((k + 1) * period)
         rise.append(state[WINDING])
         current.append(state[1])

@@ -290,9 +290,10 @@ class LinearMotor(ManagedNode):
             self.el = initial_drive_state(i0, v, self.current_loop)
         if self.state == ENABLED and self.history is not None:
             if self.voltage_mode:
-                self.force = voltage_period(self.el, self.history[0], self.history[1], v, self.current_loop)
+                self.force = voltage_period(self.el, self.history[0], self.history[1], x, v, self.current_loop)
             elif self.drive_mode == CST:  # drive_loops' cst: the force held over the bus cycle
-                self.force = drive_cycle(self.el, self.history[0, 0, 0] / self.K_F, v, self.n_c, self.current_loop)
+                self.force = drive_cycle(self.el, self.history[0, 0, 0] / self.K_F, x, v, self.n_c,
+                                         self.current_loop)
             else:
                 self.force, limited = drive_servo_cycle(self.drive_mode, x, x_before, dt, *self.since(k, sampled),
                                                         *self.own, self.servo, self.lead, self.tau_hold, self.el, v,
@@ -306,7 +307,7 @@ class LinearMotor(ManagedNode):
             iq, _ = servo_step(np.array([x]), np.array([self.x_last]), dt, np.array([target]), np.zeros(1),
                                np.array([F_ff]), I_x, I_v, self.servo, self.hold_inertia())
             self.x_last = x
-            self.force = drive_cycle(self.el, float(iq[0]), v, self.n_c, self.current_loop)
+            self.force = drive_cycle(self.el, float(iq[0]), x, v, self.n_c, self.current_loop)
         if self.unpowered:  # a power drill: the power stage is gone
             self.force = 0.0
         if self.el[WINDING] >= self.winding_limit and self.state == ENABLED:  # its current stays folded back

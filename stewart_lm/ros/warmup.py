@@ -42,11 +42,11 @@ def warm_platform(params: PlatformParams) -> Platform:
     controller_loops(CSP, zeros, zeros, 1e-3, np.zeros(6, bool), zeros, zeros, zeros, plat.bus_servo, zeros.copy(),
                      zeros.copy(), M)
     state = initial_drive_state(0.0, 0.0, plat.current_loop)
-    drive_cycle(state, 0.0, 0.0, 1, plat.current_loop)
+    drive_cycle(state, 0.0, 0.0, 0.0, 1, plat.current_loop)
     history = start_history(CSP, start_command(CSP, zeros[:1], zeros[:1], zeros[:1], 1e-3, zeros[:1] + 30.0), 1e-3)
     drive_servo_cycle(CSP, 0.0, 0.0, 1e-3, 1e-3, history, 1e-3, 1e-3, zeros[:1].copy(), zeros[:1].copy(), plat.servo,
                       0.0, hold_after(1, 1e-3), state, 0.0, 1, plat.current_loop)
-    voltage_period(state, 0.0, 0.0, 0.0, plat.current_loop)
+    voltage_period(state, 0.0, 0.0, 0.0, 0.0, plat.current_loop)
     current_step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, plat.current_loop)
     mechanism_step(home, zeros, plat.static_forces(home), zeros, 1e-4, 1, *plat.mechanism.args)
     return plat
