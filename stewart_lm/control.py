@@ -69,7 +69,8 @@ SERVO = KernelRecord("Servo", "kp_x", "ki_x", "kp_a", "ki_a", "T_s", "v_max", "F
 CURRENT_LOOP = KernelRecord("CurrentLoop", "kp", "ki_dt", "T_c", "R_s", "L_s", "psi_M", "pole_pitch", "u_max",
                             "emf_feedforward", "i_peak", "K_F", "i_continuous", "R_th", "tau_th", "theta_max",
                             "theta_fold",  # these five: the winding's heat and the drive's I²t limit (thermal.py)
-                            "kf_ripple", "cogging_force", "cogging_periods", "end_force", "anti_cogging")  # ripple
+                            "ripple", "kf_ripple", "cogging_force", "cogging_periods", "end_force",
+                            "anti_cogging")  # the motor's force ripple (motor.thrust; ripple: 1.0 if any)
 
 
 @dataclass(frozen=True)
@@ -108,7 +109,8 @@ class CascadeGains:
                             emf_feedforward=1.0 if emf_feedforward else 0.0, i_peak=motor.i_peak, K_F=motor.K_F,
                             i_continuous=motor.i_continuous, R_th=thermal_resistance(motor),
                             tau_th=motor.thermal_time_constant, theta_max=motor.winding_limit,
-                            theta_fold=foldback_start(motor), kf_ripple=motor.force_constant_ripple,
+                            theta_fold=foldback_start(motor), ripple=1.0 if has_ripple(motor) else 0.0,
+                            kf_ripple=motor.force_constant_ripple,
                             cogging_force=motor.cogging_force, cogging_periods=float(motor.cogging_periods),
                             end_force=motor.end_force,
                             anti_cogging=1.0 if anti_cogging and has_ripple(motor) else 0.0)
