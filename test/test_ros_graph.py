@@ -184,16 +184,17 @@ def test_a_silent_recorder_stops_being_waited_for():
                               node_overrides={"platform_sim": {"recorder_timeout": 0.6, "recorder_window": 20}})
     assert platform.sim.finished
     assert "recorder /dead_recorder silent for 0.6 s: no longer waited for" in rec.messages("platform_sim")
-    # the silence counts from when the simulation began to wait (the gate closed, 20 cycles after cycle 0), not
-    # from the recorder's report at start-up, which lies further back than the timeout (start_delay 1 s); less
-    # the 0.1 s by which /diagnostics may hold back "running"
+    # the silence counts from when the simulation began to wait (the gate closed, 20 cycles after cycle 0): >= 0.6 s
+    # after "running", not from the recorder's report at start-up, which lies further back than the timeout
+    # (start_delay 1 s: the recorder would be dropped at once, ~0 s). Less what /diagnostics may hold "running" back
+    # (its 0.1 s period, and the delivery on a loaded machine: a cold CI run measured 0.470 s), so >= 0.35 s
     said = {}  # each message of platform_sim, when it first came
     for (name, _, message), wall in zip(rec.diagnostics, rec.diagnostics_wall, strict=True):
         if name == "/platform_sim":
             said.setdefault(message, wall)
     waited = said["recorder /dead_recorder silent for 0.6 s: no longer waited for"] - said["running"]
     print(f"from cycle 0 to dropping the silent recorder: {waited:.3f} s (wall)")
-    assert waited >= 0.5
+    assert waited >= 0.35
     t_car, _ = rec.series(ifc.CARRIAGES, "position")
     check_complete(t_car, int(round(duration * 1e9 / PERIOD_NS)) + 1)
 
