@@ -104,6 +104,13 @@ def balance_loads(pose, twist, twist_dot, body_air, ref, mass, inertia, g):
     return out
 
 
+def air_from_balance(measured, pose, twist, twist_dot, ref, mass, inertia, g):
+    """The air loads [X, Y, Z, L, M, N] (body axes, about the moment reference) in a balance reading: the reading
+    less what ``balance_loads`` puts there without air, the model's weight and inertia in the motion (pose, twist,
+    twist_dot) that reading was taken in (the inverse of ``balance_loads``)."""
+    return np.asarray(measured, float) - balance_loads(pose, twist, twist_dot, np.zeros(6), ref, mass, inertia, g)
+
+
 @njit
 def air_step(pose, twist, alpha_prev, dt, air):
     """One cycle's air: (wrench on the platform, body-axis loads, alpha) from the state at the cycle's start;

@@ -36,6 +36,16 @@ def rotation(phi: float, theta: float, psi: float) -> np.ndarray:
     return R
 
 
+def about_point(poses: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """Poses (..., 6) whose rotations turn about ``centre`` (a point of the platform frame [m]) instead of the
+    platform's origin: position p + c - R(angles) c, R = Rz Ry Rx (a new array)."""
+    out = np.array(poses, float)
+    c = np.asarray(centre, float)
+    for row in out.reshape(-1, 6):
+        row[:3] += c - rotation(row[3], row[4], row[5]) @ c
+    return out
+
+
 @njit
 def angular_velocity_map(phi: float, theta: float, psi: float) -> np.ndarray:
     """E with omega = E [phi', theta', psi'] (fixed-frame angular velocity of the ZYX angles)."""

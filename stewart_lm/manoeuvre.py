@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .geometry import rotation
+from .geometry import about_point
 from .params import config_dir
 from .reference import DOF_NAMES
 
@@ -90,12 +90,7 @@ class Manoeuvre:
         the translations): position p = p_raw + c - R(angles) c, with R = Rz Ry Rx at home level."""
         t = np.asarray(t, float)
         poses = np.asarray(home, float) + self.envelope(t)[..., None] * (self.offset + self.signal(t))
-        if np.any(self.centre):
-            c = self.centre
-            flat = poses.reshape(-1, 6)
-            for row in flat:
-                row[:3] += c - rotation(row[3], row[4], row[5]) @ c
-        return poses
+        return about_point(poses, self.centre) if np.any(self.centre) else poses
 
     def reference(self, home: np.ndarray):
         """Callable t -> pose for ``Platform.simulate``."""

@@ -1,0 +1,133 @@
+"""Free flight in the tunnel (issue 23; the core, no node yet): the platform moves the model as the measured air
+would move the aircraft (virtual flight testing with a forcing mechanism in the "indirect" mode).
+
+Per balance sample the air loads are the reading less the model's weight and inertia in the measured motion
+(``aero.air_from_balance``); ``FreeFlight.step`` integrates the freed degrees of freedom of an emulated aircraft
+under them, less the trim loads, over the sample (the exact solution with the loads held), and gives the pose
+setpoint: the emulated attitude about the moment reference, predicted over the loop's delay (``lead``: the
+balance's averaging, the smoother, the servo). ``linear_modes`` is the linear model a free response is reduced
+against (``free_response``). Body axes as aero.py (x forward, y right, z down); a body displacement (x, y, z, phi,
+theta, psi) is the platform's ``BODY6`` times it, about the moment reference (``geometry.about_point``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from .geometry import about_point
+from .params import AeroParams
+
+BODY6 = np.array([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])  # body displacement -> platform pose change (C_bp twice)
+# The freed degrees of freedom of each set, body indices (x, y, z, phi, theta, psi), and of the loads the same
+FREED = {"pitch": (4,), "roll": (3,), "yaw": (5,)}
+
+
+def freed_inertia(aero: AeroParams, freed: str, scale: float = 1.0) -> np.ndarray:
+    """The emulated aircraft's inertia of each freed degree of freedom: the model's own (model_inertia about the
+    moment reference, model_mass for a translation), times ``scale``."""
+    if freed not in FREED:
+        raise ValueError(f"freed {freed!r}; allowed {', '.join(FREED)}")
+    own = np.concatenate([np.full(3, aero.model_mass), np.asarray(aero.model_inertia, float)])
+    inertia = scale * own[list(FREED[freed])]
+    if not np.all(inertia > 0.0):
+        raise ValueError(f"free flight in {freed} needs the model's mass properties (aero.model_inertia, model_mass)"
+                         f" > 0; got {inertia.tolist()}")
+    return inertia
+
+
+@dataclass
+class FreeFlight:
+    """An emulated aircraft with the degrees of freedom ``freed`` free, released at ``x`` [m or rad] with rates
+    ``xd``, about the trim loads ``trim`` (body loads at release that the emulated aircraft is in equilibrium
+    under: the balance's wind-on reading there); its setpoints lead by ``lead`` [s] (0: no compensation)."""
+
+    freed: str
+    inertia: np.ndarray
+    x: np.ndarray
+    xd: np.ndarray
+    trim: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    lead: float = 0.0
+    xdd: np.ndarray = field(init=False)
+
+    def __post_init__(self):
+        self.index = list(FREED[self.freed])
+        self.x, self.xd = np.array(self.x, float), np.array(self.xd, float)
+        self.xdd = np.zeros(len(self.index))
+
+    def step(self, air: np.ndarray, dt: float, control: np.ndarray | None = None) -> None:
+        """Integrate over dt [s] under the body air loads ``air`` (6,) held, plus ``control`` (6,) (a virtual
+        control input's added loads), less the trim: the exact solution of x'' = loads / inertia."""
+        loads = np.asarray(air, float) - self.trim + (0.0 if control is None else np.asarray(control, float))
+        self.xdd = loads[self.index] / self.inertia
+        self.x = self.x + self.xd * dt + 0.5 * self.xdd * dt * dt
+        self.xd = self.xd + self.xdd * dt
+
+    def predicted(self) -> np.ndarray:
+        """The freed coordinates ``lead`` ahead: x + x' lead + x'' lead^2 / 2 (second order: a load on the rates,
+        roll's, needs the rates predicted too, ``predicted_rates``). The lead closes a loop through x'': where a
+        load follows a backward-differenced angle (M_alpha_dot) it is stable while lead^2 |M_alpha_dot| 2 / (I dt)
+        < 1, 29 ms for the shipped model's pitch at 1 kHz (it went unstable at 30 ms)."""
+        return self.x + self.xd * self.lead + 0.5 * self.xdd * self.lead ** 2
+
+    def predicted_rates(self) -> np.ndarray:
+        """The freed coordinates' rates ``lead`` ahead: x' + x'' lead."""
+        return self.xd + self.xdd * self.lead
+
+    def setpoint(self, home: np.ndarray, centre: np.ndarray) -> np.ndarray:
+        """The platform pose that puts the model at the predicted coordinates, rotations about ``centre``."""
+        d = np.zeros(6)
+        d[self.index] = self.predicted()
+        return about_point(np.asarray(home, float) + BODY6 * d, centre)
+
+
+def dimensional_derivatives(aero: AeroParams) -> dict[str, float]:
+    """The aero file's derivatives as loads per unit motion about the moment reference: M_alpha [N m/rad],
+    M_q, M_alpha_dot [N m s/rad] (c/2V), L_p [N m s/rad] (b/2V), N_beta [N m/rad], N_r [N m s/rad]."""
+    qS = 0.5 * aero.air_density * aero.airspeed ** 2 * aero.reference_area
+    c, b, V = aero.reference_chord, aero.reference_span, aero.airspeed
+    return {"M_alpha": qS * c * aero.Cm_alpha, "M_q": qS * c * c / (2 * V) * aero.Cm_q,
+            "M_alpha_dot": qS * c * c / (2 * V) * aero.Cm_alpha_dot, "L_p": qS * b * b / (2 * V) * aero.Cl_p,
+            "N_beta": qS * b * aero.Cn_beta, "N_r": qS * b * b / (2 * V) * aero.Cn_r}
+
+
+def linear_modes(aero: AeroParams, freed: str, inertia: np.ndarray) -> dict[str, float]:
+    """The linear model of a freed set from the aero file's derivatives (``dimensional_derivatives``), the model
+    held in translation: pitch, alpha = theta: I theta'' = M_alpha theta + (M_q + M_alpha_dot) theta' (the short
+    period of pitch alone); roll: I p' = L_p p (the roll subsidence, time constant -I / L_p); yaw, beta = -psi:
+    I psi'' = -N_beta psi + N_r psi'. Oscillations: natural frequency [Hz] and damping ratio."""
+    d, I = dimensional_derivatives(aero), float(inertia[0])
+    if freed == "roll":
+        return {"time_constant_s": -I / d["L_p"]}
+    k, c = (-d["M_alpha"], -(d["M_q"] + d["M_alpha_dot"])) if freed == "pitch" else (d["N_beta"], -d["N_r"])
+    return {"frequency_hz": math.sqrt(k / I) / (2 * math.pi), "damping_ratio": c / (2 * math.sqrt(k * I))}
+
+
+def free_response(t: np.ndarray, y: np.ndarray, kind: str = "oscillation") -> dict[str, float]:
+    """Identify a free response: ``oscillation`` fits y = c + A e^(-zeta w t) sin(w sqrt(1 - zeta^2) t + phi)
+    (natural frequency [Hz], damping ratio); ``subsidence`` fits y = c + A e^(-t / tau) (time constant [s]).
+    Least squares from a start taken off the data (zero crossings, the decay of the peaks)."""
+    t, y = np.asarray(t, float) - t[0], np.asarray(y, float)
+    if kind == "subsidence":
+        def res(p):
+            return p[0] + p[1] * np.exp(-t / p[2]) - y
+        fit = least_squares(res, [y[-1], y[0] - y[-1], max(t[-1] / 5, 1e-3)], x_scale="jac")
+        return {"time_constant_s": float(fit.x[2])}
+    s = y - y.mean()
+    crossings = t[np.flatnonzero(np.diff(np.sign(s)) != 0)]
+    w_d = math.pi / np.mean(np.diff(crossings)) if crossings.size > 2 else 2 * math.pi / t[-1]
+    peak = np.abs(s[: max(2, int(len(s) / 4))]).max()
+    late = np.abs(s[int(3 * len(s) / 4):]).max()
+    sigma = math.log(max(peak, 1e-300) / max(late, 1e-300)) / (0.75 * t[-1]) if late > 0 else 1.0
+
+    def res(p):
+        c, A, sg, wd, ph = p
+        return c + A * np.exp(-sg * t) * np.sin(wd * t + ph) - y
+    start = [y.mean(), y[0] - y.mean(), sigma, w_d, math.pi / 2]
+    fit = least_squares(res, start, x_scale="jac")
+    sg, wd = fit.x[2], abs(fit.x[3])
+    wn = math.hypot(sg, wd)
+    return {"frequency_hz": wn / (2 * math.pi), "damping_ratio": sg / wn}
