@@ -84,6 +84,24 @@ class FreeFlight:
         return about_point(np.asarray(home, float) + BODY6 * d, centre)
 
 
+def doublet(t: float, start: float, width: float, amplitude: float) -> float:
+    """A doublet of a control coefficient (an elevator, aileron or rudder input as an added Cm, Cl or Cn): +amplitude
+    over [start, start + width), -amplitude over the next width, 0 else."""
+    if start <= t < start + width:
+        return amplitude
+    return -amplitude if start + width <= t < start + 2 * width else 0.0
+
+
+def control_loads(aero: AeroParams, freed: str, coefficient: float) -> np.ndarray:
+    """The body loads (6,) of an added moment coefficient on the freed axis: q S c Cm (pitch), q S b Cl (roll),
+    q S b Cn (yaw)."""
+    k = FREED[freed][0]
+    length = aero.reference_chord if freed == "pitch" else aero.reference_span
+    out = np.zeros(6)
+    out[k] = 0.5 * aero.air_density * aero.airspeed ** 2 * aero.reference_area * length * coefficient
+    return out
+
+
 def dimensional_derivatives(aero: AeroParams) -> dict[str, float]:
     """The aero file's derivatives as loads per unit motion about the moment reference: M_alpha [N m/rad],
     M_q, M_alpha_dot [N m s/rad] (c/2V), L_p [N m s/rad] (b/2V), N_beta [N m/rad], N_r [N m s/rad]."""
@@ -131,3 +149,50 @@ def free_response(t: np.ndarray, y: np.ndarray, kind: str = "oscillation") -> di
     sg, wd = fit.x[2], abs(fit.x[3])
     wn = math.hypot(sg, wd)
     return {"frequency_hz": wn / (2 * math.pi), "damping_ratio": sg / wn}
+
+
+@dataclass
+class EnvelopeGuard:
+    """The emulated motion kept inside the platform's workspace and motion limits. ``pose_at(t, pose)`` passes a
+    setpoint the workspace check accepts (``Platform.workspace_violations``) whose speed and acceleration (from the
+    setpoints before, ``dt`` [s] apart) keep to ``motion.velocity`` and ``motion.acceleration``; the first that
+    does not is the capture (``reason`` says why): from then on the setpoints hold the last accepted pose for
+    ``hold`` s, then return home on a raised cosine over ``home_time`` s, and the emulated aircraft is no longer
+    flown (``captured``)."""
+
+    plat: object
+    dt: float
+    hold: float = 0.5
+    home_time: float = 2.0
+    reason: str = ""
+    captured_at: float | None = None
+    accepted: list = field(default_factory=list)  # the last two accepted setpoints
+
+    @property
+    def captured(self) -> bool:
+        return self.captured_at is not None
+
+    def pose_at(self, t: float, pose: np.ndarray) -> np.ndarray:
+        if not self.captured:
+            problems = self.plat.workspace_violations(pose)
+            limits = self.plat.params.motion
+            if self.accepted:
+                v = (pose - self.accepted[-1]) / self.dt
+                a = (v - (self.accepted[-1] - self.accepted[-2]) / self.dt) / self.dt if len(self.accepted) > 1 \
+                    else np.zeros(6)
+                for k in range(6):
+                    if abs(v[k]) > limits.velocity[k]:
+                        problems.append(f"coordinate {k + 1}: speed {abs(v[k]):.3g} > motion.velocity "
+                                        f"{limits.velocity[k]:g}")
+                    elif abs(a[k]) > limits.acceleration[k]:
+                        problems.append(f"coordinate {k + 1}: acceleration {abs(a[k]):.3g} > motion.acceleration "
+                                        f"{limits.acceleration[k]:g}")
+            if not problems:
+                self.accepted = [*self.accepted[-1:], np.array(pose, float)]
+                return pose
+            self.captured_at = t
+            self.reason = (f"free flight captured at t = {t:.3f} s: the next setpoint would break the envelope "
+                           f"({problems[0]}); holding {self.hold:g} s, then home")
+        last = self.accepted[-1] if self.accepted else self.plat.home
+        s = min(max((t - self.captured_at - self.hold) / self.home_time, 0.0), 1.0)
+        return last + (0.5 - 0.5 * math.cos(math.pi * s)) * (self.plat.home - last)

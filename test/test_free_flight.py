@@ -11,7 +11,17 @@ import numpy as np
 import pytest
 
 from stewart_lm.aero import air_from_balance, air_loads, air_record, air_step, balance_loads
-from stewart_lm.free_flight import BODY6, FREED, FreeFlight, free_response, freed_inertia, linear_modes
+from stewart_lm.free_flight import (
+    BODY6,
+    FREED,
+    EnvelopeGuard,
+    FreeFlight,
+    control_loads,
+    doublet,
+    free_response,
+    freed_inertia,
+    linear_modes,
+)
 from stewart_lm.geometry import about_point, angular_velocity_map, rotation
 from stewart_lm.params import config_dir, load_params
 
@@ -22,16 +32,17 @@ G = np.array([0.0, 0.0, -9.81])
 DT = 1e-3  # [s] the balance's sample period
 
 
-def fly(freed: str, x0: float, xd0: float, seconds: float, delay: int = 0, lead: float = 0.0):
+def fly(freed: str, x0: float, xd0: float, seconds: float, delay: int = 0, lead: float = 0.0, control=None):
     """The emulated aircraft released at x0 [rad] / xd0 [rad/s]; the model follows its setpoints ``delay`` samples
-    late; the air at the motion it has. Returns (t, the model's freed coordinate)."""
+    late; the air at the motion it has; ``control``: t -> added body loads. Returns (t, the model's freed
+    coordinate)."""
     air = air_record(AERO)
     flight = FreeFlight(freed, freed_inertia(AERO, freed), [x0], [xd0], trim=air_loads(HOME, np.zeros(6), 0.0, air),
                         lead=lead)
     idx = list(FREED[freed])
     history = [(flight.predicted(), flight.predicted_rates())] * (delay + 1)
     alpha, out = math.nan, []
-    for _ in range(int(round(seconds / DT))):
+    for k in range(int(round(seconds / DT))):
         x, xd = history[-1 - delay]
         d, r = np.zeros(6), np.zeros(6)
         d[idx], r[idx] = x, xd
@@ -40,7 +51,7 @@ def fly(freed: str, x0: float, xd0: float, seconds: float, delay: int = 0, lead:
         twist = np.concatenate([-np.cross(w, rotation(pose[3], pose[4], pose[5]) @ CENTRE), w])  # about CENTRE
         _, loads, alpha = air_step(pose, twist, alpha, DT, air)
         out.append(x[0])
-        flight.step(loads, DT)
+        flight.step(loads, DT, None if control is None else control(k * DT))
         history.append((flight.predicted(), flight.predicted_rates()))
     return np.arange(len(out)) * DT, np.array(out)
 
@@ -129,6 +140,57 @@ def test_a_10_ms_loop_delay_and_its_compensation(freed, bound):
     got = free_response(*fly(freed, x0, xd0, 5.0, delay=10, lead=10.5 * DT), kind)
     for k in want:
         assert got[k] == pytest.approx(want[k], rel=bound), (k, got, want)
+
+
+def test_an_elevator_doublet_excites_the_short_period():
+    """From trim, an elevator doublet (Cm +-0.005, 0.1 s each way, as an added moment q S c Cm): after it the free
+    response is the short period of the linear model (frequency within 0.5 %, damping within 2 %; lead half a
+    sample); the doublet's peak pitch is of the size its impulse gives (between 0.1 and 1 deg)."""
+    t, theta = fly("pitch", 0.0, 0.0, 5.0, lead=0.5 * DT,
+                   control=lambda t: control_loads(AERO, "pitch", doublet(t, 0.1, 0.1, 0.005)))
+    assert 0.1 < math.degrees(np.abs(theta).max()) < 1.0
+    after = t >= 0.3
+    got = free_response(t[after], theta[after])
+    want = linear_modes(AERO, "pitch", freed_inertia(AERO, "pitch"))
+    assert got["frequency_hz"] == pytest.approx(want["frequency_hz"], rel=5e-3)
+    assert got["damping_ratio"] == pytest.approx(want["damping_ratio"], rel=0.02)
+    assert doublet(0.15, 0.1, 0.1, 0.005) == 0.005 and doublet(0.25, 0.1, 0.1, 0.005) == -0.005
+    assert doublet(0.31, 0.1, 0.1, 0.005) == 0.0 and doublet(0.09, 0.1, 0.1, 0.005) == 0.0
+
+
+def test_a_release_that_would_leave_the_envelope_is_captured_held_and_brought_home():
+    """A roll release at 0.9 rad/s would bank the model past what the platform may hold (the subsidence ends near
+    0.53 rad): the guard captures it at the first setpoint the workspace check refuses (at 1.389 s, 0.482 rad: a
+    motor would need more than i_continuous there), says why, holds the last accepted pose for 0.5 s and brings it
+    home in 2 s; every setpoint it passes is inside the workspace and the motion limits, and the last is home."""
+    from stewart_lm.platform import Platform
+
+    plat = Platform.default()
+    air = air_record(AERO)
+    flight = FreeFlight("roll", freed_inertia(AERO, "roll"), [0.0], [0.9], trim=air_loads(HOME, np.zeros(6), 0.0, air))
+    guard = EnvelopeGuard(plat, DT)
+    alpha, out = math.nan, []
+    for k in range(4500):
+        t = k * DT
+        pose = guard.pose_at(t, flight.setpoint(plat.home, CENTRE))
+        out.append(pose)
+        if not guard.captured:
+            w = np.array([flight.xd[0], 0.0, 0.0])
+            twist = np.concatenate([-np.cross(w, rotation(pose[3], pose[4], pose[5]) @ CENTRE), w])
+            _, loads, alpha = air_step(pose, twist, alpha, DT, air)
+            flight.step(loads, DT)
+    assert guard.captured, "never captured"
+    assert guard.reason.startswith("free flight captured at t = 1.389 s") and "i_continuous" in guard.reason
+    assert guard.reason.endswith("holding 0.5 s, then home")
+    k0 = int(round(guard.captured_at / DT))
+    out = np.array(out)
+    assert 0.3 < out[k0 - 1, 3] < 0.53  # banked as far as the envelope allows
+    np.testing.assert_array_equal(out[k0:k0 + 500], np.tile(out[k0 - 1], (500, 1)))  # held
+    np.testing.assert_allclose(out[-1], plat.home, atol=1e-12)  # home
+    for pose in out[::25]:
+        assert not plat.workspace_violations(pose), pose
+    speed = np.abs(np.diff(out, axis=0)).max(axis=0) / DT
+    assert np.all(speed <= np.array(plat.params.motion.velocity)), speed
 
 
 def test_freed_sets_and_mass_properties_are_checked():
