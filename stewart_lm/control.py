@@ -104,16 +104,17 @@ class CascadeGains:
     def current_loop(self, motor: MotorParams, emf_feedforward: bool = True, anti_cogging: bool = False):
         """The CURRENT_LOOP record (back-EMF and cross-coupling feed-forward, the anti-cogging compensation on or
         off)."""
+        rippled = has_ripple(motor)
         return CURRENT_LOOP(kp=self.kp_i, ki_dt=self.ki_i * self.T_c, T_c=self.T_c, R_s=motor.R_s, L_s=motor.L_s,
                             psi_M=motor.psi_M, pole_pitch=motor.pole_pitch, u_max=motor.u_max,
                             emf_feedforward=1.0 if emf_feedforward else 0.0, i_peak=motor.i_peak, K_F=motor.K_F,
                             i_continuous=motor.i_continuous, R_th=thermal_resistance(motor),
                             tau_th=motor.thermal_time_constant, theta_max=motor.winding_limit,
-                            theta_fold=foldback_start(motor), ripple=1.0 if has_ripple(motor) else 0.0,
+                            theta_fold=foldback_start(motor), ripple=1.0 if rippled else 0.0,
                             kf_ripple=motor.force_constant_ripple,
                             cogging_force=motor.cogging_force, cogging_periods=float(motor.cogging_periods),
                             end_force=motor.end_force,
-                            anti_cogging=1.0 if anti_cogging and has_ripple(motor) else 0.0)
+                            anti_cogging=1.0 if anti_cogging and rippled else 0.0)
 
 
 def has_ripple(motor: MotorParams) -> bool:

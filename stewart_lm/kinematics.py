@@ -234,11 +234,9 @@ def forward_kinematics_kernel(target, guess, P1, P0, U, L, tol, max_iter):
     while err > tol and it < max_iter:
         it += 1
         J = pose_jacobian_kernel(q, r, d, du)
-        if not np.all(np.isfinite(J)):
-            break  # at a singularity of the legs: no Newton direction
         try:
             step = np.linalg.solve(J, res)
-        except Exception:  # noqa: BLE001 (numba raises LinAlgError on a singular J)
+        except Exception:  # noqa: BLE001 - a leg singularity: numba raises LinAlgError on a singular or non-finite J
             break
         if not np.all(np.isfinite(step)):
             break

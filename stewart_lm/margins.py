@@ -128,20 +128,19 @@ def workspace_map(plat, axes=MAP_AXES) -> WorkspaceMap:
     grid[:, [0, 1, 3, 4, 5]] += plat.home[[0, 1, 3, 4, 5]]
     poses = np.array([q for q in grid if not kinematics.workspace_violations(plat.geometry, q)])
     margins = [pose_margins(plat, q) for q in poses]
-    K_F = plat.params.motor.K_F
-    return WorkspaceMap(poses, np.array([m.worst for m in margins]), np.array([m.bandwidth.min() for m in margins]),
-                        np.array([np.abs(plat.static_forces(q)).max() / K_F for q in poses]),
-                        np.array([plat.conditioning(q) for q in poses]),
-                        np.array([braking_room(plat, q) for q in poses]), plat.params.motor.i_continuous)
-
-
-def braking_room(plat, pose) -> float:
-    """The deceleration left to brake a carriage alone at the pose, as a share of F_peak / M_a[j, j], the least
-    over the six: min_j min_k (F_peak - |G_k|) / |M_a[k, j]| M_a[j, j] / F_peak, G the static forces (gravity) and
-    M_a the actuator-space inertia there. The braking curve plans with ``control.BRAKE_SHARE`` of F_peak / M_s[j, j]
-    (M_s = M_a in cst): under this share gravity and the coupling leave it."""
     motor = plat.params.motor
-    F_peak = motor.K_F * motor.i_peak
-    M, G = plat.reduced_mass(pose), np.abs(plat.static_forces(pose))
+    G = [np.abs(plat.static_forces(q)) for q in poses]
+    room = [braking_room(plat.reduced_mass(q), g, motor.K_F * motor.i_peak) for q, g in zip(poses, G, strict=True)]
+    return WorkspaceMap(poses, np.array([m.worst for m in margins]), np.array([m.bandwidth.min() for m in margins]),
+                        np.array([g.max() / motor.K_F for g in G]), np.array([plat.conditioning(q) for q in poses]),
+                        np.array(room), motor.i_continuous)
+
+
+def braking_room(M: np.ndarray, G: np.ndarray, F_peak: float) -> float:
+    """The deceleration left to brake a carriage alone at a pose, as a share of F_peak / M[j, j], the least over
+    the six: min_j min_k (F_peak - |G_k|) / |M[k, j]| M[j, j] / F_peak, with M the actuator-space inertia M_a and
+    G the static forces (gravity) there. The braking curve plans with ``control.BRAKE_SHARE`` of F_peak / M_s[j, j]
+    (M_s = M_a in cst): under this share gravity and the coupling leave it."""
+    G = np.abs(G)
     return float(min(min((F_peak - G[k]) / abs(M[k, j]) for k in range(6) if M[k, j] != 0.0) * M[j, j] / F_peak
                      for j in range(6)))
