@@ -44,6 +44,7 @@ setup(
             "platform_sim = stewart_lm.ros.platform_sim:main",
             "forward_kinematics = stewart_lm.ros.forward_kinematics:main",
             "manoeuvre = stewart_lm.ros.manoeuvre:main",
+            "free_flight = stewart_lm.ros.free_flight:main",
             "recorder = stewart_lm.ros.recorder:main",
             "player = stewart_lm.ros.player:main",
             "canopen_bus = stewart_lm.ros.canopen_bus:main",

@@ -18,7 +18,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import least_squares
 
-from .geometry import about_point
+from .aero import air_from_balance
+from .geometry import about_point, twist_from_rates
 from .params import AeroParams
 
 BODY6 = np.array([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])  # body displacement -> platform pose change (C_bp twice)
@@ -67,11 +68,12 @@ class FreeFlight:
         self.xd = self.xd + self.xdd * dt
 
     def predicted(self) -> np.ndarray:
-        """The freed coordinates ``lead`` ahead: x + x' lead + x'' lead^2 / 2 (second order: a load on the rates,
-        roll's, needs the rates predicted too, ``predicted_rates``). The lead closes a loop through x'': where a
-        load follows a backward-differenced angle (M_alpha_dot) it is stable while lead^2 |M_alpha_dot| 2 / (I dt)
-        < 1, 29 ms for the shipped model's pitch at 1 kHz (it went unstable at 30 ms)."""
-        return self.x + self.xd * self.lead + 0.5 * self.xdd * self.lead ** 2
+        """The freed coordinates ``lead`` ahead: x + x' lead. First order: the second-order term x'' lead^2 / 2 gains
+        little (0.16 % of pitch's frequency at a 10 ms lead) and carries each sample's balance noise, through x'', into
+        the setpoints' acceleration amplified by lead^2 / dt^2 (11 rad/s^2 rms for the shipped balance at 12 ms and
+        1 ms); it also closes a loop through x'' that went unstable beyond a 29 ms lead, where first order stays
+        stable (50 ms measured)."""
+        return self.x + self.xd * self.lead
 
     def predicted_rates(self) -> np.ndarray:
         """The freed coordinates' rates ``lead`` ahead: x' + x'' lead."""
@@ -167,18 +169,32 @@ class EnvelopeGuard:
     reason: str = ""
     captured_at: float | None = None
     accepted: list = field(default_factory=list)  # the last two accepted setpoints
+    moved: list = field(default_factory=list)  # and their motions
 
     @property
     def captured(self) -> bool:
         return self.captured_at is not None
 
-    def pose_at(self, t: float, pose: np.ndarray) -> np.ndarray:
+    def capture(self, t: float, why: str) -> None:
+        """From t on hold, then home; ``reason`` is ``why`` and what follows."""
+        self.captured_at = t
+        self.reason = f"{why}; holding {self.hold:g} s, then home"
+
+    @property
+    def home_at(self) -> float:
+        """When the capture is home [s] (inf: not captured)."""
+        return math.inf if self.captured_at is None else self.captured_at + self.hold + self.home_time
+
+    def pose_at(self, t: float, pose: np.ndarray, motion: np.ndarray | None = None) -> np.ndarray:
+        """``pose``, or the capture's; the speed and acceleration checked are those of ``motion`` (default ``pose``):
+        the emulated motion now, where ``pose`` is predicted ahead of it."""
+        motion = pose if motion is None else np.asarray(motion, float)
         if not self.captured:
             problems = self.plat.workspace_violations(pose)
             limits = self.plat.params.motion
             if self.accepted:
-                v = (pose - self.accepted[-1]) / self.dt
-                a = (v - (self.accepted[-1] - self.accepted[-2]) / self.dt) / self.dt if len(self.accepted) > 1 \
+                v = (motion - self.moved[-1]) / self.dt
+                a = (v - (self.moved[-1] - self.moved[-2]) / self.dt) / self.dt if len(self.moved) > 1 \
                     else np.zeros(6)
                 for k in range(6):
                     if abs(v[k]) > limits.velocity[k]:
@@ -189,10 +205,114 @@ class EnvelopeGuard:
                                         f"{limits.acceleration[k]:g}")
             if not problems:
                 self.accepted = [*self.accepted[-1:], np.array(pose, float)]
+                self.moved = [*self.moved[-1:], motion]
                 return pose
-            self.captured_at = t
-            self.reason = (f"free flight captured at t = {t:.3f} s: the next setpoint would break the envelope "
-                           f"({problems[0]}); holding {self.hold:g} s, then home")
+            self.capture(t, f"free flight captured at t = {t:.3f} s: the next setpoint would break the envelope "
+                            f"({problems[0]})")
         last = self.accepted[-1] if self.accepted else self.plat.home
         s = min(max((t - self.captured_at - self.hold) / self.home_time, 0.0), 1.0)
         return last + (0.5 - 0.5 * math.cos(math.pi * s)) * (self.plat.home - last)
+
+
+def window_motion(times: np.ndarray, poses: np.ndarray, n: int, cycle: float, twists: np.ndarray | None = None):
+    """The measured motion a balance sample was taken in: the sample averages the n cycles (``cycle`` [s]) that end
+    at times[-1], so its pose and twist are those at the window's middle and its twist' the window's mean: the
+    twists' difference over the window, exactly what a mean of accelerations is. From the last four measured poses
+    (times [s], poses (4, 6)) and, where measured, twists (4, 6) (the platform's own, taken at the same times: the
+    mean is then exact, where the poses alone miss motion faster than their rate); the rest from cubics through
+    them. Returns (pose, twist, twist')."""
+    ts = np.asarray(times, float) - times[-1]
+    c3, c2, c1, c0 = np.polyfit(ts, np.asarray(poses, float), 3)
+
+    def motion(t: float):
+        pose = ((c3 * t + c2) * t + c1) * t + c0
+        return (pose, *twist_from_rates(pose, (3 * c3 * t + 2 * c2) * t + c1, 6 * c3 * t + 2 * c2))
+
+    middle = -0.5 * (n - 1) * cycle
+    pose, twist, _ = motion(middle)
+    if twists is None:
+        return pose, twist, (motion(0.0)[1] - motion(-n * cycle)[1]) / (n * cycle)
+    twists = np.asarray(twists, float)
+    w3, w2, w1, w0 = np.polyfit(ts, twists, 3)
+    return pose, ((w3 * middle + w2) * middle + w1) * middle + w0, (twists[-1] - twists[-2]) / (ts[-1] - ts[-2])
+
+
+class Pilot:
+    """The free-flight loop of a plan (``flight_plan.FlightPlan``), one balance sample at a time: ``measured(t,
+    pose[, twist])`` the measured motion, ``sample(t_end, reading)`` a balance reading averaged over the n cycles
+    (``cycle`` [s]) ending at t_end [s] (a measured pose there taken first), and gives the pose setpoint for t_end +
+    ``delay`` (the setpoints go out stamped so far ahead: the loop's known delay). The air in each reading is the
+    reading less the model's weight and inertia in the measured motion (``window_motion``, ``air_from_balance``);
+    averaged over the trim, it is the trim; released, it flies the emulated aircraft (``FreeFlight``, its lead the
+    delay from the air's motion to the setpoint's, ``delay - (n + 1) cycle / 2``, plus half a sample for the held
+    loads, plus ``servo_lag``: the platform's own lag behind a setpoint); every setpoint passes the envelope guard.
+    ``state`` is (emulated time [s], x, x', freed load) after each step in flight; ``finished`` once home."""
+
+    def __init__(self, plat, plan, cycle: float, n: int, delay: float, servo_lag: float = 0.0):
+        self.plat, self.plan, self.cycle, self.n = plat, plan, cycle, n
+        aero = plat.params.aero
+        self.mass_properties = (np.asarray(aero.moment_reference, float), aero.model_mass,
+                                np.asarray(aero.model_inertia, float), np.array([0.0, 0.0, -9.81]))
+        self.inertia = freed_inertia(aero, plan.freed, plan.inertia_scale)
+        self.dt = n * cycle
+        self.delay = delay
+        self.lead = delay - 0.5 * (n + 1) * cycle + 0.5 * self.dt + servo_lag if plan.compensation else 0.0
+        self.guard = EnvelopeGuard(plat, self.dt, plan.hold, plan.home_time)
+        self.times: list[float] = []
+        self.poses: list[np.ndarray] = []
+        self.twists: list[np.ndarray] | None = []
+        self.trim_sum, self.trim_n = np.zeros(6), 0
+        self.flight: FreeFlight | None = None
+        self.t0: float | None = None
+        self.state: tuple[float, float, float, float] | None = None
+        self.finished = False
+
+    def measured(self, t: float, pose: np.ndarray, twist: np.ndarray | None = None) -> None:
+        """A measured pose at t [s], and its twist where measured (all of them, or none)."""
+        self.times, self.poses = [*self.times[-3:], t], [*self.poses[-3:], np.asarray(pose, float)]
+        self.twists = None if twist is None else [*self.twists[-3:], np.asarray(twist, float)]
+
+    def air(self, reading: np.ndarray) -> np.ndarray | None:
+        """The air loads in ``reading`` (None until four poses are in)."""
+        if len(self.poses) < 4:
+            return None
+        return air_from_balance(reading, *window_motion(self.times, self.poses, self.n, self.cycle, self.twists),
+                                *self.mass_properties)
+
+    def sample(self, t_end: float, reading: np.ndarray) -> np.ndarray:
+        plan, home, centre, k = self.plan, self.plat.home, self.plan.centre, FREED[self.plan.freed][0]
+        tau = t_end - 0.5 * (self.n - 1) * self.cycle + self.dt  # the emulated time this sample's step reaches
+        self.t0 = tau if self.t0 is None else self.t0
+        t, air = tau - self.t0, self.air(reading)  # plan time; the air at the step's start, tau - dt
+        self.state = None
+        if self.flight is None and not self.guard.captured:
+            if t - self.dt < plan.release_time - 0.5 * self.dt:  # the first step in flight starts at the release
+                if t < plan.trim and air is not None:
+                    self.trim_sum, self.trim_n = self.trim_sum + air, self.trim_n + 1
+                u = t + self.lead  # the plan time the setpoint shows; past the release, predicted from it
+                x = plan.before_release(u) if u < plan.release_time else \
+                    plan.release[0] + plan.release[1] * (u - plan.release_time)
+                return self.guard.pose_at(t, about_point(plan.pose(x, home), centre),
+                                          about_point(plan.pose(plan.before_release(t), home), centre))
+            x0, rate = plan.release  # at the step's start (the release, to within the sample grid's phase)
+            self.flight = FreeFlight(plan.freed, self.inertia, [x0 + rate * (t - self.dt - plan.release_time)],
+                                     [rate], trim=self.trim(), lead=self.lead)
+        if not self.guard.captured:
+            since = t - self.dt - plan.release_time
+            if since >= plan.duration:
+                self.guard.capture(t, f"free flight ended after {plan.duration:g} s")
+            else:
+                start, width, amplitude = plan.doublet
+                control = control_loads(self.plat.params.aero, plan.freed, doublet(since, start, width, amplitude))
+                self.flight.step(air, self.dt, control)
+                self.state = (tau, float(self.flight.x[0]), float(self.flight.xd[0]),
+                              float(air[k] - self.flight.trim[k] + control[k]))
+        flying = self.flight is not None
+        pose = self.guard.pose_at(t, self.flight.setpoint(home, centre) if flying else home,
+                                  about_point(plan.pose(self.flight.x[0], home), centre) if flying else None)
+        self.finished = t >= self.guard.home_at
+        return pose
+
+    def trim(self) -> np.ndarray:
+        """The trim loads: the air averaged over the trim."""
+        return self.trim_sum / max(self.trim_n, 1)

@@ -109,7 +109,7 @@ def _vector(source: str, data: dict, key: str, default=None) -> np.ndarray:
     return arr
 
 
-def _number(source: str, data: dict, key: str, low: float, high: float, default=None, open_low=True) -> float:
+def number_field(source: str, data: dict, key: str, low: float, high: float, default=None, open_low=True) -> float:
     value = data.get(key, default)
     if value is None:
         raise ManoeuvreError(f"{source}: '{key}' is missing")
@@ -139,8 +139,8 @@ def manoeuvre_from_dict(data: dict, source: str = "manoeuvre") -> Manoeuvre:
     kind = data.get("kind", "sine")
     if kind not in KINDS:
         raise ManoeuvreError(f"{source}: 'kind' = {kind!r}; allowed: {', '.join(KINDS)}")
-    duration = _number(source, data, "duration", 0.0, 3600.0)
-    fade = _number(source, data, "fade", 0.0, 600.0, default=1.0, open_low=False)
+    duration = number_field(source, data, "duration", 0.0, 3600.0)
+    fade = number_field(source, data, "fade", 0.0, 600.0, default=1.0, open_low=False)
     if 2 * fade >= duration:
         raise ManoeuvreError(f"{source}: 'fade' = {fade} s leaves nothing of 'duration' = {duration} s; "
                              f"allowed fade < duration / 2")
@@ -149,11 +149,11 @@ def manoeuvre_from_dict(data: dict, source: str = "manoeuvre") -> Manoeuvre:
         raw = data.get("frequencies")
         if not isinstance(raw, (list, tuple)) or len(raw) < 2:
             raise ManoeuvreError(f"{source}: 'frequencies' must list at least 2 frequencies [Hz] for a multisine")
-        frequencies = tuple(_number(source, {"frequencies": f}, "frequencies", 0.0, 1000.0) for f in raw)
-    frequency = _number(source, data, "frequency", 0.0, 1000.0, default=min(frequencies) if frequencies else None)
+        frequencies = tuple(number_field(source, {"frequencies": f}, "frequencies", 0.0, 1000.0) for f in raw)
+    frequency = number_field(source, data, "frequency", 0.0, 1000.0, default=min(frequencies) if frequencies else None)
     f_end = 0.0
     if kind == "chirp":
-        f_end = _number(source, data, "f_end", frequency, 1000.0)
+        f_end = number_field(source, data, "f_end", frequency, 1000.0)
     amplitude = _vector(source, data, "amplitude")
     if not np.any(amplitude):
         raise ManoeuvreError(f"{source}: 'amplitude' is zero in every DOF; nothing would move")
@@ -162,10 +162,10 @@ def manoeuvre_from_dict(data: dict, source: str = "manoeuvre") -> Manoeuvre:
         duration=duration,
         fade=fade, offset=_vector(source, data, "offset", [0.0] * 6), phase=_vector(source, data, "phase", [0.0] * 6),
         frequencies=frequencies, f_end=f_end, description=str(data.get("description", "")),
-        centre=_centre(source, data.get("centre", [0.0, 0.0, 0.0])))
+        centre=centre_field(source, data.get("centre", [0.0, 0.0, 0.0])))
 
 
-def _centre(source: str, value) -> np.ndarray:
+def centre_field(source: str, value) -> np.ndarray:
     try:
         arr = np.asarray(value, float)
     except (TypeError, ValueError):
@@ -175,8 +175,9 @@ def _centre(source: str, value) -> np.ndarray:
     return arr
 
 
-def load_manoeuvre(path: str | Path) -> Manoeuvre:
-    """Load ``path`` (a file, or a name from config/manoeuvres/); raises ManoeuvreError on any problem."""
+def manoeuvre_fields(path: str | Path) -> tuple[dict, str]:
+    """The fields of the manoeuvre file ``path`` (a file, or a name from config/manoeuvres/) and the file's name;
+    raises ManoeuvreError when there is no such file or it is not a manoeuvre file."""
     p = Path(path)
     if not p.exists() and not p.suffix:
         p = config_dir() / "manoeuvres" / f"{p}.yaml"
@@ -191,4 +192,20 @@ def load_manoeuvre(path: str | Path) -> Manoeuvre:
         data = document["/**"]["ros__parameters"]["manoeuvre"]
     except (KeyError, TypeError):
         raise ManoeuvreError(f"{p}: expected '/**: ros__parameters: manoeuvre: {{...}}'") from None
-    return manoeuvre_from_dict(data, str(p))
+    return data, str(p)
+
+
+def shipped_manoeuvres(free_flight: bool = False) -> list[str]:
+    """The names in config/manoeuvres/: the pose trajectories, or (``free_flight``) the free flights."""
+    return [p.stem for p in sorted((config_dir() / "manoeuvres").glob("*.yaml"))
+            if (manoeuvre_fields(p)[0].get("kind") == "free_flight") == free_flight]
+
+
+def load_manoeuvre(path: str | Path) -> Manoeuvre:
+    """Load ``path`` (a file, or a name from config/manoeuvres/); raises ManoeuvreError on any problem (a free
+    flight, kind ``free_flight``, is a ``flight_plan.FlightPlan``: no pose trajectory)."""
+    data, source = manoeuvre_fields(path)
+    if isinstance(data, dict) and data.get("kind") == "free_flight":
+        raise ManoeuvreError(f"{source}: a free flight (kind free_flight) has no pose trajectory: the free_flight "
+                             "node flies it (stewart-lm run)")
+    return manoeuvre_from_dict(data, source)

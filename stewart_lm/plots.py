@@ -215,3 +215,27 @@ def workspace_margins(z: np.ndarray, theta: np.ndarray, maps: dict[str, np.ndarr
     axes[0, 0].set_ylabel("pitch theta [deg]")
     fig.colorbar(image, ax=axes[0, -1], label="worst mode's phase margin [deg]")
     return _save(fig, path)
+
+
+def free_response(rec: Recording, reduced: dict, path: Path) -> Path:
+    """A free flight's response: the measured motion and the emulated state over the linear model's response from
+    the release (``flight_reduction.reduce_free_flight``'s result ``reduced``)."""
+    from .flight_reduction import linear_response, measured_coordinate
+
+    ff = rec.free_flight
+    t0 = ff.t[0]
+    t, y = measured_coordinate(rec, reduced["freed"])
+    inside = (t >= t0 - 0.5) & (t <= ff.t[-1] + 0.5)
+    fig, ax = plt.subplots(figsize=(10, 4.5))
+    ax.plot(t[inside] - t0, np.degrees(y[inside]), lw=2.0, color="0.75", label="measured (platform pose)")
+    ax.plot(ff.t - t0, np.degrees(ff["x"]), lw=0.9, label="emulated aircraft")
+    tt = ff.t - t0
+    ax.plot(tt, np.degrees(linear_response(reduced["predicted"], reduced["release"], tt)), "k--", lw=0.9,
+            label="linear model (aero file's derivatives)")
+    ax.set_xlabel("t after the release [s]")
+    ax.set_ylabel(f"{reduced['freed']} [deg]")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    ax.set_title(f"free flight, {reduced['freed']} freed: latency compensation "
+                 + ("on" if reduced["compensation"] else "off"))
+    return _save(fig, path)

@@ -15,6 +15,7 @@ import numpy as np
 import yaml
 
 from .bag import StorageFile, custom_data, read_messages
+from .flight_plan import FlightPlan, flight_plan_from_dict
 from .geometry import quaternion_to_angles
 from .manoeuvre import Manoeuvre, manoeuvre_from_dict
 from .params import PlatformParams, params_from_dict
@@ -24,6 +25,7 @@ from .topics import (
     BALANCE,
     CARRIAGES,
     CLOCK,
+    FREE_FLIGHT_STATE,
     MOTOR_FIELDS,
     POSE,
     POSE_ESTIMATE,
@@ -36,7 +38,8 @@ from .topics import (
 STATE_COLUMNS = ("position", "velocity", "effort")  # [m, m/s, N]
 WRENCH_COLUMNS = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")  # [N, N m]
 POSE_ROLES = {"setpoint": POSE_SETPOINT, "true": POSE, "reference": POSE_REFERENCE, "estimate": POSE_ESTIMATE}
-KINDS = ("poses", "states", "motor", "wrench", "cycles")  # what ``read_recording`` can take
+FREE_COLUMNS = ("x", "rate", "load")  # a free flight's freed coordinate [rad], its rate [rad/s], load [N m]
+KINDS = ("poses", "states", "motor", "wrench", "cycles", "free_flight")  # what ``read_recording`` can take
 
 
 @dataclass(frozen=True)
@@ -88,6 +91,8 @@ class Recording:
     cycle_stamps_ns: np.ndarray  # the lockstep cycles recorded (/sim/carriages, else /clock), sorted, unique
     params: PlatformParams | None  # the run's parameters, from the metadata (ours only)
     manoeuvre: Manoeuvre | None  # the manoeuvre flown, from the metadata (ours only)
+    free_flight: Series | None = None  # the emulated aircraft's state (FREE_COLUMNS), a free flight's
+    plan: FlightPlan | None = None  # the free flight flown, from the metadata (ours only)
     files: list[StorageFile] = field(default_factory=list)  # what each storage file gave (and where it was cut)
     topics: list[str] = field(default_factory=list)  # every topic the files have
 
@@ -118,6 +123,7 @@ def _role(topic: str) -> tuple[str, object] | None:
             if matches(topic, actuator_topic(j, leaf)):
                 return leaf, j
     for name, kind, arg in ((ACTUATORS_STATE, "states", None), (BALANCE, "wrench", None),
+                            (FREE_FLIGHT_STATE, "free", None),
                             (CARRIAGES, "cycle", "carriages"), (CLOCK, "cycle", "clock")):
         if matches(topic, name):
             return kind, arg
@@ -125,7 +131,7 @@ def _role(topic: str) -> tuple[str, object] | None:
 
 
 _KIND_OF = {"pose": "poses", "state": "states", "states": "states", "motor": "motor", "wrench": "wrench",
-            "cycle": "cycles"}
+            "cycle": "cycles", "free": "free_flight"}
 
 
 def _stamp(msg) -> int:
@@ -143,6 +149,7 @@ def read_recording(path: str | Path, kinds: Collection[str] = KINDS) -> Recordin
     together: dict[int, list] = {j: [] for j in range(1, 7)}  # from /actuators/state
     motor: dict[int, list] = {j: [] for j in range(1, 7)}
     wrench: list = []
+    free: list = []
     cycles: dict[str, list[int]] = {"carriages": [], "clock": []}
     files: list[StorageFile] = []
 
@@ -165,6 +172,8 @@ def read_recording(path: str | Path, kinds: Collection[str] = KINDS) -> Recordin
         elif kind == "wrench":
             f, m = msg.wrench.force, msg.wrench.torque
             wrench.append([_stamp(msg), f.x, f.y, f.z, m.x, m.y, m.z])
+        elif kind == "free" and min(len(msg.position), len(msg.velocity), len(msg.effort)) >= 1:
+            free.append([_stamp(msg), msg.position[0], msg.velocity[0], msg.effort[0]])
         elif kind == "cycle":
             stamp = msg.clock if arg == "clock" else msg.header.stamp
             cycles[arg].append(int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec))
@@ -176,7 +185,9 @@ def read_recording(path: str | Path, kinds: Collection[str] = KINDS) -> Recordin
     if "manoeuvre" in meta:
         stored = yaml.safe_load(meta["manoeuvre"])
         manoeuvre = manoeuvre_from_dict({k: v for k, v in stored.items() if v not in ((), [])}, "recording")
-    every = [*poses.values(), *states.values(), *together.values(), *motor.values(), wrench]
+    plan = flight_plan_from_dict({"kind": "free_flight", **yaml.safe_load(meta["free_flight"])}, "recording") \
+        if "free_flight" in meta else None
+    every = [*poses.values(), *states.values(), *together.values(), *motor.values(), wrench, free]
     start = min((row[0] for rows in every for row in rows), default=0)
     return Recording(
         path=Path(path), start_ns=start,
@@ -186,4 +197,5 @@ def read_recording(path: str | Path, kinds: Collection[str] = KINDS) -> Recordin
                for j, rows in motor.items()},
         wrench=Series.of(wrench, WRENCH_COLUMNS, start),
         cycle_stamps_ns=np.unique(np.array(cycles["carriages"] or cycles["clock"], dtype=np.int64)),
-        params=params, manoeuvre=manoeuvre, files=files, topics=sorted(set().union(*(f.topics for f in files))))
+        params=params, manoeuvre=manoeuvre, free_flight=Series.of(free, FREE_COLUMNS, start), plan=plan, files=files,
+        topics=sorted(set().union(*(f.topics for f in files))))

@@ -20,6 +20,7 @@ import numpy as np
 
 from . import plots
 from .bag import BagError
+from .flight_reduction import reduce_free_flight
 from .metrics import actuator_metrics, completeness, excitation, motion_quality, sweep_metrics, tracking_metrics
 from .recording import Recording, read_recording
 
@@ -72,6 +73,9 @@ def analyse(folder: str | Path, frequency: float | None = None) -> tuple[dict, R
         notes.append("no actuator states or motor values: the actuator table is not computed")
     if man is not None and man.kind == "chirp" and len(rec.setpoint) >= 2 and len(true) >= 2:
         metrics["sweep"] = sweep_metrics(true.t, true.values, rec.setpoint.at(true.t), man)
+    free = reduce_free_flight(rec)
+    if free is not None:
+        metrics["free_flight"] = free
     return metrics, rec
 
 
@@ -87,6 +91,8 @@ def write_report(folder: str | Path, out: str | Path, frequency: float | None = 
         figures.append(plots.recorded_poses(rec, out / "tracking.png"))
     if metrics["actuators"]:
         figures.append(plots.recorded_actuators(rec, out / "actuators.png"))
+    if "free_flight" in metrics:
+        figures.append(plots.free_response(rec, metrics["free_flight"], out / "free_response.png"))
     (out / "report.md").write_text("\n".join(report_lines(folder, metrics, figures)))
     return out / "report.md", out / "metrics.json", figures
 
@@ -147,5 +153,25 @@ def report_lines(folder, metrics: dict, figures: list[Path]) -> list[str]:
             cells.append(f"{w['end']:.3f} ({w['peak']:.3f})" if w else "—")
             lines.append(f"| {name} | " + " | ".join(cells) + " |")
         lines.append("")
+    if "free_flight" in metrics:
+        lines += free_flight_lines(metrics["free_flight"])
     lines += [f"![{p.stem}]({p.name})" for p in figures] + [""]
     return lines
+
+
+FIGURES = {"frequency_hz": ("natural frequency [Hz]", ".4f"), "damping_ratio": ("damping ratio", ".4f"),
+           "time_constant_s": ("time constant [s]", ".4f")}
+
+
+def free_flight_lines(f: dict) -> list[str]:
+    """The free flight's section: identified against the linear model of the aero file."""
+    lines = [f"## Free flight: {f['freed']} freed, released at {math.degrees(f['release'][0]):.2f} deg, "
+             f"{math.degrees(f['release'][1]):.2f} deg/s; latency compensation {'on' if f['compensation'] else 'off'}",
+             "", f"The {f['kind']} identified over {f['free_s']:.2f} s of free flight; the measured motion lags the "
+             f"emulated one by {f['measured_lag_ms']:.2f} ms.", "",
+             "| figure | linear model | emulated | error | measured | error |", "| --- | --- | --- | --- | --- | --- |"]
+    for key, want in f["predicted"].items():
+        name, spec = FIGURES[key]
+        lines.append(f"| {name} | {want:{spec}} | {f['emulated'][key]:{spec}} | {f['emulated_error_pct'][key]:+.2f} % "
+                     f"| {f['measured'][key]:{spec}} | {f['measured_error_pct'][key]:+.2f} % |")
+    return [*lines, ""]

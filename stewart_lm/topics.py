@@ -18,6 +18,7 @@ MOTOR_FIELDS = ("i_d", "i_q", "u_d", "u_q", "i_q_peak", "u_peak", "winding_rise"
 # topics
 POSE_SETPOINT = "platform/pose_setpoint"  # PoseStamped: what the user asks for
 POSE = "platform/pose"  # PoseStamped: the true pose (simulation) or the rig's pose sensor
+TWIST = "platform/twist"  # TwistStamped: the true twist (the origin's velocity, the angular velocity; fixed frame)
 POSE_REFERENCE = "platform/pose_reference"  # PoseStamped: the smoothed reference
 POSE_ESTIMATE = "platform/pose_estimate"  # PoseStamped: from the encoders (forward kinematics)
 PLATFORM_STATE = "platform/state"  # std_msgs/String, latched: one of PLATFORM_STATES
@@ -29,6 +30,7 @@ DIAGNOSTICS = "/diagnostics"
 MARKERS = "platform/markers"  # MarkerArray
 RECORDER_PROGRESS = "sim/recorder_progress"  # std_msgs/Header: the recording gate
 BALANCE = "balance/wrench"  # WrenchStamped: the balance, body axes at the moment reference
+FREE_FLIGHT_STATE = "free_flight/state"  # JointState: the emulated aircraft's freed coordinate, rate, load
 
 # services (std_srvs/Trigger)
 PLATFORM_STOP = "platform/stop"  # served by inverse_kinematics: the controlled stop on request

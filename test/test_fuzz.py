@@ -9,11 +9,10 @@ import math
 
 import numpy as np
 import pytest
-import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from stewart_lm.manoeuvre import ManoeuvreError, manoeuvre_from_dict
+from stewart_lm.manoeuvre import ManoeuvreError, manoeuvre_fields, manoeuvre_from_dict, shipped_manoeuvres
 from stewart_lm.params import ParameterError, config_dir, params_from_dict, ros_parameters
 
 RAW = st.floats(allow_nan=True, allow_infinity=True)
@@ -22,8 +21,7 @@ ANY = st.one_of(st.none(), st.booleans(), st.integers(-10**12, 10**12), RAW, st.
                 st.dictionaries(st.text(max_size=4), st.integers(), max_size=2))
 # the same examples every run (a failure is a finding to keep, not chance), no example database on disk
 FUZZ = {"deadline": None, "derandomize": True, "database": None}
-SHIPPED = {p.stem: yaml.safe_load(p.read_text())["/**"]["ros__parameters"]["manoeuvre"]
-           for p in sorted((config_dir() / "manoeuvres").glob("*.yaml"))}
+SHIPPED = {name: manoeuvre_fields(name)[0] for name in shipped_manoeuvres()}
 
 
 @settings(max_examples=400, **FUZZ)

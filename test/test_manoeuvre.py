@@ -6,12 +6,11 @@ import numpy as np
 import pytest
 
 from stewart_lm import Platform
-from stewart_lm.manoeuvre import ManoeuvreError, load_manoeuvre, manoeuvre_from_dict
-from stewart_lm.params import config_dir
+from stewart_lm.manoeuvre import ManoeuvreError, load_manoeuvre, manoeuvre_from_dict, shipped_manoeuvres
 from stewart_lm.sizing import manoeuvre_requirements
 
 PLAT = Platform.default()
-SHIPPED = sorted(p.stem for p in (config_dir() / "manoeuvres").glob("*.yaml"))
+SHIPPED = shipped_manoeuvres()
 GOOD = {"kind": "sine", "amplitude": [0, 0, 0.01, 0, 0, 0], "frequency": 2.0, "duration": 3.0, "fade": 0.5}
 
 

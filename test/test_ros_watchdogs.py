@@ -237,3 +237,32 @@ def test_a_watchdog_does_not_count_its_own_pause_as_a_peer_s_silence():
     assert clock.now() - heard == pytest.approx(2.0)  # before the tick: as it would read in a callback
     clock.tick()
     assert clock.paused == pytest.approx(1.99) and clock.now() - heard == pytest.approx(0.01)
+
+
+STUCK = """
+import ctypes, sys
+from stewart_lm.ros.executor import init_stoppable
+stop = init_stoppable([], end_on_second=True)
+print("ready", flush=True)
+libc = ctypes.CDLL(None)
+while True:  # never looks at ``stop``: the main thread busy in C (libc sleep), as a node stuck in its teardown
+    libc.sleep(60)
+"""
+
+
+def test_a_process_that_does_not_stop_ends_on_the_second_signal():
+    """A node's process whose main thread never takes the stop (here it sleeps in C, and ignores the event the
+    first signal set) ends on the second signal, by that signal (what ProcessGraph.stop counts as a clean end),
+    and says where its threads were."""
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-c", STUCK], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "ready"
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.5)
+    assert proc.poll() is None  # the first signal only asks
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=10)
+    assert proc.returncode == -signal.SIGTERM, err
+    assert "signal 15 while still stopping: ending now" in err and "Current thread" in err, err

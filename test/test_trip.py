@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 
 from stewart_lm import Platform
-from stewart_lm.manoeuvre import load_manoeuvre
-from stewart_lm.params import config_dir
+from stewart_lm.manoeuvre import load_manoeuvre, shipped_manoeuvres
 from stewart_lm.supervision import following_error_guard, stop_reference
 
 PLAT = Platform.default()
@@ -42,7 +41,7 @@ def test_no_shipped_manoeuvre_trips():
     manoeuvres, 2.8 um in the chirp sweep (docs/ros_interface.md, "the following-error trip"; measured 2.758 um,
     the others <= 0.1 um), every manoeuvre flown whole."""
     worst = {}
-    for name in sorted(p.stem for p in (config_dir() / "manoeuvres").glob("*.yaml")):
+    for name in shipped_manoeuvres():
         man = load_manoeuvre(name)
         result = PLAT.simulate(man.reference(PLAT.home), man.duration)
         assert result.trip is None, (name, result.trip)

@@ -19,7 +19,7 @@ from .executor import init_stoppable, spin
 def main(argv=None) -> int:
     """The bus master and its six drivers, spun together (the device container)."""
     sys.setswitchinterval(SWITCH_INTERVAL)
-    stop = init_stoppable(sys.argv if argv is None else argv)
+    stop = init_stoppable(sys.argv if argv is None else argv, end_on_second=True)
     try:
         master = BusMaster()
         namespace = master.get_namespace().rstrip("/")

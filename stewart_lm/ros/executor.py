@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import ctypes
+import faulthandler
 import gc
 import os
 import signal
@@ -68,33 +70,46 @@ def spin(nodes: Sequence[Node], until: Callable[[], bool] = lambda: False, linge
         gc.unfreeze()
 
 
-def init_stoppable(args: list[str]) -> threading.Event:
+def init_stoppable(args: list[str], end_on_second: bool = False) -> threading.Event:
     """rclpy.init without rclpy's signal handlers; SIGINT and SIGTERM only set the returned event, which the
     spin loop checks. (Shutting the context down inside a signal handler can deadlock when the signal lands
-    while a callback runs, rclpy issues #944 / #1646; seen here as a recorder hanging on SIGTERM.) A signal that
-    comes while the event is still set (the stop asked and not yet taken: a process that does not end, as
-    ProcessGraph.stop's SIGTERM after its SIGINT finds it) ends the process by that signal, as without a
-    handler: twice in CI a drive that got SIGINT had not ended 20 s later, and only SIGKILL ended it."""
+    while a callback runs, rclpy issues #944 / #1646; seen here as a recorder hanging on SIGTERM.) With
+    ``end_on_second`` (a node's process) a second signal (the stop asked and not yet done: a process that does not
+    end, as ProcessGraph.stop's SIGTERM after its SIGINT finds it) ends the process by that signal, as without a
+    handler, after printing every thread's stack: seen by a thread (``signal.set_wakeup_fd``), so that it works
+    where the main thread is stuck in C and Python's handler would never run (an inverse_kinematics in CI lived
+    through SIGINT and SIGTERM, and only SIGKILL ended it)."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
-
-    def on_signal(sig: int, _frame) -> None:
-        if not stop.is_set():
-            stop.set()
-            return
-        os.write(2, f"signal {sig} while still stopping: ending now\n".encode())
-        signal.signal(sig, signal.SIG_DFL)
-        os.kill(os.getpid(), sig)
-
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, on_signal)
+        signal.signal(sig, lambda _sig, _frame: stop.set())
+    if end_on_second:
+        read, write = os.pipe()
+        os.set_blocking(write, False)
+        signal.set_wakeup_fd(write, warn_on_full_buffer=False)
+        threading.Thread(target=_end_on_second_signal, args=(read,), daemon=True, name="second_signal").start()
     return stop
+
+
+def _end_on_second_signal(read: int) -> None:
+    """The signals as the C handler writes them (one byte each): the second ends the process by itself."""
+    seen = 0
+    while True:
+        for sig in os.read(read, 16):
+            seen += 1
+            if seen >= 2:
+                os.write(2, f"signal {sig} while still stopping: ending now; the threads were at:\n".encode())
+                faulthandler.dump_traceback(all_threads=True)
+                libc = ctypes.CDLL(None)
+                libc.signal.restype = ctypes.c_void_p
+                libc.signal(sig, ctypes.c_void_p(0))  # SIG_DFL, set from this thread (signal.signal: main only)
+                os.kill(os.getpid(), sig)
 
 
 def main_for(factory: Callable[[], Node], argv: list[str] | None = None) -> int:
     """Console-script body: init, build the node (a parameter error ends it with a message), spin until the
     node is finished or SIGINT / SIGTERM, clean up."""
-    stop = init_stoppable(sys.argv if argv is None else argv)
+    stop = init_stoppable(sys.argv if argv is None else argv, end_on_second=True)
     try:
         node = factory()
     except ParameterError as exc:

@@ -41,7 +41,8 @@ DRIVES = 6  # linear_motor nodes, one per actuator
 PLATFORM_NODES = len(NODE_MODULES) + DRIVES  # the nodes of the simulated platform (ten)
 RIG_MODULES = ("can_rig", "inverse_kinematics", "controller", "forward_kinematics", "canopen_bus")
 RIGS = ("sim", "canopen")  # the simulated platform (platform_sim and linear_motor drives), the rig over CANopen
-EXTRA_NODES = {"recorder": "Recorder", "manoeuvre": "ManoeuvrePlayer", "player": "Player"}  # module: node class
+EXTRA_NODES = {"recorder": "Recorder", "manoeuvre": "ManoeuvrePlayer", "player": "Player",
+               "free_flight": "FreeFlightNode"}  # module: node class
 ROS_VARIABLES = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "FASTDDS_BUILTIN_TRANSPORTS")
 
 

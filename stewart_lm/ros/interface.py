@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseStamped, WrenchStamped
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -24,6 +24,7 @@ from ..topics import (  # noqa: F401 - the names, for the nodes as ifc.<NAME>
     CONTROLLER_RESET,
     DIAGNOSTICS,
     FIXED_FRAME,
+    FREE_FLIGHT_STATE,
     MARKERS,
     MOTOR_FIELDS,
     PLATFORM_HOME,
@@ -37,6 +38,7 @@ from ..topics import (  # noqa: F401 - the names, for the nodes as ifc.<NAME>
     RAILS,
     RECORDER_PROGRESS,
     REFERENCE,
+    TWIST,
     actuator_topic,
     force_topic,
     join,
@@ -171,6 +173,16 @@ def pose_msg(pose: np.ndarray, ns: int, frame: str = FIXED_FRAME) -> PoseStamped
     q = angles_to_quaternion(*pose[3:])
     o = msg.pose.orientation
     o.x, o.y, o.z, o.w = (float(v) for v in q)
+    return msg
+
+
+def twist_msg(twist: np.ndarray, ns: int, frame: str = FIXED_FRAME) -> TwistStamped:
+    """[vx, vy, vz, wx, wy, wz] (m/s, rad/s) -> TwistStamped in ``frame``."""
+    msg = TwistStamped()
+    msg.header.stamp = time_msg(ns)
+    msg.header.frame_id = frame
+    v, w = msg.twist.linear, msg.twist.angular
+    v.x, v.y, v.z, w.x, w.y, w.z = (float(x) for x in twist)
     return msg
 
 

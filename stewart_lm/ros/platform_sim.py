@@ -26,7 +26,7 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
-from geometry_msgs.msg import PoseStamped, WrenchStamped
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from lifecycle_msgs.msg import State as LifecycleState
 from lifecycle_msgs.srv import GetState
 from rcl_interfaces.msg import SetParametersResult
@@ -110,6 +110,7 @@ class PlatformSim(Node):
         self.balance.add(self.pose, self.twist, np.zeros(6), air_loads)
         self.pub_balance = (self.create_publisher(WrenchStamped, ifc.BALANCE, ifc.cycle_qos(self.mode))
                             if aero.model_mass > 0.0 or aero.airspeed > 0.0 else None)
+        self.pub_twist = self.create_publisher(TwistStamped, ifc.TWIST, ifc.cycle_qos(self.mode))  # with the balance
         self.slow_reported = False
         qos = ifc.cycle_qos(self.mode)
         self.pub_clock = self.create_publisher(Clock, ifc.CLOCK, qos) if self.mode == "lockstep" else None
@@ -167,6 +168,7 @@ class PlatformSim(Node):
         if self.k % self.pose_every == 0:
             self.pub_pose.publish(ifc.pose_bytes(self.pose, ns))
             if self.pub_balance is not None:
+                self.pub_twist.publish(ifc.twist_msg(self.twist, ns))
                 centre = ns - (self.balance.count - 1) * self.period_ns // 2  # the averaging window's middle
                 self.pub_balance.publish(ifc.wrench_msg(self.balance.read(), centre, ifc.BALANCE_FRAME))
         if self.k % self.markers_every == 0:

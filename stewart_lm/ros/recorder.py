@@ -2,8 +2,9 @@
 
 Profiles: ``analysis`` (default) keeps what an engineer analyses, all at the observation rate or slower:
 setpoints, the true, reference and estimated poses, the six actuator states together (/actuators/state), each
-drive's motor values, /clock, diagnostics and markers; ``all`` adds every lockstep topic of every cycle
-(carriage states, references, per-drive states, commands and forces: for debugging the graph).
+drive's motor values, the balance, a free flight's state, /clock, diagnostics and markers; ``all`` adds every
+lockstep topic of every cycle (carriage states, references, per-drive states, commands and forces: for debugging
+the graph).
 
 The bag is ``output/`` with split MCAP files ``output/<name>_N.mcap`` (zstd chunks) and one metadata.yaml,
 rewritten after every split. Messages are taken serialized (no decoding in Python) and stamped with the
@@ -33,6 +34,7 @@ from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
 from ..bag import BagWriter
+from ..flight_plan import is_free_flight, load_flight_plan
 from ..manoeuvre import ManoeuvreError, load_manoeuvre
 from ..params import ParameterError
 from . import cdr
@@ -61,7 +63,8 @@ def stewart_topics(profile: str = "all") -> dict[str, type]:
         raise ValueError(f"recording profile {profile!r}; allowed: {', '.join(PROFILES)}")
     topics = {ifc.POSE_SETPOINT: PoseStamped, ifc.POSE: PoseStamped, ifc.POSE_REFERENCE: PoseStamped,
               ifc.POSE_ESTIMATE: PoseStamped, ifc.ACTUATORS_STATE: JointState, ifc.CLOCK: Clock,
-              ifc.DIAGNOSTICS: DiagnosticArray, ifc.MARKERS: MarkerArray, ifc.BALANCE: WrenchStamped}
+              ifc.DIAGNOSTICS: DiagnosticArray, ifc.MARKERS: MarkerArray, ifc.BALANCE: WrenchStamped,
+              ifc.FREE_FLIGHT_STATE: JointState}
     topics.update({ifc.actuator_topic(j, "motor"): JointState for j in range(1, 7)})
     if profile == "all":
         topics.update({ifc.REFERENCE: JointState, ifc.CARRIAGES: JointState, ifc.RECORDER_PROGRESS: Header})
@@ -99,13 +102,15 @@ class Recorder(Node):
         self.profile = declare(self, "profile", "analysis", "analysis: the observation-rate topics; all: every topic",
                                choices=PROFILES)
         info = {"parameters": yaml.safe_dump({"/**": {"ros__parameters": params.as_ros_parameters()}})}
-        if manoeuvre:
+        if manoeuvre:  # a pose trajectory, or a free flight's plan
             try:
-                path = load_manoeuvre(manoeuvre)
+                free = is_free_flight(manoeuvre)
+                flown = load_flight_plan(manoeuvre) if free else load_manoeuvre(manoeuvre)
             except ManoeuvreError as exc:
                 raise ParameterError(f"parameter 'manoeuvre': {exc}") from None
-            info["manoeuvre"] = yaml.safe_dump({k: (v.tolist() if hasattr(v, "tolist") else v)
-                                                for k, v in path.__dict__.items()})
+            info["free_flight" if free else "manoeuvre"] = yaml.safe_dump(
+                {k: (v.tolist() if hasattr(v, "tolist") else list(v) if isinstance(v, tuple) else v)
+                 for k, v in flown.__dict__.items()})
         if Path(out).exists():
             raise ParameterError(f"parameter 'output' = {out!r} exists already; a recording never overwrites")
         self.bag = BagWriter(out, seconds, info)

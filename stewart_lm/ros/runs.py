@@ -30,6 +30,8 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from .. import topics
+from ..flight_plan import is_free_flight, load_flight_plan
+from ..geometry import about_point
 from ..manoeuvre import load_manoeuvre
 from ..platform import Platform
 from ..sizing import manoeuvre_requirements
@@ -44,6 +46,7 @@ END_MARGIN = 0.05  # [s] of simulated time the simulation runs on at home, while
 SERVICE_TIMEOUT = 5.0  # [s] for a service to appear, and again for its answer
 SERVICE_ATTEMPTS = 3  # a call unanswered within SERVICE_TIMEOUT is made again (both calls are idempotent)
 RIG_MARGIN = 4.0  # [s] run --rig canopen: from the six drives enabled to the manoeuvre's start, and after its end
+FREE_FLIGHT_WINDOW = 20  # [cycles] platform_sim's recorder_window in a free flight (free_flight's setpoint_delay)
 LINGER = 1.5  # [s] spun on after the end: a recorder (at most recorder_window cycles behind) takes what is queued
 # (not on the rig: its recorder keeps up with the wall, and the drivers, spun on without the world, would call its
 # drives lost)
@@ -274,17 +277,26 @@ def fly_manoeuvre(manoeuvre: str, out: str | Path, *, aero: str | None = None, w
     files = graph.param_files([*([aero] if aero else []), *params_files], rig)
     plat = Platform.configured(aero=aero, wind_off=wind_off,  # the rig's /** block is the platform flown
                                node_files=(*graph.rig_files(rig), *params_files))
-    man = load_manoeuvre(manoeuvre)
-    report = manoeuvre_requirements(plat, man)
-    if report.violations:
-        return Flight(None, None, report.format())
-    del report  # its time series (~200 MB per simulated minute at 4 kHz) are not needed while the graph runs
+    free = is_free_flight(manoeuvre)
+    if free:  # its motion is the air's: the envelope guard keeps it to the limits (free_flight.EnvelopeGuard)
+        man = load_flight_plan(manoeuvre)
+        problems = plat.workspace_violations(about_point(man.pose(man.release[0], plat.home), man.centre))
+        if problems:
+            return Flight(None, None, f"free flight '{man.name}': its release pose breaks " + "; ".join(problems))
+    else:
+        man = load_manoeuvre(manoeuvre)
+        report = manoeuvre_requirements(plat, man)
+        if report.violations:
+            return Flight(None, None, report.format())
+        del report  # its time series (~200 MB per simulated minute at 4 kHz) are not needed while the graph runs
     stamp = datetime.datetime.now().strftime("%Y%m%d_%H%M%S")
     folder = Path(out) / f"{man.name}_{stamp}"
     bag = folder / "bag"
-    duration = man.duration + 0.25
+    duration = (man.total if free else man.duration) + 0.25
     overrides: dict = {"real_time_factor": real_time_factor}
-    say(f"stewart-lm run: '{man.name}' ({man.description}), {man.duration} s, checked against every limit")
+    say(f"stewart-lm run: '{man.name}' ({man.description}), "
+        + (f"{man.total:g} s, a free flight: the envelope guard keeps it to the limits" if free else
+           f"{man.duration} s, checked against every limit"))
     if aero:
         a = plat.params.aero
         overrides["aero.airspeed"] = a.airspeed  # 0 wind off
@@ -294,12 +306,15 @@ def fly_manoeuvre(manoeuvre: str, out: str | Path, *, aero: str | None = None, w
                                        "balance_seed": 1 if wind_off else 0},  # the tare's noise is its own
                       "recorder": {"output": str(bag), "manoeuvre": manoeuvre, "profile": profile},
                       "manoeuvre": {"manoeuvre": manoeuvre, "start_delay": 0.05}}
+    if free:  # the free flight is waited for like a recorder, within the shortest window (its setpoint_delay)
+        node_overrides["platform_sim"].update(recorders=2, recorder_window=FREE_FLIGHT_WINDOW)
+        node_overrides["free_flight"] = {"manoeuvre": node_overrides.pop("manoeuvre")["manoeuvre"]}
     if rig == "canopen":
         node_overrides[rig_graph.WORLD] = {"duration": duration + RIG_MARGIN}
         node_overrides["manoeuvre"].update(start_delay=1.0, start_after="controller")
         say(f"  on the rig over CANopen, wall clock: the manoeuvre 1 s after the controller is active, the run "
             f"{duration + RIG_MARGIN:g} s after the six drives are")
-    extra = ("recorder", "manoeuvre")
+    extra = ("recorder", "free_flight" if free else "manoeuvre")
     nodes = graph.PLATFORM_NODES + len(extra)
     if rig == "canopen":
         say(f"  starting {len(graph.RIG_MODULES) + len(extra) + 1} processes ({', '.join(graph.RIG_MODULES)}, "
