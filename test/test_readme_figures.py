@@ -64,6 +64,17 @@ def test_a_measured_table_is_the_recorded_output_of_its_script(script):
     assert first.startswith(f"<!-- python benchmarks/{script}.py: commit ") and "+edits" not in first
 
 
+def test_the_free_flight_tables_are_the_recorded_output_of_their_script():
+    """Flown through the node graph (minutes): the README's two tables are those benchmarks/free_flight_table.py
+    wrote in one run of a committed tree, and test_free_flight_graph.py flies them again and holds every row."""
+    recorded = results.table("free_flight_table")
+    blank = recorded.index("")
+    assert readme_table(recorded[0]) == recorded[:blank]
+    assert readme_table(recorded[blank + 1]) == recorded[blank + 1:]
+    first = (results.DIRECTORY / "free_flight_table.md").read_text().splitlines()[0]
+    assert first.startswith("<!-- python benchmarks/free_flight_table.py: commit ") and "+edits" not in first
+
+
 def test_the_docs_tuning_figures_are_the_code_s():
     """docs/model.md, "Control (Fig. 4) and rates": the extreme modes of M_a at home and their geometric mean,
     where the heaviest mode sits against the nominal, the feed-forward lead, the stability window (the README's,
