@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 from pathlib import Path
 
 import pytest
@@ -17,12 +16,10 @@ pytestmark = pytest.mark.slow  # runs the node graph
 pytest.importorskip("rclpy")
 
 import domains  # noqa: E402
+import free_flight_table as fft  # noqa: E402 - benchmarks/ (conftest puts it on the path)
+import results  # noqa: E402
 import yaml  # noqa: E402
 from flights import run_cli  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
-import free_flight_table as fft  # noqa: E402
-import results  # noqa: E402
 
 from stewart_lm.flight_reduction import reduce_free_flight  # noqa: E402
 from stewart_lm.params import config_dir  # noqa: E402

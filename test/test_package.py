@@ -26,7 +26,7 @@ ROS_PACKAGES = {"rclpy", "builtin_interfaces", "geometry_msgs", "sensor_msgs", "
 PIP_ONLY = {"mcap": "mcap", "mcap_ros2": "mcap-ros2-support"}  # module -> what pip installs
 LOCAL = {"stewart_lm", "ros_support", "stand_ins", "flights", "domains", "readme", "test_report",  # this repo,
          "closed_loop_table", "derivatives_table", "frequency_table", "workspace_map", "braking_probe",  # benchmarks/
-         "recording_table", "results", "ripple_table",  # the README tests import
+         "recording_table", "results", "ripple_table", "free_flight_table",  # the README tests import
          "test_rig_world", "rig_flights"}  # the rig's references and flights, shared with tests and benchmarks
 INDIRECT = {"python3-msgpack": "python-can's udp_multicast bus (the simulated CAN rig), imported by python-can"}
 
