@@ -2,12 +2,12 @@
 through the node graph (``stewart-lm run``, lockstep, composed), recorded, and reduced as ``stewart-lm analyze``
 reduces them (``flight_reduction.reduce_free_flight``), against the linear model of the aero file's derivatives.
 
-    python benchmarks/free_flight_table.py [--results] [--jobs N]   # ~3 min here: six flights, two at a time
+    python benchmarks/free_flight_table.py [--results] [--jobs N]   # ~4 min here: seven flights, two at a time
 
-Rows: pitch with the latency compensation and without it, roll, yaw; and the wind-off free flight of pitch with the
-shipped balance and with the ideal one (config/aero/ideal_balance.yaml), its drift over the 5 s of free flight
-beside the closed form of what the balance's noise alone gives (``noise_drift``). The plot
-(docs/free_flight_pitch.png) is the compensated pitch flight. `test/test_free_flight_graph.py` flies the same
+Rows: pitch with the latency compensation and without it, roll, yaw, plunge (the pitch held); and the wind-off
+free flight of pitch with the shipped balance and with the ideal one (config/aero/ideal_balance.yaml), its drift
+over the 5 s of free flight beside the closed form of what the balance's noise alone gives (``noise_drift``). The
+plot (docs/free_flight_pitch.png) is the compensated pitch flight. `test/test_free_flight_graph.py` flies the same
 flights and holds the README's tables to this output.
 """
 
@@ -34,9 +34,10 @@ IDEAL = str(config_dir() / "aero" / "ideal_balance.yaml")
 # row -> (shipped plan, latency compensation, more `stewart-lm run` arguments)
 FLIGHTS = {"pitch": ("free_flight_pitch", True, ()), "pitch, no compensation": ("free_flight_pitch", False, ()),
            "roll": ("free_flight_roll", True, ()), "yaw": ("free_flight_yaw", True, ()),
+           "plunge": ("free_flight_plunge", True, ()),
            "wind off": ("free_flight_pitch", True, ("--wind-off",)),
            "wind off, ideal balance": ("free_flight_pitch", True, ("--wind-off", "--params-file", IDEAL))}
-WIND_ON = ("pitch", "pitch, no compensation", "roll", "yaw")
+WIND_ON = ("pitch", "pitch, no compensation", "roll", "yaw", "plunge")
 PLOT = Path(__file__).resolve().parent.parent / "docs" / "free_flight_pitch.png"
 NAMES = {"frequency_hz": "natural frequency [Hz]", "damping_ratio": "damping ratio",
          "time_constant_s": "time constant [s]"}

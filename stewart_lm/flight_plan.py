@@ -28,7 +28,7 @@ FIELDS = {"name", "description", "kind", "freed", "release", "trim", "approach",
 class FlightPlan:
     name: str
     freed: str
-    release: tuple[float, float]  # the freed coordinate [rad] and its rate [rad/s] at the release
+    release: tuple[float, float]  # the freed coordinate [rad, m] and its rate [rad/s, m/s] at the release
     duration: float  # [s] of free flight
     trim: float = 0.5  # [s]
     approach: float = 1.0  # [s]
@@ -87,7 +87,8 @@ def flight_plan_from_dict(data: dict, source: str = "free flight") -> FlightPlan
     if (not isinstance(release, (list, tuple)) or len(release) != 2
             or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and abs(v) <= 1.0
                        for v in release)):
-        raise ManoeuvreError(f"{source}: 'release' = {release!r} must be [angle rad, rate rad/s], each |.| <= 1")
+        raise ManoeuvreError(f"{source}: 'release' = {release!r} must be [coordinate, rate] (rad and rad/s; plunge: m "
+                             "and m/s), each |.| <= 1")
     doublet = data.get("doublet", [0.0, 0.0, 0.0])
     if (not isinstance(doublet, (list, tuple)) or len(doublet) != 3
             or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in doublet)

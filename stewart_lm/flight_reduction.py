@@ -30,10 +30,14 @@ def linear_response(modes: dict[str, float], release: tuple[float, float], t: np
 
 
 def measured_coordinate(rec: Recording, freed: str) -> tuple[np.ndarray, np.ndarray]:
-    """(t, the freed body coordinate [rad]) of the measured motion: the true pose, else the estimate."""
+    """(t, the freed body coordinate [rad, m]) of the measured motion: the true pose, else the estimate; a
+    translation from where the emulated one starts (its first state, matched at that time)."""
     pose = rec.true if len(rec.true) >= 2 else rec.poses["estimate"]
     k = FREED[freed][0]
-    return pose.t, BODY6[k] * pose.values[:, k]
+    y = BODY6[k] * pose.values[:, k]
+    if k < 3 and rec.free_flight is not None and len(rec.free_flight):
+        y = y - np.interp(rec.free_flight.t[0], pose.t, y) + rec.free_flight["x"][0]
+    return pose.t, y
 
 
 def lag(t: np.ndarray, y: np.ndarray, t_ref: np.ndarray, y_ref: np.ndarray, longest: float = 0.05) -> float:

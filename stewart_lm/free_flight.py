@@ -24,7 +24,7 @@ from .params import AeroParams
 
 BODY6 = np.array([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])  # body displacement -> platform pose change (C_bp twice)
 # The freed degrees of freedom of each set, body indices (x, y, z, phi, theta, psi), and of the loads the same
-FREED = {"pitch": (4,), "roll": (3,), "yaw": (5,)}
+FREED = {"pitch": (4,), "roll": (3,), "yaw": (5,), "plunge": (2,)}
 
 
 def freed_inertia(aero: AeroParams, freed: str, scale: float = 1.0) -> np.ndarray:
@@ -95,10 +95,10 @@ def doublet(t: float, start: float, width: float, amplitude: float) -> float:
 
 
 def control_loads(aero: AeroParams, freed: str, coefficient: float) -> np.ndarray:
-    """The body loads (6,) of an added moment coefficient on the freed axis: q S c Cm (pitch), q S b Cl (roll),
-    q S b Cn (yaw)."""
+    """The body loads (6,) of an added coefficient on the freed axis: q S c Cm (pitch), q S b Cl (roll), q S b Cn
+    (yaw), q S CZ (plunge)."""
     k = FREED[freed][0]
-    length = aero.reference_chord if freed == "pitch" else aero.reference_span
+    length = {"pitch": aero.reference_chord, "plunge": 1.0}.get(freed, aero.reference_span)
     out = np.zeros(6)
     out[k] = 0.5 * aero.air_density * aero.airspeed ** 2 * aero.reference_area * length * coefficient
     return out
@@ -106,22 +106,24 @@ def control_loads(aero: AeroParams, freed: str, coefficient: float) -> np.ndarra
 
 def dimensional_derivatives(aero: AeroParams) -> dict[str, float]:
     """The aero file's derivatives as loads per unit motion about the moment reference: M_alpha [N m/rad],
-    M_q, M_alpha_dot [N m s/rad] (c/2V), L_p [N m s/rad] (b/2V), N_beta [N m/rad], N_r [N m s/rad]."""
+    M_q, M_alpha_dot [N m s/rad] (c/2V), L_p [N m s/rad] (b/2V), N_beta [N m/rad], N_r [N m s/rad], Z_w [N s/m]
+    (alpha = w / V)."""
     qS = 0.5 * aero.air_density * aero.airspeed ** 2 * aero.reference_area
     c, b, V = aero.reference_chord, aero.reference_span, aero.airspeed
     return {"M_alpha": qS * c * aero.Cm_alpha, "M_q": qS * c * c / (2 * V) * aero.Cm_q,
             "M_alpha_dot": qS * c * c / (2 * V) * aero.Cm_alpha_dot, "L_p": qS * b * b / (2 * V) * aero.Cl_p,
-            "N_beta": qS * b * aero.Cn_beta, "N_r": qS * b * b / (2 * V) * aero.Cn_r}
+            "N_beta": qS * b * aero.Cn_beta, "N_r": qS * b * b / (2 * V) * aero.Cn_r, "Z_w": qS * aero.CZ_alpha / V}
 
 
 def linear_modes(aero: AeroParams, freed: str, inertia: np.ndarray) -> dict[str, float]:
     """The linear model of a freed set from the aero file's derivatives (``dimensional_derivatives``), the model
     held in translation: pitch, alpha = theta: I theta'' = M_alpha theta + (M_q + M_alpha_dot) theta' (the short
     period of pitch alone); roll: I p' = L_p p (the roll subsidence, time constant -I / L_p); yaw, beta = -psi:
-    I psi'' = -N_beta psi + N_r psi'. Oscillations: natural frequency [Hz] and damping ratio."""
+    I psi'' = -N_beta psi + N_r psi'; plunge, the pitch held: m w' = Z_w w (the plunge subsidence, -m / Z_w).
+    Oscillations: natural frequency [Hz] and damping ratio."""
     d, I = dimensional_derivatives(aero), float(inertia[0])
-    if freed == "roll":
-        return {"time_constant_s": -I / d["L_p"]}
+    if freed in ("roll", "plunge"):
+        return {"time_constant_s": -I / d["L_p" if freed == "roll" else "Z_w"]}
     k, c = (-d["M_alpha"], -(d["M_q"] + d["M_alpha_dot"])) if freed == "pitch" else (d["N_beta"], -d["N_r"])
     return {"frequency_hz": math.sqrt(k / I) / (2 * math.pi), "damping_ratio": c / (2 * math.sqrt(k * I))}
 

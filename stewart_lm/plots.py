@@ -223,17 +223,18 @@ def free_response(rec: Recording, reduced: dict, path: Path) -> Path:
     from .flight_reduction import linear_response, measured_coordinate
 
     ff = rec.free_flight
+    scale, unit = (1e3, "mm") if reduced["freed"] == "plunge" else (np.degrees(1.0), "deg")
     t0 = ff.t[0]
     t, y = measured_coordinate(rec, reduced["freed"])
     inside = (t >= t0 - 0.5) & (t <= ff.t[-1] + 0.5)
     fig, ax = plt.subplots(figsize=(10, 4.5))
-    ax.plot(t[inside] - t0, np.degrees(y[inside]), lw=2.0, color="0.75", label="measured (platform pose)")
-    ax.plot(ff.t - t0, np.degrees(ff["x"]), lw=0.9, label="emulated aircraft")
+    ax.plot(t[inside] - t0, scale * y[inside], lw=2.0, color="0.75", label="measured (platform pose)")
+    ax.plot(ff.t - t0, scale * ff["x"], lw=0.9, label="emulated aircraft")
     tt = ff.t - t0
-    ax.plot(tt, np.degrees(linear_response(reduced["predicted"], reduced["release"], tt)), "k--", lw=0.9,
+    ax.plot(tt, scale * linear_response(reduced["predicted"], reduced["release"], tt), "k--", lw=0.9,
             label="linear model (aero file's derivatives)")
     ax.set_xlabel("t after the release [s]")
-    ax.set_ylabel(f"{reduced['freed']} [deg]")
+    ax.set_ylabel(f"{reduced['freed']} [{unit}]")
     ax.grid(True, alpha=0.3)
     ax.legend()
     ax.set_title(f"free flight, {reduced['freed']} freed: latency compensation "

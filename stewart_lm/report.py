@@ -165,8 +165,9 @@ FIGURES = {"frequency_hz": ("natural frequency [Hz]", ".4f"), "damping_ratio": (
 
 def free_flight_lines(f: dict) -> list[str]:
     """The free flight's section: identified against the linear model of the aero file."""
-    lines = [f"## Free flight: {f['freed']} freed, released at {math.degrees(f['release'][0]):.2f} deg, "
-             f"{math.degrees(f['release'][1]):.2f} deg/s; latency compensation {'on' if f['compensation'] else 'off'}",
+    scale, unit = (1e3, "mm") if f["freed"] == "plunge" else (math.degrees(1.0), "deg")
+    lines = [f"## Free flight: {f['freed']} freed, released at {scale * f['release'][0]:.2f} {unit}, "
+             f"{scale * f['release'][1]:.2f} {unit}/s; latency compensation {'on' if f['compensation'] else 'off'}",
              "", f"The {f['kind']} identified over {f['free_s']:.2f} s of free flight; the measured motion lags the "
              f"emulated one by {f['measured_lag_ms']:.2f} ms.", "",
              "| figure | linear model | emulated | error | measured | error |", "| --- | --- | --- | --- | --- | --- |"]

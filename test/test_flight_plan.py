@@ -22,7 +22,8 @@ GOOD = {"kind": "free_flight", "freed": "pitch", "release": [0.05, 0.0], "durati
 
 
 def test_the_shipped_free_flights_release_inside_the_workspace():
-    assert shipped_manoeuvres(free_flight=True) == ["free_flight_pitch", "free_flight_roll", "free_flight_yaw"]
+    assert shipped_manoeuvres(free_flight=True) == ["free_flight_pitch", "free_flight_plunge", "free_flight_roll",
+                                                    "free_flight_yaw"]
     for name in shipped_manoeuvres(free_flight=True):
         plan = load_flight_plan(name)
         release = about_point(plan.pose(plan.release[0], PLAT.home), plan.centre)
@@ -31,8 +32,9 @@ def test_the_shipped_free_flights_release_inside_the_workspace():
 
 
 @pytest.mark.parametrize("change, message", [
-    ({"speed": 1}, r"unknown field\(s\) \['speed'\]"), ({"freed": "heave"}, "'freed' = 'heave'; allowed: pitch"),
-    ({"release": [0.05]}, "'release' = \\[0.05\\] must be \\[angle rad, rate rad/s\\]"),
+    ({"speed": 1}, r"unknown field\(s\) \['speed'\]"),
+    ({"freed": "heave"}, "'freed' = 'heave'; allowed: pitch, roll, yaw, plunge"),
+    ({"release": [0.05]}, "'release' = \\[0.05\\] must be \\[coordinate, rate\\]"),
     ({"compensation": "yes"}, "'compensation' = 'yes' must be true or false"),
     ({"doublet": [0.1, 0.1, 0.5]}, "'doublet' = \\[0.1, 0.1, 0.5\\] must be"),
     ({"duration": 0}, "'duration' = 0.0 is out of range"), ({"kind": "sine"}, "a free flight has kind free_flight")])

@@ -48,8 +48,8 @@ def fly(freed: str, x0: float, xd0: float, seconds: float, delay: int = 0, lead:
         d[idx], r[idx] = x, xd
         pose = about_point(HOME + BODY6 * d, CENTRE)
         w = angular_velocity_map(pose[3], pose[4], pose[5]) @ (BODY6 * r)[3:]
-        twist = np.concatenate([-np.cross(w, rotation(pose[3], pose[4], pose[5]) @ CENTRE), w])  # about CENTRE
-        _, loads, alpha = air_step(pose, twist, alpha, DT, air)
+        twist = np.concatenate([(BODY6 * r)[:3] - np.cross(w, rotation(pose[3], pose[4], pose[5]) @ CENTRE), w])
+        _, loads, alpha = air_step(pose, twist, alpha, DT, air)  # (the rotations about CENTRE)
         out.append(x[0])
         flight.step(loads, DT, None if control is None else control(k * DT))
         history.append((flight.predicted(), flight.predicted_rates()))
@@ -57,7 +57,7 @@ def fly(freed: str, x0: float, xd0: float, seconds: float, delay: int = 0, lead:
 
 
 RELEASES = {"pitch": (math.radians(3.0), 0.0, "oscillation"), "yaw": (math.radians(3.0), 0.0, "oscillation"),
-            "roll": (0.0, math.radians(10.0), "subsidence")}
+            "roll": (0.0, math.radians(10.0), "subsidence"), "plunge": (0.0, 0.05, "subsidence")}
 
 
 def test_the_air_is_the_balance_reading_less_the_model_s_weight_and_inertia():
@@ -91,13 +91,15 @@ def test_a_wind_off_free_flight_stays_where_it_was_released():
 def test_the_linear_model_of_the_shipped_aircraft():
     """By hand from config/aero/generic_transport.yaml: q S = 0.5 1.225 40^2 0.2 = 196 N; pitch: M_alpha = 196 0.2
     (-0.43), M_q + M_alpha_dot = 196 0.2 (0.2 / 80) (-10.74), I_yy 0.3; roll: L_p = 196 1 (1 / 80) (-0.344), I_xx
-    0.5; yaw: N_beta = 196 0.164, N_r = 196 (1 / 80) (-0.193), I_zz 0.8."""
+    0.5; yaw: N_beta = 196 0.164, N_r = 196 (1 / 80) (-0.193), I_zz 0.8; plunge: Z_w = 196 (-5.16) / 40, m 8."""
     k, c = 196 * 0.2 * 0.43, 196 * 0.2 * 0.0025 * 10.74
     pitch = linear_modes(AERO, "pitch", freed_inertia(AERO, "pitch"))
     assert pitch["frequency_hz"] == pytest.approx(math.sqrt(k / 0.3) / (2 * math.pi), rel=1e-12)
     assert pitch["damping_ratio"] == pytest.approx(c / (2 * math.sqrt(k * 0.3)), rel=1e-12)
     assert linear_modes(AERO, "roll", freed_inertia(AERO, "roll"))["time_constant_s"] == pytest.approx(
         0.5 / (196 * 0.0125 * 0.344), rel=1e-12)
+    assert linear_modes(AERO, "plunge", freed_inertia(AERO, "plunge"))["time_constant_s"] == pytest.approx(
+        8.0 / (196 * 5.16 / 40), rel=1e-12)
     k, c = 196 * 0.164, 196 * 0.0125 * 0.193
     yaw = linear_modes(AERO, "yaw", freed_inertia(AERO, "yaw"))
     assert yaw["frequency_hz"] == pytest.approx(math.sqrt(k / 0.8) / (2 * math.pi), rel=1e-12)
@@ -116,9 +118,10 @@ def test_free_response_identifies_a_known_response():
 
 @pytest.mark.parametrize("freed", FREED)
 def test_a_release_without_delay_is_the_linear_model(freed):
-    """Released (pitch and yaw at 3 deg, roll at 10 deg/s) with the loads held over each 1 ms sample, compensated
-    by a lead of half the sample: the identified response is the linear model's within 0.5 % (measured <= 0.03 %;
-    without the half-sample lead the yaw's damping came out 3.4 % low, the held stiffness' negative damping)."""
+    """Released (pitch and yaw at 3 deg, roll at 10 deg/s, plunge at 5 cm/s) with the loads held over each 1 ms
+    sample, compensated by a lead of half the sample: the identified response is the linear model's within 0.5 %
+    (measured <= 0.03 %; without the half-sample lead the yaw's damping came out 3.4 % low, the held stiffness'
+    negative damping)."""
     x0, xd0, kind = RELEASES[freed]
     got = free_response(*fly(freed, x0, xd0, 5.0, lead=0.5 * DT), kind)
     want = linear_modes(AERO, freed, freed_inertia(AERO, freed))
@@ -131,7 +134,7 @@ def test_a_10_ms_loop_delay_and_its_compensation(freed, bound):
     """A loop 10 samples late (10 ms: the balance's averaging, the smoother and the servo): uncompensated the
     delay takes damping (pitch's damping ratio 15.6 % low, yaw's 71 %, roll's time constant 1.7 % short);
     predicted over the delay plus the half sample, the identified response is the linear model's within the
-    issue's 2 % (pitch) and 3 % (roll, yaw); measured <= 0.31 %."""
+    issue's 2 % (pitch) and 3 % (roll, yaw); measured <= 0.44 %."""
     x0, xd0, kind = RELEASES[freed]
     want = linear_modes(AERO, freed, freed_inertia(AERO, freed))
     late = free_response(*fly(freed, x0, xd0, 5.0, delay=10), kind)
@@ -194,7 +197,7 @@ def test_a_release_that_would_leave_the_envelope_is_captured_held_and_brought_ho
 
 
 def test_freed_sets_and_mass_properties_are_checked():
-    with pytest.raises(ValueError, match="freed 'heave'; allowed pitch, roll, yaw"):
+    with pytest.raises(ValueError, match="freed 'heave'; allowed pitch, roll, yaw, plunge"):
         freed_inertia(AERO, "heave")
     with pytest.raises(ValueError, match="model_inertia"):
         freed_inertia(load_params(config_dir() / "platform.yaml").aero, "pitch")

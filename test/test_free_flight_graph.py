@@ -30,7 +30,7 @@ RECORDED = results.table("free_flight_table")
 
 @pytest.fixture(scope="module")
 def bags(tmp_path_factory) -> dict[str, Path]:
-    """The benchmark's six flights (one at a time under pytest-xdist: the other worker has the other core)."""
+    """The benchmark's seven flights (one at a time under pytest-xdist: the other worker has the other core)."""
     jobs = 1 if os.environ.get("PYTEST_XDIST_WORKER") else 2
     return fft.fly_all(tmp_path_factory.mktemp("free_flights"), domains.spare(jobs))
 
@@ -43,17 +43,18 @@ def test_the_readme_rows_of_each_free_flight_are_what_the_graph_flies(bags, row)
     assert got == want
 
 
-@pytest.mark.parametrize("row, bound", [("pitch", 2.0), ("roll", 3.0), ("yaw", 3.0)])
+@pytest.mark.parametrize("row, bound", [("pitch", 2.0), ("roll", 3.0), ("yaw", 3.0), ("plunge", 3.0)])
 def test_the_emulated_modes_are_the_linear_model_s(bags, row, bound):
     """With the latency compensation: pitch's short period within the issue's 2 % (frequency and damping ratio),
-    roll's subsidence and yaw's oscillation within 3 %, in the emulated state and in the measured motion alike;
-    the measured motion is where the emulated aircraft is, to within a sample (the lead, its delay and the half
-    sample of the held loads, leaves it 0.5 ms early)."""
+    roll's subsidence, yaw's oscillation and the plunge's subsidence within 3 % (the issue's bound for roll and
+    yaw), in the emulated state and in the measured motion alike; the measured motion is where the emulated
+    aircraft is to within a sample (the lead, its delay and the half sample of the held loads, leaves the
+    rotations 0.5 ms early; the heave, which lags its reference more, 0.3 ms late)."""
     r = reduce_free_flight(read_recording(bags[row]))
     for source in ("emulated", "measured"):
         for key, error in r[f"{source}_error_pct"].items():
             assert abs(error) < bound, (source, key, r)
-    assert -1.0 < r["measured_lag_ms"] < 0.0, r
+    assert abs(r["measured_lag_ms"]) < 1.0, r
 
 
 def test_without_the_compensation_the_delay_takes_pitch_s_damping(bags):

@@ -7,7 +7,7 @@
       name: free_flight_pitch
       description: pitch freed, released from 3 deg, 5 s of free flight
       kind: free_flight
-      freed: pitch            # pitch | roll | yaw
+      freed: pitch            # pitch | roll | yaw | plunge
       release: [0.05236, 0.0] # [rad, rad/s]: 3 deg, at rest
       trim: 0.5               # [s] at home, the trim loads averaged
       approach: 1.0           # [s] to the release attitude (a quintic: at the release rate, no acceleration)

@@ -7,7 +7,7 @@
       name: free_flight_roll
       description: roll freed, released at 10 deg/s, 4 s of free flight
       kind: free_flight
-      freed: roll             # pitch | roll | yaw
+      freed: roll             # pitch | roll | yaw | plunge
       release: [0.0, 0.1745]  # [rad, rad/s]: level, 10 deg/s
       trim: 0.5               # [s] at home, the trim loads averaged
       approach: 1.0           # [s] to the release attitude (a quintic: at the release rate, no acceleration)

@@ -36,7 +36,8 @@ from .parameters import declare, declare_mode, declare_observation_decimation, d
 from .timing import servo_period_ns
 from .warmup import warm_platform
 
-COORDINATE = {"pitch": "theta", "roll": "phi", "yaw": "psi"}  # the freed coordinate's name on /free_flight/state
+# the freed coordinate's name on /free_flight/state
+COORDINATE = {"pitch": "theta", "roll": "phi", "yaw": "psi", "plunge": "z"}
 
 
 class FreeFlightNode(Node):
