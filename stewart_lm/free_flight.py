@@ -257,7 +257,6 @@ class Pilot:
                                 np.asarray(aero.model_inertia, float), np.array([0.0, 0.0, -9.81]))
         self.inertia = freed_inertia(aero, plan.freed, plan.inertia_scale)
         self.dt = n * cycle
-        self.delay = delay
         self.lead = delay - 0.5 * (n + 1) * cycle + 0.5 * self.dt + servo_lag if plan.compensation else 0.0
         self.guard = EnvelopeGuard(plat, self.dt, plan.hold, plan.home_time)
         self.times: list[float] = []

@@ -101,3 +101,12 @@ def test_a_release_that_would_leave_the_envelope_is_captured_held_and_brought_ho
     last = rec.true.values[-1]
     home = [0.0, 0.0, 0.45, 0.0, 0.0, 0.0]
     assert max(abs(a - b) for a, b in zip(last, home, strict=True)) < 1e-4, last
+
+
+def test_a_free_flight_on_the_rig_is_refused_before_anything_moves(tmp_path):
+    """The rig's 50 Hz bus delays the loop far beyond what the prediction compensates: refused, saying why."""
+    from stewart_lm.ros.runs import fly_manoeuvre
+
+    flight = fly_manoeuvre("free_flight_pitch", tmp_path, aero=fft.AERO, rig="canopen", say=lambda _: None)
+    assert flight.outcome is None and flight.bag is None
+    assert flight.refused.startswith("a free flight is not flown on the rig over CANopen: its bus cycle (50 Hz)")

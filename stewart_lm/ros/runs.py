@@ -279,6 +279,10 @@ def fly_manoeuvre(manoeuvre: str, out: str | Path, *, aero: str | None = None, w
                                node_files=(*graph.rig_files(rig), *params_files))
     free = is_free_flight(manoeuvre)
     if free:  # its motion is the air's: the envelope guard keeps it to the limits (free_flight.EnvelopeGuard)
+        if rig == "canopen":
+            return Flight(None, None, "a free flight is not flown on the rig over CANopen: its bus cycle "
+                                      f"({plat.params.control.exchange_rate:g} Hz) delays the loop far beyond what "
+                                      "the prediction compensates (docs/model.md, \"Free flight\")")
         man = load_flight_plan(manoeuvre)
         problems = plat.workspace_violations(about_point(man.pose(man.release[0], plat.home), man.centre))
         if problems:
