@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .free_flight import BODY6, FREED
+from .free_flight import FREED, body_pose
 from .manoeuvre import ManoeuvreError, centre_field, manoeuvre_fields, number_field
 
 FIELDS = {"name", "description", "kind", "freed", "release", "trim", "approach", "settle", "duration",
@@ -52,10 +52,12 @@ class FlightPlan:
         return self.release_time + self.duration + self.hold + self.home_time
 
     def pose(self, x: float, home: np.ndarray) -> np.ndarray:
-        """The platform pose (before ``geometry.about_point``) with the freed coordinate at x."""
-        d = np.zeros(6)
-        d[list(FREED[self.freed])] = x
-        return np.asarray(home, float) + BODY6 * d
+        """The platform pose with the freed coordinate at x, rotations about ``centre`` (``body_pose``)."""
+        return body_pose(self.freed, x, home, self.centre)
+
+    def release_pose(self, home: np.ndarray) -> np.ndarray:
+        """The platform pose at the release."""
+        return self.pose(self.release[0], home)
 
     def before_release(self, t: float) -> float:
         """The freed coordinate at plan time t < release_time: 0 over the trim; over the approach a quintic to where

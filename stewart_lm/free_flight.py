@@ -27,6 +27,13 @@ BODY6 = np.array([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])  # body displacement -> pla
 FREED = {"pitch": (4,), "roll": (3,), "yaw": (5,), "plunge": (2,)}
 
 
+def body_pose(freed: str, x, home: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """The platform pose with the freed coordinates of ``freed`` at x (body axes), rotations about ``centre``."""
+    d = np.zeros(6)
+    d[list(FREED[freed])] = x
+    return about_point(np.asarray(home, float) + BODY6 * d, centre)
+
+
 def freed_inertia(aero: AeroParams, freed: str, scale: float = 1.0) -> np.ndarray:
     """The emulated aircraft's inertia of each freed degree of freedom: the model's own (model_inertia about the
     moment reference, model_mass for a translation), times ``scale``."""
@@ -80,10 +87,8 @@ class FreeFlight:
         return self.xd + self.xdd * self.lead
 
     def setpoint(self, home: np.ndarray, centre: np.ndarray) -> np.ndarray:
-        """The platform pose that puts the model at the predicted coordinates, rotations about ``centre``."""
-        d = np.zeros(6)
-        d[self.index] = self.predicted()
-        return about_point(np.asarray(home, float) + BODY6 * d, centre)
+        """The platform pose that puts the model at the predicted coordinates (``body_pose``)."""
+        return body_pose(self.freed, self.predicted(), home, centre)
 
 
 def doublet(t: float, start: float, width: float, amplitude: float) -> float:
@@ -293,8 +298,7 @@ class Pilot:
                 u = t + self.lead  # the plan time the setpoint shows; past the release, predicted from it
                 x = plan.before_release(u) if u < plan.release_time else \
                     plan.release[0] + plan.release[1] * (u - plan.release_time)
-                return self.guard.pose_at(t, about_point(plan.pose(x, home), centre),
-                                          about_point(plan.pose(plan.before_release(t), home), centre))
+                return self.guard.pose_at(t, plan.pose(x, home), plan.pose(plan.before_release(t), home))
             x0, rate = plan.release  # at the step's start (the release, to within the sample grid's phase)
             self.flight = FreeFlight(plan.freed, self.inertia, [x0 + rate * (t - self.dt - plan.release_time)],
                                      [rate], trim=self.trim(), lead=self.lead)
@@ -310,7 +314,7 @@ class Pilot:
                               float(air[k] - self.flight.trim[k] + control[k]))
         flying = self.flight is not None
         pose = self.guard.pose_at(t, self.flight.setpoint(home, centre) if flying else home,
-                                  about_point(plan.pose(self.flight.x[0], home), centre) if flying else None)
+                                  plan.pose(self.flight.x[0], home) if flying else None)
         self.finished = t >= self.guard.home_at
         return pose
 

@@ -26,8 +26,7 @@ def test_the_shipped_free_flights_release_inside_the_workspace():
                                                     "free_flight_yaw"]
     for name in shipped_manoeuvres(free_flight=True):
         plan = load_flight_plan(name)
-        release = about_point(plan.pose(plan.release[0], PLAT.home), plan.centre)
-        assert not PLAT.workspace_violations(release), name
+        assert not PLAT.workspace_violations(plan.release_pose(PLAT.home)), name
         np.testing.assert_array_equal(plan.centre, PLAT.params.aero.moment_reference)
 
 

@@ -215,7 +215,8 @@ def test_a_graph_run_records_its_profile_with_the_expected_counts_and_stamps(tmp
                 assert schema.name == msgtype_name(stewart_topics(profile)[relative[channel.topic]])
                 decoded.setdefault(relative[channel.topic], []).append(msg)
     assert {t: len(v) for t, v in decoded.items()} == {t: len(v) for t, v in stamps.items()}
-    expected = set(stewart_topics(profile)) - {ifc.BALANCE}  # no wind-tunnel model on this platform: no balance
+    expected = set(stewart_topics(profile)) - {ifc.BALANCE, ifc.FREE_FLIGHT_STATE}  # no wind-tunnel model here: no
+    # balance, and no free flight
     assert set(stamps) == expected, expected ^ set(stamps)
     cycles = 1001  # 0.25 s at 4 kHz, cycles 0..1000
     observed = (cycles + 3) // 4  # clock_decimation = observation_decimation = 4

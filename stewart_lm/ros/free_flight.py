@@ -26,7 +26,6 @@ from sensor_msgs.msg import JointState
 
 from ..flight_plan import load_flight_plan
 from ..free_flight import Pilot
-from ..geometry import about_point
 from ..manoeuvre import ManoeuvreError
 from ..params import ParameterError
 from . import interface as ifc
@@ -50,8 +49,7 @@ class FreeFlightNode(Node):
             self.plan = load_flight_plan(name)
         except ManoeuvreError as exc:
             raise ParameterError(f"parameter 'manoeuvre': {exc}") from None
-        release = about_point(self.plan.pose(self.plan.release[0], self.plat.home), self.plan.centre)
-        problems = self.plat.workspace_violations(release)
+        problems = self.plat.workspace_violations(self.plan.release_pose(self.plat.home))
         if problems:
             raise ParameterError(f"free flight '{self.plan.name}' refused: its release pose breaks the workspace: "
                                  + "; ".join(problems))

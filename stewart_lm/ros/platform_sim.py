@@ -110,7 +110,8 @@ class PlatformSim(Node):
         self.balance.add(self.pose, self.twist, np.zeros(6), air_loads)
         self.pub_balance = (self.create_publisher(WrenchStamped, ifc.BALANCE, ifc.cycle_qos(self.mode))
                             if aero.model_mass > 0.0 or aero.airspeed > 0.0 else None)
-        self.pub_twist = self.create_publisher(TwistStamped, ifc.TWIST, ifc.cycle_qos(self.mode))  # with the balance
+        self.pub_twist = self.create_publisher(TwistStamped, ifc.TWIST, ifc.cycle_qos(self.mode)) \
+            if self.pub_balance is not None else None  # published with the balance
         self.slow_reported = False
         qos = ifc.cycle_qos(self.mode)
         self.pub_clock = self.create_publisher(Clock, ifc.CLOCK, qos) if self.mode == "lockstep" else None

@@ -31,7 +31,6 @@ from std_srvs.srv import Trigger
 
 from .. import topics
 from ..flight_plan import is_free_flight, load_flight_plan
-from ..geometry import about_point
 from ..manoeuvre import load_manoeuvre
 from ..platform import Platform
 from ..sizing import manoeuvre_requirements
@@ -284,7 +283,7 @@ def fly_manoeuvre(manoeuvre: str, out: str | Path, *, aero: str | None = None, w
                                       f"({plat.params.control.exchange_rate:g} Hz) delays the loop far beyond what "
                                       "the prediction compensates (docs/model.md, \"Free flight\")")
         man = load_flight_plan(manoeuvre)
-        problems = plat.workspace_violations(about_point(man.pose(man.release[0], plat.home), man.centre))
+        problems = plat.workspace_violations(man.release_pose(plat.home))
         if problems:
             return Flight(None, None, f"free flight '{man.name}': its release pose breaks " + "; ".join(problems))
     else:
