@@ -266,7 +266,7 @@ class Pilot:
         self.guard = EnvelopeGuard(plat, self.dt, plan.hold, plan.home_time)
         self.times: list[float] = []
         self.poses: list[np.ndarray] = []
-        self.twists: list[np.ndarray] | None = []
+        self.twists: list[np.ndarray] = []
         self.trim_sum, self.trim_n = np.zeros(6), 0
         self.flight: FreeFlight | None = None
         self.t0: float | None = None
@@ -274,15 +274,17 @@ class Pilot:
         self.finished = False
 
     def measured(self, t: float, pose: np.ndarray, twist: np.ndarray | None = None) -> None:
-        """A measured pose at t [s], and its twist where measured (all of them, or none)."""
+        """A measured pose at t [s], and its twist where measured (the twists are used when the last four poses
+        have theirs)."""
         self.times, self.poses = [*self.times[-3:], t], [*self.poses[-3:], np.asarray(pose, float)]
-        self.twists = None if twist is None else [*self.twists[-3:], np.asarray(twist, float)]
+        self.twists = [] if twist is None else [*self.twists[-3:], np.asarray(twist, float)]
 
     def air(self, reading: np.ndarray) -> np.ndarray | None:
         """The air loads in ``reading`` (None until four poses are in)."""
         if len(self.poses) < 4:
             return None
-        return air_from_balance(reading, *window_motion(self.times, self.poses, self.n, self.cycle, self.twists),
+        twists = self.twists if len(self.twists) == 4 else None
+        return air_from_balance(reading, *window_motion(self.times, self.poses, self.n, self.cycle, twists),
                                 *self.mass_properties)
 
     def sample(self, t_end: float, reading: np.ndarray) -> np.ndarray:

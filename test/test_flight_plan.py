@@ -111,7 +111,8 @@ def test_the_pilot_trims_releases_flies_and_brings_the_model_home():
     """Wind off, the model measured at home: the air in each reading (its weight there) is zero, so the trim is zero
     and the released pitch stays at 3 deg; the setpoints go from home to the release and back home; the state comes
     at every step in flight, from the release (to within the sample grid) to its end, and the pilot is finished once
-    the capture (held 0.25 s, home in 1 s) is over. The lead: 12 ms - 2.5 cycles + half a sample."""
+    the capture (held 0.25 s, home in 1 s) is over; a twist lost on the way changes nothing. The lead: 12 ms - 2.5
+    cycles + half a sample."""
     plan = load_flight_plan("free_flight_pitch")
     pilot = Pilot(PLAT, plan, CYCLE, N, 0.012)
     assert pilot.lead == pytest.approx(0.012 - 2.5 * CYCLE + 0.5e-3, abs=1e-15)
@@ -121,7 +122,8 @@ def test_the_pilot_trims_releases_flies_and_brings_the_model_home():
     states, setpoints = [], []
     for k in range(1, 20000):
         t = k * N * CYCLE
-        pilot.measured(t, PLAT.home, np.zeros(6))
+        pilot.measured(t, PLAT.home, None if k == 3000 else np.zeros(6))  # a twist lost in flight: four samples
+        # from the poses alone, then the twists again
         setpoints.append(pilot.sample(t, reading))
         if pilot.state is not None:
             states.append((t, *pilot.state))

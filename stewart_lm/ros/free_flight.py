@@ -108,10 +108,12 @@ class FreeFlightNode(Node):
         self.fly()
 
     def ready(self) -> bool:
-        """The oldest balance sample waiting has the measured motion at its end (pose, and twist if taken)."""
+        """The oldest balance sample waiting has the measured motion at its end: the pose, and the twist if taken
+        (a twist that never comes, rejected or lost, is not waited for once a later one is in)."""
         if not self.readings or not self.poses or self.poses[-1][0] < self.readings[0][0]:
             return False
-        return not self.with_twist or all(ns in self.twists for ns, _ in self.poses if ns <= self.readings[0][0])
+        end = self.readings[0][0]
+        return not self.with_twist or end in self.twists or any(ns > end for ns in self.twists)
 
     def on_balance(self, msg: WrenchStamped) -> None:
         f, m = msg.wrench.force, msg.wrench.torque
@@ -129,7 +131,9 @@ class FreeFlightNode(Node):
             end_ns, loads = self.readings.pop(0)
             while self.poses and self.poses[0][0] <= end_ns:
                 ns, pose = self.poses.pop(0)
-                self.pilot.measured(ns * 1e-9, pose, self.twists.pop(ns) if self.with_twist else None)
+                self.pilot.measured(ns * 1e-9, pose, self.twists.pop(ns, None))
+            for ns in [ns for ns in self.twists if ns < end_ns]:  # a twist whose pose was rejected or lost
+                del self.twists[ns]
             pose = self.pilot.sample(end_ns * 1e-9, loads)
             if not self.done:
                 self.pub.publish(ifc.pose_msg(pose, end_ns + self.delay_ns))
