@@ -28,6 +28,7 @@ import yaml
 from stewart_lm.flight_reduction import reduce_free_flight
 from stewart_lm.params import config_dir
 from stewart_lm.recording import read_recording
+from stewart_lm.report import FIGURES
 
 AERO = str(config_dir() / "aero" / "generic_transport.yaml")
 IDEAL = str(config_dir() / "aero" / "ideal_balance.yaml")
@@ -39,8 +40,6 @@ FLIGHTS = {"pitch": ("free_flight_pitch", True, ()), "pitch, no compensation": (
            "wind off, ideal balance": ("free_flight_pitch", True, ("--wind-off", "--params-file", IDEAL))}
 WIND_ON = ("pitch", "pitch, no compensation", "roll", "yaw", "plunge")
 PLOT = Path(__file__).resolve().parent.parent / "docs" / "free_flight_pitch.png"
-NAMES = {"frequency_hz": "natural frequency [Hz]", "damping_ratio": "damping ratio",
-         "time_constant_s": "time constant [s]"}
 
 
 def plan_file(name: str, compensation: bool, folder: Path) -> str:
@@ -114,8 +113,9 @@ def rows(row: str, bag: Path) -> list[str]:
         x = rec.free_flight["x"]
         return [f"| {WIND_OFF[row]} | {math.degrees(x[-1] - x[0]):+.4f} | {noise_drift(rec):.4f} |"]
     r = reduce_free_flight(rec)
-    return [f"| {row} | {NAMES[key]} | {want:.4f} | {r['emulated'][key]:.4f} | {r['emulated_error_pct'][key]:+.2f} % | "
-            f"{r['measured'][key]:.4f} | {r['measured_error_pct'][key]:+.2f} % | {r['measured_lag_ms']:.2f} |"
+    return [f"| {row} | {FIGURES[key][0]} | {want:.4f} | {r['emulated'][key]:.4f} | "
+            f"{r['emulated_error_pct'][key]:+.2f} % | {r['measured'][key]:.4f} | "
+            f"{r['measured_error_pct'][key]:+.2f} % | {r['measured_lag_ms']:.2f} |"
             for key, want in r["predicted"].items()]
 
 

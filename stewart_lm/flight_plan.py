@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .free_flight import FREED, body_pose
-from .manoeuvre import ManoeuvreError, centre_field, manoeuvre_fields, number_field
+from .manoeuvre import ManoeuvreError, centre_field, check_fields, manoeuvre_fields, number_field
 
 FIELDS = {"name", "description", "kind", "freed", "release", "trim", "approach", "settle", "duration",
           "inertia_scale", "doublet", "centre", "compensation", "hold", "home_time"}
@@ -75,11 +75,7 @@ class FlightPlan:
 
 def flight_plan_from_dict(data: dict, source: str = "free flight") -> FlightPlan:
     """Build and validate a plan; ManoeuvreError names what is wrong and what is allowed."""
-    if not isinstance(data, dict):
-        raise ManoeuvreError(f"{source}: expected a mapping of free-flight fields, got {type(data).__name__}")
-    unknown = set(data) - FIELDS
-    if unknown:
-        raise ManoeuvreError(f"{source}: unknown field(s) {sorted(unknown)}; allowed: {', '.join(sorted(FIELDS))}")
+    check_fields(data, source, FIELDS, "free-flight")
     if data.get("kind") != "free_flight":
         raise ManoeuvreError(f"{source}: 'kind' = {data.get('kind')!r}; a free flight has kind free_flight")
     freed = data.get("freed")

@@ -15,6 +15,11 @@ from .free_flight import BODY6, FREED, free_response, freed_inertia, linear_mode
 from .recording import Recording
 
 
+def display_unit(freed: str) -> tuple[float, str]:
+    """(scale, unit) a freed coordinate is shown in: mm for the plunge, degrees for a rotation."""
+    return (1e3, "mm") if freed == "plunge" else (math.degrees(1.0), "deg")
+
+
 def linear_response(modes: dict[str, float], release: tuple[float, float], t: np.ndarray) -> np.ndarray:
     """The linear model's free response from the release (x0 [rad], x0' [rad/s]) at times t [s] after it: x0 + x0'
     tau (1 - e^(-t / tau)) (a subsidence), e^(-zeta w t) (x0 cos w_d t + (x0' + zeta w x0) / w_d sin w_d t) (an

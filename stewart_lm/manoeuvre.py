@@ -129,13 +129,18 @@ ALLOWED = {"name", "description", "kind", "amplitude", "frequency", "frequencies
            "offset", "phase", "centre"}
 
 
+def check_fields(data, source: str, allowed: set[str], what: str = "manoeuvre") -> None:
+    """``data`` is a mapping of ``what`` fields, all of them ``allowed``; else ManoeuvreError says what is not."""
+    if not isinstance(data, dict):
+        raise ManoeuvreError(f"{source}: expected a mapping of {what} fields, got {type(data).__name__}")
+    unknown = set(data) - allowed
+    if unknown:
+        raise ManoeuvreError(f"{source}: unknown field(s) {sorted(unknown)}; allowed: {', '.join(sorted(allowed))}")
+
+
 def manoeuvre_from_dict(data: dict, source: str = "manoeuvre") -> Manoeuvre:
     """Build and validate a manoeuvre; ManoeuvreError names what is wrong and what is allowed."""
-    if not isinstance(data, dict):
-        raise ManoeuvreError(f"{source}: expected a mapping of manoeuvre fields, got {type(data).__name__}")
-    unknown = set(data) - ALLOWED
-    if unknown:
-        raise ManoeuvreError(f"{source}: unknown field(s) {sorted(unknown)}; allowed: {', '.join(sorted(ALLOWED))}")
+    check_fields(data, source, ALLOWED)
     kind = data.get("kind", "sine")
     if kind not in KINDS:
         raise ManoeuvreError(f"{source}: 'kind' = {kind!r}; allowed: {', '.join(KINDS)}")

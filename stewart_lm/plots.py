@@ -220,10 +220,10 @@ def workspace_margins(z: np.ndarray, theta: np.ndarray, maps: dict[str, np.ndarr
 def free_response(rec: Recording, reduced: dict, path: Path) -> Path:
     """A free flight's response: the measured motion and the emulated state over the linear model's response from
     the release (``flight_reduction.reduce_free_flight``'s result ``reduced``)."""
-    from .flight_reduction import linear_response, measured_coordinate
+    from .flight_reduction import display_unit, linear_response, measured_coordinate
 
     ff = rec.free_flight
-    scale, unit = (1e3, "mm") if reduced["freed"] == "plunge" else (np.degrees(1.0), "deg")
+    scale, unit = display_unit(reduced["freed"])
     t0 = ff.t[0]
     t, y = measured_coordinate(rec, reduced["freed"])
     inside = (t >= t0 - 0.5) & (t <= ff.t[-1] + 0.5)

@@ -20,7 +20,7 @@ import numpy as np
 
 from . import plots
 from .bag import BagError
-from .flight_reduction import reduce_free_flight
+from .flight_reduction import display_unit, reduce_free_flight
 from .metrics import actuator_metrics, completeness, excitation, motion_quality, sweep_metrics, tracking_metrics
 from .recording import Recording, read_recording
 
@@ -165,7 +165,7 @@ FIGURES = {"frequency_hz": ("natural frequency [Hz]", ".4f"), "damping_ratio": (
 
 def free_flight_lines(f: dict) -> list[str]:
     """The free flight's section: identified against the linear model of the aero file."""
-    scale, unit = (1e3, "mm") if f["freed"] == "plunge" else (math.degrees(1.0), "deg")
+    scale, unit = display_unit(f["freed"])
     lines = [f"## Free flight: {f['freed']} freed, released at {scale * f['release'][0]:.2f} {unit}, "
              f"{scale * f['release'][1]:.2f} {unit}/s; latency compensation {'on' if f['compensation'] else 'off'}",
              "", f"The {f['kind']} identified over {f['free_s']:.2f} s of free flight; the measured motion lags the "
