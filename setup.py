@@ -16,6 +16,7 @@ setup(
         ("share/" + package_name + "/config", glob("config/*.yaml")),
         ("share/" + package_name + "/config/manoeuvres", glob("config/manoeuvres/*.yaml")),
         ("share/" + package_name + "/config/aero", glob("config/aero/*.yaml")),
+        ("share/" + package_name + "/config/campaigns", glob("config/campaigns/*.yaml")),
         ("share/" + package_name + "/config/drives", glob("config/drives/*.yaml") + glob("config/drives/*.eds")),
         ("share/" + package_name + "/config/motors", glob("config/motors/*.yaml")),
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
@@ -24,8 +25,9 @@ setup(
     install_requires=["setuptools", "numpy", "scipy", "PyYAML"],
     extras_require={
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
-        # msgpack: python-can's udp_multicast bus
-        "all": ["numba", "rosbags", "mcap", "matplotlib", "canopen", "python-can", "msgpack"],
+        # msgpack: python-can's udp_multicast bus; pyarrow: campaign tables as Parquet; dask: reduced on a cluster
+        "all": ["numba", "rosbags", "mcap", "matplotlib", "canopen", "python-can", "msgpack", "pyarrow",
+                "dask[distributed]"],
         "test": ["pytest", "pytest-xdist", "ruff", "mcap-ros2-support", "hypothesis"],
     },
     python_requires=">=3.10",

@@ -67,6 +67,7 @@
       moment_reference: [0.0, 0.0, 0.0]   # [m] platform frame
       model_mass: 0.0         # [kg]
       model_inertia: [0.0, 0.0, 0.0]      # [kg m^2] body axes, about the moment reference
+      alpha_table: [0.0]      # [rad] the incidences of coefficient tables: one, none (a coefficient a list: a table)
       CX_0: 0.0
       CZ_0: 0.0
       Cm_0: 0.0

@@ -13,7 +13,9 @@ motion of that point: air velocity relative to the model ``V_rel = v_ref - (-V, 
     Cm = Cm_0 + Cm_alpha alpha + c/(2V) (Cm_q q + Cm_alpha_dot alpha')
     Cn = Cn_beta beta + b/(2V) (Cn_p p + Cn_r r)
 
-(V the tunnel airspeed). alpha' is the backward difference of alpha over the last cycle (``AirState``), held
+(V the tunnel airspeed); each coefficient may be a table over alpha (``aero_params``: then every one is taken at
+the moment's alpha, and CZ_alpha alpha, Cm_alpha alpha are the integrals of their tables from 0).
+alpha' is the backward difference of alpha over the last cycle (``AirState``), held
 with the loads over the next one, as the motor forces are.
 """
 
@@ -23,19 +25,25 @@ import math
 
 import numpy as np
 
+from .aero_params import AERO_COEFFICIENTS, TABLE_POINTS, AeroParams, table_integral, table_value
 from .geometry import angular_velocity_map, rotation
 from .jit import KernelRecord, njit
-from .params import AERO_COEFFICIENTS, AeroParams
 
 BODY = np.array([1.0, -1.0, -1.0])  # C_bp: platform axes -> body axes (a diagonal)
 # What the air kernels read (``jit.KernelRecord``): the flow, the reference values and point, the coefficients.
+# Each coefficient as its table over alpha_table[:table_points] (aero_params; a number: one point).
 AIR = KernelRecord("Air", "airspeed", "air_density", "reference_area", "reference_chord", "reference_span",
-                   ("moment_reference", np.float64, 3), *AERO_COEFFICIENTS)
+                   ("moment_reference", np.float64, 3), ("table_points", np.int64, 0),
+                   ("alpha_table", np.float64, TABLE_POINTS),
+                   *((n, np.float64, TABLE_POINTS) for n in AERO_COEFFICIENTS))
 
 
 def air_record(p: AeroParams):
     """The AIR record of a wind-tunnel model's parameters."""
-    return AIR(**{name: getattr(p, name) for name in AIR.names})
+    n = len(p.alpha_table)
+    tables = {name: np.pad(p.table(name), (0, TABLE_POINTS - n), mode="edge") for name in AERO_COEFFICIENTS}
+    return AIR(**{name: getattr(p, name) for name in AIR.names[:6]}, table_points=n,
+               alpha_table=np.pad(np.asarray(p.alpha_table, float), (0, TABLE_POINTS - n), mode="edge"), **tables)
 
 
 @njit
@@ -66,12 +74,17 @@ def air_loads(pose, twist, alpha_dot, air):
     ub, vb, wb, alpha, beta, p, q, r = air_data(pose, twist, a.moment_reference, V)
     qS = 0.5 * a.air_density * (ub * ub + vb * vb + wb * wb) * a.reference_area
     kc, kb = c / (2.0 * V), b / (2.0 * V)
-    out[0] = qS * a.CX_0
-    out[1] = qS * a.CY_beta * beta
-    out[2] = qS * (a.CZ_0 + a.CZ_alpha * alpha)
-    out[3] = qS * b * (a.Cl_beta * beta + kb * (a.Cl_p * p + a.Cl_r * r))
-    out[4] = qS * c * (a.Cm_0 + a.Cm_alpha * alpha + kc * (a.Cm_q * q + a.Cm_alpha_dot * alpha_dot))
-    out[5] = qS * b * (a.Cn_beta * beta + kb * (a.Cn_p * p + a.Cn_r * r))
+    n, at = a.table_points, a.alpha_table  # each coefficient at this alpha (aero_params.table_value)
+    out[0] = qS * table_value(alpha, at, a.CX_0, n)
+    out[1] = qS * table_value(alpha, at, a.CY_beta, n) * beta
+    out[2] = qS * (a.CZ_0[0] + table_integral(alpha, at, a.CZ_alpha, n))
+    out[3] = qS * b * (table_value(alpha, at, a.Cl_beta, n) * beta
+                       + kb * (table_value(alpha, at, a.Cl_p, n) * p + table_value(alpha, at, a.Cl_r, n) * r))
+    out[4] = qS * c * (a.Cm_0[0] + table_integral(alpha, at, a.Cm_alpha, n)
+                       + kc * (table_value(alpha, at, a.Cm_q, n) * q + table_value(alpha, at, a.Cm_alpha_dot, n)
+                               * alpha_dot))
+    out[5] = qS * b * (table_value(alpha, at, a.Cn_beta, n) * beta
+                       + kb * (table_value(alpha, at, a.Cn_p, n) * p + table_value(alpha, at, a.Cn_r, n) * r))
     return out
 
 

@@ -80,20 +80,56 @@ def motion_onset(t: np.ndarray, y: np.ndarray) -> float:
     return float(t[np.argmax(dev >= 0.5 * dev.max())])
 
 
-def full_amplitude_cycles(t: np.ndarray, y: np.ndarray, f: float, start: float) -> list[tuple[float, float]]:
+def fit_sines(t: np.ndarray, y: np.ndarray, frequencies: tuple[float, ...]) -> list[SineFit]:
+    """One least-squares fit of offset + sum_i a_i sin(w_i t) + b_i cos(w_i t) at known frequencies (a
+    multi-sine): a SineFit per frequency, the one offset and residual in each."""
+    w = 2.0 * math.pi * np.asarray(frequencies, float)
+    A = np.column_stack([np.ones_like(t), *(g(wi * t) for wi in w for g in (np.sin, np.cos))])
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    res = float(np.sqrt(np.mean((y - A @ coef) ** 2)))
+    return [SineFit(float(math.hypot(a, b)), float(math.atan2(b, a)), float(coef[0]), res)
+            for a, b in zip(coef[1::2], coef[2::2], strict=True)]
+
+
+def base_period(frequencies: tuple[float, ...], most: int = 1000) -> float:
+    """The shortest time [s] holding a whole number of periods of every frequency (1/f of a single one); a
+    ValueError when it is longer than ``most`` periods of the lowest."""
+    f0 = min(frequencies)
+    for m in range(1, most + 1):
+        if all(abs(m * f / f0 - round(m * f / f0)) < 1e-6 for f in frequencies):
+            return m / f0
+    raise ValueError(f"frequencies {list(frequencies)} Hz have no common period within {most} of the lowest's")
+
+
+def full_amplitude_cycles(t: np.ndarray, y: np.ndarray, f: float | tuple[float, ...], start: float,
+                          held: bool = False) -> list[tuple[float, float]]:
     """Whole periods [a, b) from ``start`` at full amplitude: a period's fitted amplitude within 0.1 % of the
-    largest, or within three standard errors of it where noise makes that larger (fades are left out)."""
-    period = 1.0 / f
-    edges = start + period * np.arange(int((t[-1] - start) * f) + 1)
-    windows = [(a, b) for a, b in zip(edges[:-1], edges[1:], strict=True) if np.count_nonzero((t >= a) & (t < b)) >= 8]
-    fits = [fit_sine(t[(t >= a) & (t < b)], y[(t >= a) & (t < b)], f) for a, b in windows]
+    largest, or within three standard errors of it where noise makes that larger (fades are left out). For a
+    multi-sine (``f`` a tuple) the periods are ``base_period``s and the amplitude the components' root sum
+    square. ``held``: only the periods about the mean most of them have (within 0.1 % of their amplitude, or
+    three standard errors): an oscillation about a trim, the trim's fades left out."""
+    frequencies = f if isinstance(f, tuple) else (f,)
+    period = base_period(frequencies)
+    edges = start + period * np.arange(int((t[-1] - start) / period) + 1)
+    windows = [(a, b) for a, b in zip(edges[:-1], edges[1:], strict=True)
+               if np.count_nonzero((t >= a) & (t < b)) >= 4 + 4 * len(frequencies)]
+    fits = [fit_sines(t[(t >= a) & (t < b)], y[(t >= a) & (t < b)], frequencies) for a, b in windows]
+    counts = [np.count_nonzero((t >= a) & (t < b)) for a, b in windows]
+    if held and fits:
+        middle = float(np.median([fit[0].offset for fit in fits]))
+        steady = [abs(fit[0].offset - middle) <= max(1e-3 * math.hypot(*(c.amplitude for c in fit)),
+                                                     3.0 * fit[0].residual_rms / math.sqrt(n))
+                  for fit, n in zip(fits, counts, strict=True)]
+        counts = [n for n, keep in zip(counts, steady, strict=True) if keep]
+        windows = [w for w, keep in zip(windows, steady, strict=True) if keep]
+        fits = [fit for fit, keep in zip(fits, steady, strict=True) if keep]
     if not fits:
         return []
-    top = max(fit.amplitude for fit in fits)
-    counts = [np.count_nonzero((t >= a) & (t < b)) for a, b in windows]
-    noise = max(3.0 * fit.residual_rms * math.sqrt(2.0 / n) for fit, n in zip(fits, counts, strict=True))
+    amplitudes = [math.hypot(*(c.amplitude for c in fit)) for fit in fits]
+    top = max(amplitudes)
+    noise = max(3.0 * fit[0].residual_rms * math.sqrt(2.0 / n) for fit, n in zip(fits, counts, strict=True))
     floor = top - max(1e-3 * top, noise)
-    return [w for w, fit in zip(windows, fits, strict=True) if fit.amplitude >= floor]
+    return [w for w, amplitude in zip(windows, amplitudes, strict=True) if amplitude >= floor]
 
 
 def tracking_summary(result, frequency: float, settle: float) -> dict:

@@ -113,6 +113,7 @@ def dimensional_derivatives(aero: AeroParams) -> dict[str, float]:
     """The aero file's derivatives as loads per unit motion about the moment reference: M_alpha [N m/rad],
     M_q, M_alpha_dot [N m s/rad] (c/2V), L_p [N m s/rad] (b/2V), N_beta [N m/rad], N_r [N m s/rad], Z_w [N s/m]
     (alpha = w / V)."""
+    aero = aero.at_incidence(0.0)  # the trim: at home, alpha 0
     qS = 0.5 * aero.air_density * aero.airspeed ** 2 * aero.reference_area
     c, b, V = aero.reference_chord, aero.reference_span, aero.airspeed
     return {"M_alpha": qS * c * aero.Cm_alpha, "M_q": qS * c * c / (2 * V) * aero.Cm_q,

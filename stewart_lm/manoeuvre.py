@@ -9,7 +9,9 @@ A manoeuvre file is a ROS 2 parameter file (``/**: ros__parameters: manoeuvre: {
   phi_i = -pi i (i - 1) / n (low crest factor);
 - ``chirp``: A sin(phi(t)), frequency swept logarithmically from ``frequency`` to ``f_end``.
 
-w(t) is a raised-cosine fade-in over ``fade`` seconds from home and fade-out back to home at the end.
+w(t) is a raised-cosine fade-in over ``fade`` seconds from home and fade-out back to home at the end. With a
+``trim_time`` the offset (a trim: the mean incidence of a wind-tunnel test) is faded in and out so, and the
+oscillation ``trim_time`` later and earlier: held at the trim before and after (w_trim(t) offset + w(t) signal).
 ``centre`` (platform frame, default the origin) is the point the rotations turn about: a forced oscillation of
 a wind-tunnel model turns about its moment reference (``aero.moment_reference``).
 """
@@ -48,16 +50,19 @@ class Manoeuvre:
     f_end: float = 0.0  # chirp end frequency [Hz]
     description: str = ""
     centre: np.ndarray = field(default_factory=lambda: np.zeros(3))  # [m] platform frame: rotations about it
+    trim_time: float = 0.0  # [s] from the offset's start to the oscillation's (and from its end to the offset's)
 
-    def envelope(self, t: np.ndarray) -> np.ndarray:
-        """Raised-cosine fade-in and fade-out, 0 outside [0, duration]."""
-        t = np.asarray(t, float)
+    def envelope(self, t: np.ndarray, trim: bool = False) -> np.ndarray:
+        """Raised-cosine fade-in and fade-out of the oscillation, 0 outside [trim_time, duration - trim_time]
+        (``trim``: of the offset, over [0, duration])."""
+        t = np.asarray(t, float) - (0.0 if trim else self.trim_time)
+        span = self.duration - (0.0 if trim else 2.0 * self.trim_time)
         w = np.ones_like(t)
         if self.fade > 0:
             w = np.where(t < self.fade, 0.5 - 0.5 * np.cos(np.pi * np.clip(t, 0, None) / self.fade), w)
-            tail = self.duration - t
+            tail = span - t
             w = np.where(tail < self.fade, 0.5 - 0.5 * np.cos(np.pi * np.clip(tail, 0, None) / self.fade), w)
-        return np.where((t >= 0) & (t <= self.duration), w, 0.0)
+        return np.where((t >= 0) & (t <= span), w, 0.0)
 
     def signal(self, t: np.ndarray) -> np.ndarray:
         """(len(t), 6) unfaded excursion about home + offset."""
@@ -70,9 +75,10 @@ class Manoeuvre:
             for i, f in enumerate(self.frequencies, start=1):
                 total = total + np.sin(2 * np.pi * f * t + self.phase - np.pi * i * (i - 1) / n)
             return self.amplitude / n * total
-        f0, f1, T = self.frequency, self.f_end, max(self.duration - 2 * self.fade, 1e-9)
+        lead = self.fade + self.trim_time  # the sweep between the fades
+        f0, f1, T = self.frequency, self.f_end, max(self.duration - 2 * lead, 1e-9)
         k = math.log(f1 / f0) / T
-        tt = np.clip(t - self.fade, 0.0, None)
+        tt = np.clip(t - lead, 0.0, None)
         phi = 2 * np.pi * f0 * (np.exp(k * tt) - 1.0) / k
         return self.amplitude * np.sin(phi + self.phase)
 
@@ -81,15 +87,17 @@ class Manoeuvre:
         t = np.asarray(t, float)
         if self.kind != "chirp":
             return np.full_like(t, self.frequency)
-        T = max(self.duration - 2 * self.fade, 1e-9)
-        return self.frequency * (self.f_end / self.frequency) ** (np.clip(t - self.fade, 0, T) / T)
+        lead = self.fade + self.trim_time
+        T = max(self.duration - 2 * lead, 1e-9)
+        return self.frequency * (self.f_end / self.frequency) ** (np.clip(t - lead, 0, T) / T)
 
     def poses(self, home: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Pose reference (len(t), 6) at times t [s]: home + offset + w(t) signal(t), the rotations about
         ``centre`` (a point of the platform frame, e.g. the model's moment reference, that then moves only with
         the translations): position p = p_raw + c - R(angles) c, with R = Rz Ry Rx at home level."""
         t = np.asarray(t, float)
-        poses = np.asarray(home, float) + self.envelope(t)[..., None] * (self.offset + self.signal(t))
+        poses = (np.asarray(home, float) + self.envelope(t, trim=True)[..., None] * self.offset
+                 + self.envelope(t)[..., None] * self.signal(t))
         return about_point(poses, self.centre) if np.any(self.centre) else poses
 
     def reference(self, home: np.ndarray):
@@ -126,7 +134,7 @@ def number_field(source: str, data: dict, key: str, low: float, high: float, def
 
 
 ALLOWED = {"name", "description", "kind", "amplitude", "frequency", "frequencies", "f_end", "duration", "fade",
-           "offset", "phase", "centre"}
+           "offset", "phase", "centre", "trim_time"}
 
 
 def check_fields(data, source: str, allowed: set[str], what: str = "manoeuvre") -> None:
@@ -149,6 +157,10 @@ def manoeuvre_from_dict(data: dict, source: str = "manoeuvre") -> Manoeuvre:
     if 2 * fade >= duration:
         raise ManoeuvreError(f"{source}: 'fade' = {fade} s leaves nothing of 'duration' = {duration} s; "
                              f"allowed fade < duration / 2")
+    trim_time = number_field(source, data, "trim_time", 0.0, 3600.0, default=0.0, open_low=False)
+    if trim_time and not fade <= trim_time < (duration - 2 * fade) / 2:
+        raise ManoeuvreError(f"{source}: 'trim_time' = {trim_time} s; allowed 0, or from 'fade' ({fade} s) to less "
+                             f"than ('duration' - 2 'fade') / 2 = {(duration - 2 * fade) / 2:g} s")
     frequencies: tuple[float, ...] = ()
     if kind == "multisine":
         raw = data.get("frequencies")
@@ -167,7 +179,7 @@ def manoeuvre_from_dict(data: dict, source: str = "manoeuvre") -> Manoeuvre:
         duration=duration,
         fade=fade, offset=_vector(source, data, "offset", [0.0] * 6), phase=_vector(source, data, "phase", [0.0] * 6),
         frequencies=frequencies, f_end=f_end, description=str(data.get("description", "")),
-        centre=centre_field(source, data.get("centre", [0.0, 0.0, 0.0])))
+        centre=centre_field(source, data.get("centre", [0.0, 0.0, 0.0])), trim_time=trim_time)
 
 
 def centre_field(source: str, value) -> np.ndarray:

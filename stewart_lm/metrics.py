@@ -170,7 +170,8 @@ def excitation(rec: Recording, frequency: float | None) -> dict | None:
 
 def sweep_metrics(t: np.ndarray, actual: np.ndarray, wanted: np.ndarray, manoeuvre, windows: int = 24) -> dict:
     """Gain and phase per DOF along a chirp: sine fits in windows at the local frequency."""
-    edges = np.linspace(manoeuvre.fade, manoeuvre.duration - manoeuvre.fade, windows + 1)
+    lead = manoeuvre.fade + manoeuvre.trim_time  # the sweep's span
+    edges = np.linspace(lead, manoeuvre.duration - lead, windows + 1)
     out = {name: {"frequency_Hz": [], "gain": [], "phase_deg": []} for k, name in enumerate(DOF_NAMES)
            if np.ptp(wanted[:, k]) > 1e-9}
     for a, b in zip(edges[:-1], edges[1:], strict=True):

@@ -13,29 +13,13 @@ from typing import Any
 
 import yaml
 
+from .aero_params import TABULATED, AeroParams
+from .param_checks import ParameterError, check_choice, check_range
+
 FEEDFORWARD_MODES = ("none", "velocity", "static", "full")
 # Where the loops run (CiA 402's cyclic synchronous modes, docs/model.md "Drive modes"): cst the controller closes
 # position and speed, csv position (the drive speed), csp none (the drive all three); the speed's mass: scheduling.
 DRIVE_MODES, SPEED_SCHEDULES = ("cst", "csv", "csp"), ("inertia", "fixed")
-# The aerodynamic coefficients of a wind-tunnel model (``AeroParams``; per radian, rate terms with c/2V, b/2V).
-AERO_COEFFICIENTS = ("CX_0", "CZ_0", "Cm_0", "CZ_alpha", "Cm_alpha", "Cm_q", "Cm_alpha_dot", "CY_beta", "Cl_beta",
-                     "Cn_beta", "Cl_p", "Cl_r", "Cn_p", "Cn_r")
-
-
-class ParameterError(ValueError):
-    """A parameter is missing, of the wrong type, or out of its allowed range."""
-
-
-def _choice(name: str, value: object, allowed: tuple) -> None:
-    if value not in allowed:
-        raise ParameterError(f"parameter '{name}' = {value!r}; allowed {', '.join(map(str, allowed))}")
-
-
-def _check(name: str, value: float, low: float, high: float, *, low_open: bool = False) -> None:
-    ok = math.isfinite(value) and (value > low if low_open else value >= low) and value <= high
-    if not ok:
-        bracket = "(" if low_open else "["
-        raise ParameterError(f"parameter '{name}' = {value!r} is out of range; allowed {bracket}{low}, {high}]")
 
 
 @dataclass(frozen=True)
@@ -53,12 +37,12 @@ class GeometryParams:
 
     def validate(self) -> None:
         for name in ("r0", "r1", "arm_length", "home_z"):
-            _check(f"geometry.{name}", getattr(self, name), 0.0, 100.0, low_open=True)
-        _check("geometry.f0", self.f0, 0.0, math.sqrt(3.0) * self.r0, low_open=True)
-        _check("geometry.f1", self.f1, 0.0, math.sqrt(3.0) * self.r1, low_open=True)
+            check_range(f"geometry.{name}", getattr(self, name), 0.0, 100.0, low_open=True)
+        check_range("geometry.f0", self.f0, 0.0, math.sqrt(3.0) * self.r0, low_open=True)
+        check_range("geometry.f1", self.f1, 0.0, math.sqrt(3.0) * self.r1, low_open=True)
         for name in ("carriage_length", "stroke_clearance"):
-            _check(f"geometry.{name}", getattr(self, name), 0.0, 10.0)
-        _check("geometry.home_z", self.home_z, 0.0, self.arm_length, low_open=True)
+            check_range(f"geometry.{name}", getattr(self, name), 0.0, 10.0)
+        check_range("geometry.home_z", self.home_z, 0.0, self.arm_length, low_open=True)
         try:
             stroke_limits(self)
         except ValueError as exc:
@@ -90,15 +74,15 @@ class MassParams:
     gravity: float = 9.81
 
     def validate(self) -> None:
-        _check("mass.platform_mass", self.platform_mass, 0.0, 1e5, low_open=True)
+        check_range("mass.platform_mass", self.platform_mass, 0.0, 1e5, low_open=True)
         if len(self.platform_inertia) != 3 or len(self.com_offset) != 3:
             raise ParameterError("parameters 'mass.platform_inertia' and 'mass.com_offset' need 3 values each")
         for k, value in enumerate(self.platform_inertia):
-            _check(f"mass.platform_inertia[{k}]", value, 0.0, 1e5, low_open=True)
+            check_range(f"mass.platform_inertia[{k}]", value, 0.0, 1e5, low_open=True)
         for k, value in enumerate(self.com_offset):
-            _check(f"mass.com_offset[{k}]", value, -10.0, 10.0)
+            check_range(f"mass.com_offset[{k}]", value, -10.0, 10.0)
         for name, high in (("carriage_mass", 1e4), ("arm_mass", 1e4), ("viscous_friction", 1e6), ("gravity", 100.0)):
-            _check(f"mass.{name}", getattr(self, name), 0.0, high, low_open=name == "carriage_mass")
+            check_range(f"mass.{name}", getattr(self, name), 0.0, high, low_open=name == "carriage_mass")
 
 
 @dataclass(frozen=True)
@@ -136,13 +120,13 @@ class MotorParams:
         for name, high in (("R_s", 1e3), ("L_s", 10.0), ("K_F", 1e5), ("pole_pitch", 1.0), ("dc_bus_voltage", 1e4),
                            ("i_peak", 1e4), ("i_continuous", self.i_peak), ("v_max", 100.0), ("winding_limit", 500.0),
                            ("thermal_time_constant", 1e5)):
-            _check(f"motor.{name}", getattr(self, name), 0.0, high, low_open=True)
-        _check("motor.foldback_from", self.foldback_from, 0.0, 0.9)
+            check_range(f"motor.{name}", getattr(self, name), 0.0, high, low_open=True)
+        check_range("motor.foldback_from", self.foldback_from, 0.0, 0.9)
         half = 0.5 * self.K_F * self.i_continuous  # [N] a ripple of half the continuous force is no motor's
         for name, high in (("cogging_force", half), ("end_force", half), ("force_constant_ripple", 0.2)):
-            _check(f"motor.{name}", getattr(self, name), 0.0, high)
-        _choice("motor.cogging_periods", self.cogging_periods, tuple(range(1, 25)))
-        _choice("motor.thermal_protection", self.thermal_protection, ("foldback", "trip"))
+            check_range(f"motor.{name}", getattr(self, name), 0.0, high)
+        check_choice("motor.cogging_periods", self.cogging_periods, tuple(range(1, 25)))
+        check_choice("motor.thermal_protection", self.thermal_protection, ("foldback", "trip"))
 
 
 @dataclass(frozen=True)
@@ -176,26 +160,26 @@ class ControlParams:
         return int(round(self.servo_rate / self.exchange_rate))
 
     def validate(self) -> None:
-        _check("control.current_rate", self.current_rate, 100.0, 1e6)
+        check_range("control.current_rate", self.current_rate, 100.0, 1e6)
         for fast, slow in (("current_rate", "servo_rate"), ("servo_rate", "exchange_rate")):
-            _check(f"control.{slow}", getattr(self, slow), 10.0, getattr(self, fast))
+            check_range(f"control.{slow}", getattr(self, slow), 10.0, getattr(self, fast))
             ratio = getattr(self, fast) / getattr(self, slow)
             if abs(ratio - round(ratio)) > 1e-9:
                 raise ParameterError(f"parameter 'control.{fast}' / 'control.{slow}' = {ratio} must be a whole number")
-        _check("control.encoder_resolution", self.encoder_resolution, 0.0, 1e-3)
-        _check("control.speed_so_a", self.speed_so_a, 1.0, 10.0, low_open=True)
-        _check("control.position_bandwidth_factor", self.position_bandwidth_factor, 1.0, 100.0)
-        _check("control.position_integral_ratio", self.position_integral_ratio, 0.0, 1e4)
-        _check("control.tuning_mass", self.tuning_mass, 0.0, 1e5)
-        _check("control.following_error_limit", self.following_error_limit, 0.0, 1.0, low_open=True)
-        _check("control.following_error_time", self.following_error_time, 0.0, 10.0)
-        _check("control.stop_deceleration", self.stop_deceleration, 0.0, 1e3, low_open=True)
-        _choice("control.current_loop", self.current_loop, ("drive", "controller"))
-        _choice("control.command_delay", self.command_delay, (0, 1))
-        _choice("control.feedforward", self.feedforward, FEEDFORWARD_MODES)
-        _choice("control.drive_mode", self.drive_mode, DRIVE_MODES)
-        _choice("control.speed_schedule", self.speed_schedule, SPEED_SCHEDULES)
-        _choice("control.anti_cogging", self.anti_cogging, (True, False))
+        check_range("control.encoder_resolution", self.encoder_resolution, 0.0, 1e-3)
+        check_range("control.speed_so_a", self.speed_so_a, 1.0, 10.0, low_open=True)
+        check_range("control.position_bandwidth_factor", self.position_bandwidth_factor, 1.0, 100.0)
+        check_range("control.position_integral_ratio", self.position_integral_ratio, 0.0, 1e4)
+        check_range("control.tuning_mass", self.tuning_mass, 0.0, 1e5)
+        check_range("control.following_error_limit", self.following_error_limit, 0.0, 1.0, low_open=True)
+        check_range("control.following_error_time", self.following_error_time, 0.0, 10.0)
+        check_range("control.stop_deceleration", self.stop_deceleration, 0.0, 1e3, low_open=True)
+        check_choice("control.current_loop", self.current_loop, ("drive", "controller"))
+        check_choice("control.command_delay", self.command_delay, (0, 1))
+        check_choice("control.feedforward", self.feedforward, FEEDFORWARD_MODES)
+        check_choice("control.drive_mode", self.drive_mode, DRIVE_MODES)
+        check_choice("control.speed_schedule", self.speed_schedule, SPEED_SCHEDULES)
+        check_choice("control.anti_cogging", self.anti_cogging, (True, False))
         if self.current_loop == "controller" and (self.drive_mode != "cst" or self.servo_steps_per_exchange != 1):
             raise ParameterError("parameter 'control.current_loop' = 'controller' needs drive_mode 'cst' at an "
                                  f"exchange_rate equal to the servo_rate; got {self.drive_mode!r} at "
@@ -216,65 +200,7 @@ class MotionParams:
             if len(values) != 6:
                 raise ParameterError(f"parameter 'motion.{name}' needs 6 values (x, y, z, phi, theta, psi)")
             for k, value in enumerate(values):
-                _check(f"motion.{name}[{k}]", value, 0.0, 1e6, low_open=True)
-
-
-@dataclass(frozen=True)
-class AeroParams:
-    """The wind-tunnel model on its sting and the air (docs/model.md, "The model in the wind tunnel"): the
-    model's mass and inertia ride on the platform, its quasi-steady air loads act on it at the moment reference,
-    and a six-component balance there measures both. Defaults: no model, no air (a file in config/aero/ sets
-    them; ``airspeed`` 0 is the wind-off tare run). Coefficients per radian, rate terms with c/2V (pitch) and
-    b/2V (roll, yaw); body axes x forward into the wind, y right, z down."""
-
-    airspeed: float = 0.0  # [m/s]
-    air_density: float = 1.225  # [kg/m^3]
-    reference_area: float = 0.0  # S [m^2]
-    reference_chord: float = 0.0  # c [m]
-    reference_span: float = 0.0  # b [m]
-    moment_reference: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [m] platform frame; the model's CG too
-    model_mass: float = 0.0  # [kg]
-    model_inertia: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [kg m^2] Ixx, Iyy, Izz about the reference, body
-    CX_0: float = 0.0
-    CZ_0: float = 0.0
-    Cm_0: float = 0.0
-    CZ_alpha: float = 0.0
-    Cm_alpha: float = 0.0
-    Cm_q: float = 0.0
-    Cm_alpha_dot: float = 0.0
-    CY_beta: float = 0.0
-    Cl_beta: float = 0.0
-    Cn_beta: float = 0.0
-    Cl_p: float = 0.0
-    Cl_r: float = 0.0
-    Cn_p: float = 0.0
-    Cn_r: float = 0.0
-    balance_force_noise: float = 0.0  # [N] rms, per component
-    balance_moment_noise: float = 0.0  # [N m] rms, per component
-    balance_force_resolution: float = 0.0  # [N] quantisation step (0: none)
-    balance_moment_resolution: float = 0.0  # [N m]
-
-    def validate(self) -> None:
-        _check("aero.airspeed", self.airspeed, 0.0, 300.0)
-        _check("aero.air_density", self.air_density, 0.0, 20.0)
-        for name in ("reference_area", "reference_chord", "reference_span", "model_mass", "balance_force_noise",
-                     "balance_moment_noise", "balance_force_resolution", "balance_moment_resolution"):
-            _check(f"aero.{name}", getattr(self, name), 0.0, 1e4)
-        if len(self.moment_reference) != 3 or len(self.model_inertia) != 3:
-            raise ParameterError("parameters 'aero.moment_reference' and 'aero.model_inertia' need 3 values each")
-        for name, low, high in (("moment_reference", -10.0, 10.0), ("model_inertia", 0.0, 1e4)):
-            for k, value in enumerate(getattr(self, name)):
-                _check(f"aero.{name}[{k}]", value, low, high)
-        for name in AERO_COEFFICIENTS:
-            _check(f"aero.{name}", getattr(self, name), -1e3, 1e3)
-        if self.airspeed > 0.0 and min(self.reference_area, self.reference_chord, self.reference_span) <= 0.0:
-            raise ParameterError("with 'aero.airspeed' > 0, 'aero.reference_area', 'reference_chord' and "
-                                 "'reference_span' must be > 0")
-
-    @property
-    def dynamic_pressure(self) -> float:
-        """q = rho V^2 / 2 [Pa] of the tunnel flow."""
-        return 0.5 * self.air_density * self.airspeed ** 2
+                check_range(f"motion.{name}[{k}]", value, 0.0, 1e6, low_open=True)
 
 
 @dataclass(frozen=True)
@@ -315,8 +241,8 @@ def _build_section(name: str, cls: type, values: dict[str, Any]) -> Any:
             if isinstance(default, bool) != isinstance(value, bool) or (isinstance(default, tuple)
                                                                        and isinstance(value, (str, bytes))):
                 raise TypeError
-            if isinstance(default, tuple):
-                kwargs[key] = tuple(float(v) for v in value)
+            if isinstance(default, tuple) or cls is AeroParams and key in TABULATED and isinstance(value, list):
+                kwargs[key] = tuple(float(v) for v in value)  # a vector, or a coefficient's table (aero_params)
             elif isinstance(default, (str, bool)):
                 kwargs[key] = value if isinstance(default, bool) else str(value)
             elif isinstance(default, int):

@@ -240,3 +240,44 @@ def free_response(rec: Recording, reduced: dict, path: Path) -> Path:
     ax.set_title(f"free flight, {reduced['freed']} freed: latency compensation "
                  + ("on" if reduced["compensation"] else "off"))
     return _save(fig, path)
+
+
+def campaign(rows: list[dict], separated: list[dict], curves: dict[str, np.ndarray], out: Path) -> list[Path]:
+    """A campaign's derivatives against reduced frequency and against incidence (``campaign_reduce``): each result
+    with two standard errors, the aero file's values (``curves``: axis -> incidence [deg], in-phase, out-of-phase)
+    beside them; the separated Cm_q and Cm_alpha_dot in the incidence plot's last row."""
+    good = [r for r in rows if "in_phase" in r and not r["flags"]]
+    axes = sorted({r["axis"] for r in good})
+    paths = []
+    for name, x_key, group_key, x_label in (("derivatives_vs_k", "reduced_frequency", "incidence_deg", "k = w l / 2V"),
+                                            ("derivatives_vs_incidence", "incidence_deg", "reduced_frequency",
+                                             "incidence [deg]")):
+        extra = bool(separated) and x_key == "incidence_deg"
+        fig, grid = plt.subplots(len(axes) + extra, 2, figsize=(10, 3.2 * (len(axes) + extra)), squeeze=False)
+        panels = [(axis, part, f"{part}_is") for axis in axes for part in ("in_phase", "out_of_phase")]
+        for ax, (axis, part, label) in zip(grid.flat, panels, strict=False):
+            mine = [r for r in good if r["axis"] == axis]
+            for group in sorted({round(r[group_key], 4) for r in mine}):
+                sel = sorted((r for r in mine if round(r[group_key], 4) == group), key=lambda r: r[x_key])
+                ax.errorbar([r[x_key] for r in sel], [r[part] for r in sel], [2 * r[f"{part}_se"] for r in sel],
+                            marker="o", ms=4, capsize=3, lw=0.8, label=f"{group_key.split('_')[0]} {group:g}")
+            if x_key == "incidence_deg" and axis in curves:
+                curve = curves[axis]
+                ax.plot(curve[:, 0], curve[:, 1 if part == "in_phase" else 2], "k--", lw=0.8, label="aero file")
+            ax.set_title(f"{axis}: {mine[0][label]}", fontsize=9)
+            ax.set_xlabel(x_label)
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=7)
+        if extra:
+            for ax, key, column in zip(grid[-1], ("Cm_q", "Cm_alpha_dot"), (1, 2), strict=True):
+                ax.errorbar([r["incidence_deg"] for r in separated], [r[key] for r in separated],
+                            [2 * r[f"{key}_se"] for r in separated], fmt="o", ms=4, capsize=3, label="pitch - plunge"
+                            if key == "Cm_q" else "plunge")
+                ax.plot(curves["separated"][:, 0], curves["separated"][:, column], "k--", lw=0.8, label="aero file")
+                ax.set_title(f"{key} apart (pitch and plunge points)", fontsize=9)
+                ax.set_xlabel(x_label)
+                ax.grid(True, alpha=0.3)
+                ax.legend(fontsize=7)
+        fig.tight_layout()
+        paths.append(_save(fig, out / f"{name}.png"))
+    return paths

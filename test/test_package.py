@@ -23,10 +23,11 @@ ROSDEP = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-y
 ROS_PACKAGES = {"rclpy", "builtin_interfaces", "geometry_msgs", "sensor_msgs", "std_msgs", "diagnostic_msgs",
                 "rosgraph_msgs", "visualization_msgs", "std_srvs", "rcl_interfaces", "ament_index_python", "launch",
                 "launch_ros", "lifecycle_msgs"}
-PIP_ONLY = {"mcap": "mcap", "mcap_ros2": "mcap-ros2-support"}  # module -> what pip installs
+PIP_ONLY = {"mcap": "mcap", "mcap_ros2": "mcap-ros2-support", "pyarrow": "pyarrow",  # module -> what pip installs
+            "distributed": "dask[distributed]"}
 LOCAL = {"stewart_lm", "ros_support", "stand_ins", "flights", "domains", "readme", "test_report",  # this repo,
          "closed_loop_table", "derivatives_table", "frequency_table", "workspace_map", "braking_probe",  # benchmarks/
-         "recording_table", "results", "ripple_table", "free_flight_table",  # the README tests import
+         "recording_table", "results", "ripple_table", "free_flight_table", "campaign_table",  # the README tests
          "test_rig_world", "rig_flights"}  # the rig's references and flights, shared with tests and benchmarks
 INDIRECT = {"python3-msgpack": "python-can's udp_multicast bus (the simulated CAN rig), imported by python-can"}
 

@@ -64,15 +64,18 @@ def test_a_measured_table_is_the_recorded_output_of_its_script(script):
     assert first.startswith(f"<!-- python benchmarks/{script}.py: commit ") and "+edits" not in first
 
 
-def test_the_free_flight_tables_are_the_recorded_output_of_their_script():
-    """Flown through the node graph (minutes): the README's two tables are those benchmarks/free_flight_table.py
-    wrote in one run of a committed tree, and test_free_flight_graph.py flies them again and holds every row."""
-    recorded = results.table("free_flight_table")
-    blank = recorded.index("")
-    assert readme_table(recorded[0]) == recorded[:blank]
-    assert readme_table(recorded[blank + 1]) == recorded[blank + 1:]
-    first = (results.DIRECTORY / "free_flight_table.md").read_text().splitlines()[0]
-    assert first.startswith("<!-- python benchmarks/free_flight_table.py: commit ") and "+edits" not in first
+@pytest.mark.parametrize("script", ["free_flight_table", "campaign_table"])
+def test_the_flown_tables_are_the_recorded_output_of_their_script(script):
+    """Flown through the node graph (minutes): the README's tables are those the script wrote in one run of a
+    committed tree (blank lines between them), and test_free_flight_graph.py / test_campaign_graph.py fly them
+    (the campaign: two of its points) again and hold their rows."""
+    recorded = results.table(script)
+    starts = [0] + [i + 1 for i, line in enumerate(recorded) if line == ""]
+    ends = [i for i, line in enumerate(recorded) if line == ""] + [len(recorded)]
+    for start, end in zip(starts, ends, strict=True):
+        assert readme_table(recorded[start]) == recorded[start:end]
+    first = (results.DIRECTORY / f"{script}.md").read_text().splitlines()[0]
+    assert first.startswith(f"<!-- python benchmarks/{script}.py: commit ") and "+edits" not in first
 
 
 def test_the_docs_tuning_figures_are_the_code_s():

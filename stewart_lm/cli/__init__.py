@@ -7,9 +7,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import analysis, bags, demo, design, fly, sim
+from . import analysis, bags, campaign, demo, design, fly, sim
 
-GROUPS = (demo, fly, sim, design, analysis, bags)
+GROUPS = (demo, fly, sim, design, analysis, campaign, bags)
 
 DESCRIPTION = """\
 Model, simulate, fly and analyse a six-degree-of-freedom motion platform driven by six permanent-magnet linear

@@ -31,8 +31,9 @@ def register(sub) -> None:
     der.add_argument("--out", help="output folder (default: <wind_on>/../derivatives)")
     der.add_argument("--aero", help="airspeed and reference values (default: the recording's own parameters)")
     der.add_argument("--no-tare", action="store_true", help="no wind-off subtraction (to see what the tare does)")
-    der.add_argument("--frequency", type=float, help="the oscillation's frequency [Hz] (default: the manoeuvre's "
-                                                     "in the metadata, else found in the motion)")
+    der.add_argument("--frequency", type=float, nargs="+", help="the oscillation's frequency [Hz], a multi-sine's "
+                                                                "several (default: the manoeuvre's in the metadata, "
+                                                                "else found in the motion)")
     der.set_defaults(func=cmd_derivatives)
 
 
@@ -56,23 +57,28 @@ def cmd_derivatives(args: argparse.Namespace) -> int:
     on = load_run(args.wind_on)
     off = None if args.no_tare else load_run(args.wind_off)
     aero = load_params(config_dir() / "platform.yaml", args.aero).aero if args.aero else None
-    result = reduce(on, off, aero, args.frequency)
+    result = reduce(on, off, aero, tuple(args.frequency) if args.frequency else None)
     tracking = tracking_beside(args.wind_on, None if args.no_tare else args.wind_off)
     for r in result.values():
         r["tracking_rms_error"] = tracking
     out = Path(args.out) if args.out else Path(args.wind_on).parent / "derivatives"
     out.mkdir(parents=True, exist_ok=True)
     (out / "derivatives.json").write_text(json.dumps(result, indent=2))
-    plot = hysteresis(on, off, result, out)
+    plot = hysteresis(on, off, result, out, aero)
     lines = []
     for axis, r in result.items():
-        lines += [f"{axis} oscillation: {r['amplitude_deg']:.3f} deg at {r['frequency_Hz']:.4g} Hz, k = "
-                  f"{r['reduced_frequency']:.5f}, {r['cycles']} whole cycles, V = {r['airspeed_m_s']} m/s, "
-                  + (f"tare {r['tare']}" if r["tare"] else "NO TARE (inertial and gravity loads included)"),
-                  f"  in-phase     {r['in_phase_is']:<40} {r['in_phase']:+.5f}  (spread {r['spread']['in_phase']:.5f})",
-                  f"  out-of-phase {r['out_of_phase_is']:<40} {r['out_of_phase']:+.5f}  "
-                  f"(spread {r['spread']['out_of_phase']:.5f})",
-                  "  tracking (rms, true against reference; m, rad):"]
+        lines += [f"{axis} oscillation at {r['incidence_deg']:.3f} deg incidence: {r['cycles']} whole periods, V = "
+                  f"{r['airspeed_m_s']} m/s, " + (f"tare {r['tare']}" if r["tare"] else
+                                                  "NO TARE (inertial and gravity loads included)")]
+        for c in r["components"]:
+            se, spread = c["standard_error"], c["spread"]
+            lines += [f"  {c['amplitude_deg']:.3f} deg at {c['frequency_Hz']:.4g} Hz, k = {c['reduced_frequency']:.5f}",
+                      f"    in-phase     {r['in_phase_is']:<40} {c['in_phase']:+.5f} ± {se['in_phase']:.5f}  "
+                      f"(spread {spread['in_phase']:.5f})",
+                      f"    out-of-phase {r['out_of_phase_is']:<40} {c['out_of_phase']:+.5f} ± "
+                      f"{se['out_of_phase']:.5f}  (spread {spread['out_of_phase']:.5f})"]
+        lines += [f"  FLAGGED: {flag}" for flag in r["flags"]]
+        lines.append("  tracking (rms, true against reference; m, rad):")
         for run, errors in tracking.items():
             lines.append(f"    {run:<9}" + "  ".join(f"{dof} {e:.2e}" for dof, e in errors.items()))
     (out / "report.md").write_text("# Dynamic derivatives\n\n```\n" + "\n".join(lines) + "\n```\n\n"

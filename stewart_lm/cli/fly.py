@@ -34,6 +34,8 @@ def register(sub) -> None:
                           "stewart-lm sim --rig canopen starts it")
     run.add_argument("--processes", action="store_true",
                      help="every node in its own process (default: all composed in one process, faster here)")
+    run.add_argument("--balance-seed", type=int, metavar="N",
+                     help="the seed of the balance's noise (default 0 wind on, 1 wind off: a tare's noise its own)")
     run.add_argument("--progress", type=float, metavar="SECONDS",
                      help="wall seconds between progress lines (default 2 on a terminal, 10 into a log)")
     run.set_defaults(func=cmd_run)
@@ -54,13 +56,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     return fly(args.manoeuvre, args.out, aero=args.aero, wind_off=args.wind_off, processes=args.processes,
                profile=args.profile, real_time_factor=args.real_time_factor, namespace=args.namespace,
                params_files=tuple(args.params_files), analyze=not args.no_analyze, progress=args.progress,
-               rig=args.rig)[0]
+               rig=args.rig, balance_seed=args.balance_seed)[0]
 
 
 def fly(manoeuvre: str, out: str, *, aero: str | None = None, wind_off: bool = False, processes: bool = False,
         profile: str = "analysis", real_time_factor: float = 0.0, namespace: str = "",
         params_files: tuple[str, ...] = (), analyze: bool = True, progress: float | None = None,
-        rig: str = "sim") -> tuple[int, Path | None]:
+        rig: str = "sim", balance_seed: int | None = None) -> tuple[int, Path | None]:
     """Fly, record and (``analyze``) report a manoeuvre, a progress line every ``progress`` s (default 2 on a
     terminal, 10 into a log); (exit code, bag folder)."""
     from ..ros.runs import fly_manoeuvre
@@ -68,7 +70,8 @@ def fly(manoeuvre: str, out: str, *, aero: str | None = None, wind_off: bool = F
     every = progress or (2.0 if sys.stdout.isatty() else 10.0)
     flight = fly_manoeuvre(manoeuvre, out, aero=aero, wind_off=wind_off, processes=processes, profile=profile,
                            real_time_factor=real_time_factor, namespace=namespace, params_files=params_files,
-                           every=every, say=lambda line: print(line, flush=True), rig=rig)
+                           every=every, say=lambda line: print(line, flush=True), rig=rig,
+                           balance_seed=balance_seed)
     if flight.outcome is None:
         print(flight.refused, file=sys.stderr)
         print(f"stewart-lm run: '{manoeuvre}' refused before anything moved", file=sys.stderr)

@@ -266,13 +266,14 @@ class Flight:
 def fly_manoeuvre(manoeuvre: str, out: str | Path, *, aero: str | None = None, wind_off: bool = False,
                   processes: bool = False, profile: str = "analysis", real_time_factor: float = 0.0,
                   namespace: str = "", params_files: tuple[str, ...] = (), every: float = 10.0,
-                  say: Callable[[str], None] = print, rig: str = "sim") -> Flight:
+                  say: Callable[[str], None] = print, rig: str = "sim", balance_seed: int | None = None) -> Flight:
     """`stewart-lm run`: check ``manoeuvre`` against every limit, fly it through the platform's nodes with the
     manoeuvre and recorder nodes (composed, or as processes), record it to ``out/<name>_<stamp>/bag``; a progress
     line every ``every`` s of wall time. ``params_files`` go to every node after config/ and ``aero`` (a later
     file wins); their ``/**`` blocks set the platform that the limits are checked on too. ``rig="canopen"``: on
     the rig over CANopen, on the wall clock: the manoeuvre starts 1 s after the controller is active, the
-    simulated CAN rig ends the run ``RIG_MARGIN`` s after the manoeuvre's end (counted from its six drives enabled)."""
+    simulated CAN rig ends the run ``RIG_MARGIN`` s after the manoeuvre's end (counted from its six drives enabled).
+    ``balance_seed``: the balance noise's (default 0 wind on, 1 wind off)."""
     files = graph.param_files([*([aero] if aero else []), *params_files], rig)
     plat = Platform.configured(aero=aero, wind_off=wind_off,  # the rig's /** block is the platform flown
                                node_files=(*graph.rig_files(rig), *params_files))
@@ -306,7 +307,7 @@ def fly_manoeuvre(manoeuvre: str, out: str | Path, *, aero: str | None = None, w
         say(f"  model {aero}: {a.model_mass} kg on the balance at {list(a.moment_reference)} m, "
             + (f"wind on, {a.airspeed} m/s" if a.airspeed > 0 else "wind off (the tare)"))
     node_overrides = {"platform_sim": {"duration": duration, "start_delay": 1.0, "recorders": 1,
-                                       "balance_seed": 1 if wind_off else 0},  # the tare's noise is its own
+                                       "balance_seed": int(wind_off) if balance_seed is None else balance_seed},
                       "recorder": {"output": str(bag), "manoeuvre": manoeuvre, "profile": profile},
                       "manoeuvre": {"manoeuvre": manoeuvre, "start_delay": 0.05}}
     if free:  # the free flight is waited for like a recorder, within the shortest window (its setpoint_delay)
