@@ -257,10 +257,13 @@ def campaign(rows: list[dict], separated: list[dict], curves: dict[str, np.ndarr
         panels = [(axis, part, f"{part}_is") for axis in axes for part in ("in_phase", "out_of_phase")]
         for ax, (axis, part, label) in zip(grid.flat, panels, strict=False):
             mine = [r for r in good if r["axis"] == axis]
-            for group in sorted({round(r[group_key], 4) for r in mine}):
-                sel = sorted((r for r in mine if round(r[group_key], 4) == group), key=lambda r: r[x_key])
+            for group, kind in sorted({(round(r[group_key], 4), r["kind"]) for r in mine}):
+                sel = sorted((r for r in mine if (round(r[group_key], 4), r["kind"]) == (group, kind)),
+                             key=lambda r: r[x_key])
                 ax.errorbar([r[x_key] for r in sel], [r[part] for r in sel], [2 * r[f"{part}_se"] for r in sel],
-                            marker="o", ms=4, capsize=3, lw=0.8, label=f"{group_key.split('_')[0]} {group:g}")
+                            marker="o" if kind == "sine" else "s", ms=4, capsize=3, lw=0.8,
+                            label=(f"k {group:g}" if group_key == "reduced_frequency" else f"incidence {group:g}°")
+                            + (", multisine" if kind == "multisine" else ""))
             if x_key == "incidence_deg" and axis in curves:
                 curve = curves[axis]
                 ax.plot(curve[:, 0], curve[:, 1 if part == "in_phase" else 2], "k--", lw=0.8, label="aero file")
