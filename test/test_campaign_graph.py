@@ -15,6 +15,7 @@ import campaign_table  # benchmarks/ (conftest puts it on the path)
 import domains
 import pytest
 from flights import run_cli
+from machine import alone
 from readme import readme_table
 
 from stewart_lm.campaign import load_campaign
@@ -88,10 +89,11 @@ def test_the_reduction_is_the_same_on_processes_and_on_dask_and_meets_the_issue_
     """Every derivative within 2 % of the aero table at its incidence, Cm_q and Cm_alpha_dot within 5 %; the
     CSV tables of --jobs 2 and of a local Dask cluster identical, the Parquet one read back the same."""
     folder = flown[0]
-    local = run_cli("campaign", "reduce", str(folder), "--jobs", "2")
+    with alone():  # two worker processes, then a cluster of two: not beside a wall-clock run
+        local = run_cli("campaign", "reduce", str(folder), "--jobs", "2")
+        tables = {name: (folder / f"{name}.csv").read_text() for name in ("derivatives", "separated")}
+        on_dask = run_cli("campaign", "reduce", str(folder), "--jobs", "2", "--dask", "local")
     assert local.returncode == 0, local.stdout + local.stderr
-    tables = {name: (folder / f"{name}.csv").read_text() for name in ("derivatives", "separated")}
-    on_dask = run_cli("campaign", "reduce", str(folder), "--jobs", "2", "--dask", "local")
     assert on_dask.returncode == 0, on_dask.stdout + on_dask.stderr
     assert {name: (folder / f"{name}.csv").read_text() for name in tables} == tables
     import pyarrow.parquet as pq

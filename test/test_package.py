@@ -25,7 +25,7 @@ ROS_PACKAGES = {"rclpy", "builtin_interfaces", "geometry_msgs", "sensor_msgs", "
                 "launch_ros", "lifecycle_msgs"}
 PIP_ONLY = {"mcap": "mcap", "mcap_ros2": "mcap-ros2-support", "pyarrow": "pyarrow",  # module -> what pip installs
             "distributed": "dask[distributed]"}
-LOCAL = {"stewart_lm", "ros_support", "stand_ins", "flights", "domains", "readme", "test_report",  # this repo,
+LOCAL = {"stewart_lm", "ros_support", "stand_ins", "flights", "domains", "machine", "readme", "test_report",  # here,
          "closed_loop_table", "derivatives_table", "frequency_table", "workspace_map", "braking_probe",  # benchmarks/
          "recording_table", "results", "ripple_table", "free_flight_table", "campaign_table",  # the README tests
          "test_rig_world", "rig_flights"}  # the rig's references and flights, shared with tests and benchmarks

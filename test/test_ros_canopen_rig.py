@@ -14,6 +14,7 @@ import yaml
 pytest.importorskip("rclpy")
 pytest.importorskip("canopen")
 
+from machine import alone  # noqa: E402
 from rig_flights import OUTLIER, fly, tracking  # noqa: E402
 
 pytestmark = pytest.mark.slow
@@ -91,7 +92,8 @@ def test_stewart_lm_run_flies_a_manoeuvre_on_the_rig_records_and_reduces_it(tmp_
     way (the rig's world stops after its drivers), and the bag's report has the heave within 2 % of the setpoints.
     It runs on the wall clock, so the figure follows the machine's load. Measured: amplitude 1.0059-1.0062, lag
     0.25-0.33 deg idle (composed and as processes); 1.0041-1.0070, lag 0.07-1.02 deg with a core busy (4 runs);
-    1.0108, lag 1.15 deg in a cold-clone CI run, a graph test on the other worker (it failed the 1 % this test had).
+    1.0108, lag 1.15 deg in a cold-clone CI run, a graph test on the other worker (it failed the 1 % this test had);
+    1.0203 in one beside a parallel reduction of four worker processes: so the run is flown ``alone``.
     As processes: composed, 3 of 20 benchmark flights tripped as they started (docs/performance.md), not yet
     understood."""
     import json
@@ -107,8 +109,9 @@ def test_stewart_lm_run_flies_a_manoeuvre_on_the_rig_records_and_reduces_it(tmp_
     bus = tmp_path / "bus.yaml"  # a UDP port of this test's own (the drills' is 43113 + domain)
     bus.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"can": {
         "port": 43313 + int(graph.ros_environment()["ROS_DOMAIN_ID"])}}}, **PATIENT}))
-    assert main(["run", str(manoeuvre), "--rig", "canopen", "--processes", "--out", str(tmp_path / "runs"),
-                 "--params-file", str(bus)]) == 0
+    with alone():  # not beside a parallel reduction of test_campaign_graph.py (1.0203 there, in a CI run)
+        assert main(["run", str(manoeuvre), "--rig", "canopen", "--processes", "--out", str(tmp_path / "runs"),
+                     "--params-file", str(bus)]) == 0
     (folder,) = (tmp_path / "runs").iterdir()
     statuses = [s for _, _, m in read_messages(folder / "bag", {"/diagnostics"}) for s in m.status]
     assert any(s.name.endswith("/can_rig") and s.message.startswith("finished") for s in statuses)
