@@ -80,7 +80,6 @@ class Campaign:
     description: str
     aero: Path
     tares: str
-    cycles: int
     fade: float
     points: tuple[Point, ...]
     source: str = ""
@@ -213,7 +212,7 @@ def load_campaign(path: str | Path) -> Campaign:
     names = [point.name for point in points]
     if len(set(names)) != len(names):
         raise CampaignError(f"{source}: a point is given twice: {sorted({n for n in names if names.count(n) > 1})}")
-    campaign = Campaign(str(data.get("name", p.stem)), str(data.get("description", "")), aero_path, tares, cycles,
+    campaign = Campaign(str(data.get("name", p.stem)), str(data.get("description", "")), aero_path, tares,
                         numbers(source, {"fade": data.get("fade", 0.5)}, "fade", 0.05, 60.0)[0], points, source, aero)
     for point in points:  # every manoeuvre valid (the limits are checked when it flies)
         try:

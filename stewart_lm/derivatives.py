@@ -196,18 +196,20 @@ def tare_shift(on: Run, off: Run, a_on: np.ndarray, a_off: np.ndarray, f: float)
     return fine + round((coarse - fine) * f) / f
 
 
-def tare_flags(mine: Oscillation, theirs: Oscillation, fit_on: np.ndarray, fit_off: np.ndarray,
+def tare_flags(mine: Oscillation, theirs: Oscillation, amplitudes: tuple[np.ndarray, np.ndarray],
                incidence: tuple[float, float]) -> list[str]:
-    """What makes the tare's motion another than the wind-on run's (module docstring, 3.)."""
+    """What makes the tare's motion another than the wind-on run's (module docstring, 3.): (run, tare) of the
+    amplitudes per frequency and of the incidence [rad]."""
+    on, off = amplitudes
     if theirs.axis != mine.axis:
         return [f"tare mismatch: the tare oscillates in {theirs.axis}, the run in {mine.axis}"]
     flags = []
     if len(theirs.freqs) != len(mine.freqs) or any(abs(a / b - 1.0) > TARE_FREQUENCY
                                                    for a, b in zip(theirs.freqs, mine.freqs, strict=True)):
         flags.append(f"tare mismatch: frequencies {list(theirs.freqs)} Hz against the run's {list(mine.freqs)} Hz")
-    elif np.any(np.abs(fit_off[:, 0] / fit_on[:, 0] - 1.0) > TARE_AMPLITUDE):
-        flags.append(f"tare mismatch: amplitude {np.degrees(fit_off[:, 0]).round(3).tolist()} deg against the "
-                     f"run's {np.degrees(fit_on[:, 0]).round(3).tolist()} deg")
+    elif np.any(np.abs(off / on - 1.0) > TARE_AMPLITUDE):
+        flags.append(f"tare mismatch: amplitude {np.degrees(off).round(3).tolist()} deg against the run's "
+                     f"{np.degrees(on).round(3).tolist()} deg")
     if abs(incidence[1] - incidence[0]) > TARE_INCIDENCE:
         flags.append(f"tare mismatch: incidence {math.degrees(incidence[1]):.3f} deg against the run's "
                      f"{math.degrees(incidence[0]):.3f} deg")
@@ -239,11 +241,12 @@ def reduce(wind_on: Run, wind_off: Run | None, aero: AeroParams | None = None,
         shift = tare_shift(wind_on, wind_off, osc.angle, theirs.angle, osc.freqs[0])
         moment = moment - np.interp(t + shift, wind_off.t_balance, wind_off.loads[:, spec.moment])
         t_off = t[inside] + shift
-        fit_off = project(t_off, np.interp(t_off, wind_off.t_pose, theirs.angle), np.zeros(t_off.size), osc.freqs)
+        amplitudes = (np.array([c.amplitude for c in fit_sines(t[inside], angle[inside], osc.freqs)]),
+                      np.array([c.amplitude for c in fit_sines(t_off, np.interp(t_off, wind_off.t_pose, theirs.angle),
+                                                               osc.freqs)]))
         on_alpha = mean_angle(t[inside], np.interp(t[inside], wind_on.t_pose, osc.alpha), osc.freqs)
         off_alpha = mean_angle(t_off, np.interp(t_off, wind_off.t_pose, theirs.alpha), osc.freqs)
-        flags = tare_flags(osc, theirs, project(t[inside], angle[inside], np.zeros(t_off.size), osc.freqs), fit_off,
-                           (on_alpha, off_alpha))
+        flags = tare_flags(osc, theirs, amplitudes, (on_alpha, off_alpha))
     coef = moment / (air.dynamic_pressure * air.reference_area * ref_len)
     k_red = 2.0 * math.pi * np.asarray(osc.freqs) * ref_len / (2.0 * air.airspeed)
     whole = project(t[inside], angle[inside], coef[inside], osc.freqs)
