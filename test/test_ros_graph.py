@@ -200,8 +200,10 @@ def test_a_silent_recorder_stops_being_waited_for():
 
 
 def test_a_real_time_factor_it_cannot_hold_is_reported_once():
-    """Asked for 1000x real time, the simulation says once (log and /diagnostics) what it holds instead."""
-    rec, platform = run_composed(0.4, node_overrides={"platform_sim": {"real_time_factor": 1000.0}})
+    """Asked for 1000x real time, the simulation says once (log and /diagnostics) what it holds instead. It says so
+    once it is a second behind the asked pace: 1.5 s simulated, which the composed graph (0.36x real time here,
+    its floor 0.27x: benchmarks/bench_graph.py) runs in 4 s or more (0.4 s ran in 1.1 s: a cold CI run missed it)."""
+    rec, platform = run_composed(1.5, node_overrides={"platform_sim": {"real_time_factor": 1000.0}})
     assert platform.sim.finished
     said = [m for m in rec.messages("platform_sim") if "not held" in m]
     assert len(set(said)) == 1, said
