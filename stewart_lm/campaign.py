@@ -36,7 +36,7 @@ import yaml
 
 from .analysis import base_period
 from .manoeuvre import ManoeuvreError, check_fields, manoeuvre_from_dict, number_field
-from .params import AeroParams, config_dir, load_params
+from .params import AeroParams, config_dir, config_file, load_params
 
 AXES = ("pitch", "roll", "yaw", "plunge")
 TARES = ("per_point", "shared")
@@ -180,11 +180,8 @@ def grid(source: str, i: int, data, aero: AeroParams, cycles: int) -> list[Point
 
 def load_campaign(path: str | Path) -> Campaign:
     """Load and check ``path`` (a file, or a name from config/campaigns/); CampaignError names what is wrong."""
-    p = Path(path)
-    if not p.exists() and not p.suffix:
-        p = config_dir() / "campaigns" / f"{p}.yaml"
+    p, shipped = config_file(path, "campaigns")
     if not p.is_file():
-        shipped = sorted(f.stem for f in (config_dir() / "campaigns").glob("*.yaml"))
         raise CampaignError(f"campaign file {path} not found; shipped campaigns: {', '.join(shipped)}")
     source = str(p)
     try:

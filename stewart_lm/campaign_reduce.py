@@ -30,7 +30,7 @@ from . import plots
 from .campaign import expected
 from .campaign_flights import is_complete, read_index
 from .derivatives import load_run, reduce
-from .params import config_dir, load_params
+from .params import AeroParams, config_dir, load_params
 
 INCIDENCE_MATCH = math.radians(0.05)  # [rad] a plunge point pairs with the pitch points at its incidence
 
@@ -39,15 +39,13 @@ def bag_bytes(path: Path) -> int:
     return sum(f.stat().st_size for f in Path(path).glob("*") if f.is_file())
 
 
-def reduce_point(task: tuple[str, str, dict]) -> dict:
-    """One point (``task``: the campaign folder, the point's name, its index entry): its rows, the bytes of bag
-    read and the seconds it took; a point that cannot be reduced gives one row saying why."""
-    folder, name, point = task
+def reduce_point(task: tuple[str, str, dict, dict | None, dict | None, AeroParams]) -> dict:
+    """One point (``task``: the campaign folder, the point's name, its index entry, the states of its wind-on
+    flight and its tare, the aero file's parameters): its rows, the bytes of bag read and the seconds it took; a
+    point that cannot be reduced gives one row saying why."""
+    folder, name, point, on, tare, aero = task
     out = Path(folder)
-    index = read_index(out)
     started = time.perf_counter()
-    aero = load_params(config_dir() / "platform.yaml", out / index["aero"]).aero
-    on, tare = index["flights"].get(point["on"]), index["flights"].get(point["tare"])
     base = {"point": name, "axis": point["axis"], "kind": "multisine" if len(point["frequencies"]) > 1 else "sine",
             "repeat": point["repeat"], "incidence_deg": math.degrees(point["incidence"]),
             "amplitude": point["amplitude"]}
@@ -129,7 +127,8 @@ def reduce_campaign(folder: str | Path, jobs: int = 1, executor: Executor | None
     if not index.get("points"):
         raise FileNotFoundError(f"{out}: no campaign index ({out / 'index.json'}); stewart-lm campaign run flies one")
     aero = load_params(config_dir() / "platform.yaml", out / index["aero"]).aero
-    tasks = [(str(out), name, point) for name, point in index["points"].items()]
+    tasks = [(str(out), name, point, index["flights"].get(point["on"]), index["flights"].get(point["tare"]), aero)
+             for name, point in index["points"].items()]  # the index read once, here
     started = time.perf_counter()
     own = executor is None
     pool = local_executor(jobs) if own else executor
@@ -140,7 +139,7 @@ def reduce_campaign(folder: str | Path, jobs: int = 1, executor: Executor | None
             pool.shutdown()
     wall = time.perf_counter() - started
     rows = [row for result in results for row in result["rows"]]
-    for (_, name, _), result in zip(tasks, results, strict=True):
+    for (_, name, *_), result in zip(tasks, results, strict=True):
         row = result["rows"][0]
         say(f"  {name}: " + (row["flags"] if "in_phase" not in row else
                               f"{row['in_phase_is']} {row['in_phase']:+.4f} ± {row['in_phase_se']:.4f}, "

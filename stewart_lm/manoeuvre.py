@@ -26,7 +26,7 @@ import numpy as np
 import yaml
 
 from .geometry import about_point
-from .params import config_dir
+from .params import config_dir, config_file
 from .reference import DOF_NAMES
 
 KINDS = ("sine", "multisine", "chirp")
@@ -195,11 +195,8 @@ def centre_field(source: str, value) -> np.ndarray:
 def manoeuvre_fields(path: str | Path) -> tuple[dict, str]:
     """The fields of the manoeuvre file ``path`` (a file, or a name from config/manoeuvres/) and the file's name;
     raises ManoeuvreError when there is no such file or it is not a manoeuvre file."""
-    p = Path(path)
-    if not p.exists() and not p.suffix:
-        p = config_dir() / "manoeuvres" / f"{p}.yaml"
+    p, available = config_file(path, "manoeuvres")
     if not p.is_file():
-        available = sorted(f.stem for f in (config_dir() / "manoeuvres").glob("*.yaml"))
         raise ManoeuvreError(f"manoeuvre file {path} not found; shipped manoeuvres: {', '.join(available)}")
     try:
         document = yaml.safe_load(p.read_text()) or {}

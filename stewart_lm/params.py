@@ -306,6 +306,15 @@ def load_params(path: str | os.PathLike[str], *more: str | os.PathLike[str],
     return params_from_dict(merged)
 
 
+def config_file(path: str | os.PathLike[str], folder: str) -> tuple[Path, list[str]]:
+    """``path`` (a file), or a shipped name of config/``folder``/ (``name`` -> ``name.yaml``); with the names
+    shipped there (for the message of a caller that finds no such file)."""
+    p = Path(path)
+    if not p.exists() and not p.suffix:
+        p = config_dir() / folder / f"{p}.yaml"
+    return p, sorted(f.stem for f in (config_dir() / folder).glob("*.yaml"))
+
+
 def config_dir() -> Path:
     """Where the shipped ``config/`` is: $STEWART_LM_CONFIG_DIR, the ament share folder, the install prefix,
     or the source tree (``pip install -e .`` installs no data files)."""
